@@ -1,0 +1,176 @@
+//! Image-source multipath: the direct path plus one specular reflection off
+//! each planar reflector (floor, walls, shelf backs), summed coherently.
+//!
+//! The one-way channel is `h = sum_p Gamma_p sqrt(g_r(dep_p) g_t(arr_p))
+//! lambda / (4 pi d_p) exp(-j 2 pi d_p / lambda)`, `Gamma = 1` for the direct
+//! path. The backscatter link sees `h` twice (reciprocity), so the received
+//! power goes with `|h|^4` and the reported phase is `-arg(h^2)`, which is
+//! `4 pi d / lambda` for a lone direct path. Only first-order images are
+//! modelled; reflection coefficients do not vary with angle.
+
+use nalgebra::{Complex, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::pattern::{DipolePattern, PatchPattern};
+
+/// A planar reflector, one-sided: it reflects for points on the side its
+/// normal points to.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reflector {
+    /// Name for scene descriptions ("floor", "wall-n", "shelf-3-back").
+    pub name: String,
+    /// A point on the plane (the centre of its bounded patch), `W`.
+    pub origin: [f64; 3],
+    /// Unit normal, pointing to the reflecting side.
+    pub normal: [f64; 3],
+    /// First in-plane axis (unit), for the bounds.
+    pub u: [f64; 3],
+    /// Half extents along `u` and along `normal x u`; `None` = unbounded.
+    pub half_extent: Option<[f64; 2]>,
+    /// Amplitude reflection coefficient, -1..1 (metal about -0.9, concrete
+    /// floor about -0.4 at the grazing angles that matter).
+    pub coefficient: f64,
+}
+
+impl Reflector {
+    /// An unbounded horizontal floor at height `z`.
+    pub fn floor(z: f64, coefficient: f64) -> Self {
+        Reflector {
+            name: "floor".into(),
+            origin: [0.0, 0.0, z],
+            normal: [0.0, 0.0, 1.0],
+            u: [1.0, 0.0, 0.0],
+            half_extent: None,
+            coefficient,
+        }
+    }
+
+    /// The mirror image of `p` in the plane.
+    pub fn mirror(&self, p: &Point3<f64>) -> Point3<f64> {
+        let n = Vector3::from(self.normal);
+        let o = Point3::from(self.origin);
+        p - n * (2.0 * (p - o).dot(&n))
+    }
+
+    /// Signed distance of `p` from the plane (positive on the reflecting side).
+    pub fn side(&self, p: &Point3<f64>) -> f64 {
+        (p - Point3::from(self.origin)).dot(&Vector3::from(self.normal))
+    }
+
+    /// The specular point of the path from `a` to `b` via this plane, if both
+    /// are on the reflecting side and the point lies within the bounds.
+    pub fn specular_point(&self, a: &Point3<f64>, b: &Point3<f64>) -> Option<Point3<f64>> {
+        let (sa, sb) = (self.side(a), self.side(b));
+        if sa <= 0.0 || sb <= 0.0 {
+            return None;
+        }
+        // The segment from a's image to b crosses the plane at s = sa / (sa + sb).
+        let img = self.mirror(a);
+        let p = img + (b - img) * (sa / (sa + sb));
+        if let Some([hu, hv]) = self.half_extent {
+            let n = Vector3::from(self.normal);
+            let u = Vector3::from(self.u);
+            let v = n.cross(&u);
+            let d = p - Point3::from(self.origin);
+            if d.dot(&u).abs() > hu || d.dot(&v).abs() > hv {
+                return None;
+            }
+        }
+        Some(p)
+    }
+}
+
+/// One propagation path from the reader antenna to the tag.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Unfolded path length, metres.
+    pub length_m: f64,
+    /// Unit direction leaving the reader antenna.
+    pub departure: Vector3<f64>,
+    /// Unit direction arriving at the tag.
+    pub arrival: Vector3<f64>,
+    /// Amplitude reflection coefficient (1 for the direct path).
+    pub coefficient: f64,
+}
+
+/// The direct ray and one specular ray per reflector that has one.
+pub fn rays(antenna: &Point3<f64>, tag: &Point3<f64>, reflectors: &[Reflector]) -> Vec<Ray> {
+    let mut out = Vec::with_capacity(1 + reflectors.len());
+    let d = tag - antenna;
+    let len = d.norm().max(1e-6);
+    out.push(Ray { length_m: len, departure: d / len, arrival: d / len, coefficient: 1.0 });
+    for r in reflectors {
+        if let Some(p) = r.specular_point(antenna, tag) {
+            let a = p - antenna;
+            let b = tag - p;
+            let (la, lb) = (a.norm().max(1e-9), b.norm().max(1e-9));
+            out.push(Ray {
+                length_m: la + lb,
+                departure: a / la,
+                arrival: b / lb,
+                coefficient: r.coefficient,
+            });
+        }
+    }
+    out
+}
+
+/// The one-way complex channel from a reader antenna (boresight `boresight`)
+/// to a tag (dipole axis `tag_axis`), antenna gains included.
+pub fn propagation(
+    rays: &[Ray],
+    boresight: &Vector3<f64>,
+    tag_axis: &Vector3<f64>,
+    reader: &PatchPattern,
+    tag: &DipolePattern,
+    wavelength_m: f64,
+) -> Complex<f64> {
+    let g0 = 10f64.powf((reader.gain_dbi + tag.gain_dbi) / 10.0);
+    let k = std::f64::consts::TAU / wavelength_m;
+    let mut h = Complex::new(0.0, 0.0);
+    for r in rays {
+        let gr = reader.relative(boresight.dot(&r.departure));
+        let gt = tag.relative(tag_axis.dot(&r.arrival));
+        let amp = r.coefficient * (g0 * gr * gt).sqrt() * wavelength_m
+            / (4.0 * std::f64::consts::PI * r.length_m);
+        h += Complex::from_polar(amp, -k * r.length_m);
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::fspl_db;
+
+    #[test]
+    fn direct_path_is_friis() {
+        let a = Point3::new(0.0, 0.0, 1.0);
+        let t = Point3::new(2.0, 0.0, 1.0);
+        let rs = rays(&a, &t, &[]);
+        let lambda = 0.33;
+        let h = propagation(&rs, &Vector3::x(), &Vector3::z(), &PatchPattern::default(), &DipolePattern::default(), lambda);
+        let gain_db = 20.0 * h.norm().log10();
+        assert!((gain_db - (6.0 + 2.0 - fspl_db(2.0, lambda))).abs() < 1e-9);
+        // Round-trip phase -arg(h^2) = 4 pi d / lambda (mod 2 pi).
+        let ph = (-(h * h).arg()).rem_euclid(std::f64::consts::TAU);
+        let expect = (4.0 * std::f64::consts::PI * 2.0 / lambda).rem_euclid(std::f64::consts::TAU);
+        assert!((ph - expect).abs() < 1e-9);
+    }
+
+    #[test]
+    fn floor_image_geometry() {
+        let f = Reflector::floor(0.0, -0.5);
+        let a = Point3::new(0.0, 0.0, 1.0);
+        let t = Point3::new(2.0, 0.0, 1.0);
+        let p = f.specular_point(&a, &t).unwrap();
+        assert!((p - Point3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
+        let rs = rays(&a, &t, &[f]);
+        assert_eq!(rs.len(), 2);
+        assert!((rs[1].length_m - 2.0 * 2f64.sqrt()).abs() < 1e-12);
+        // A point below the floor sees no reflection.
+        let below = Reflector::floor(2.0, -0.5);
+        assert!(below.specular_point(&a, &t).is_none());
+    }
+}
