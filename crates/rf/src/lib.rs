@@ -28,7 +28,7 @@ pub mod phase;
 
 pub use channels::ChannelPlan;
 pub use link::LinkBudget;
-pub use multipath::{Reflector, Ray, propagation};
+pub use multipath::{Ray, Reflector, propagation, rays, rays_into};
 pub use pattern::{DipolePattern, PatchPattern};
 
 /// Decibels of a power ratio.

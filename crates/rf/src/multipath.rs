@@ -31,6 +31,10 @@ pub struct Reflector {
     /// Amplitude reflection coefficient, -1..1 (metal about -0.9, concrete
     /// floor about -0.4 at the grazing angles that matter).
     pub coefficient: f64,
+    /// Loss of a ray that passes through the (bounded) panel, dB; 0 for a
+    /// surface that only reflects (a floor, a wall nobody is behind).
+    #[serde(default)]
+    pub transmission_loss_db: f64,
 }
 
 impl Reflector {
@@ -43,7 +47,30 @@ impl Reflector {
             u: [1.0, 0.0, 0.0],
             half_extent: None,
             coefficient,
+            transmission_loss_db: 0.0,
         }
+    }
+
+    /// True when the segment from `a` to `b` passes through the bounded
+    /// panel (strictly between its ends).
+    pub fn crosses(&self, a: &Point3<f64>, b: &Point3<f64>) -> bool {
+        let (sa, sb) = (self.side(a), self.side(b));
+        if sa * sb >= 0.0 {
+            return false;
+        }
+        let p = a + (b - a) * (sa / (sa - sb));
+        self.within_bounds(&p)
+    }
+
+    fn within_bounds(&self, p: &Point3<f64>) -> bool {
+        let Some([hu, hv]) = self.half_extent else {
+            return true;
+        };
+        let n = Vector3::from(self.normal);
+        let u = Vector3::from(self.u);
+        let v = n.cross(&u);
+        let d = p - Point3::from(self.origin);
+        d.dot(&u).abs() <= hu && d.dot(&v).abs() <= hv
     }
 
     /// The mirror image of `p` in the plane.
@@ -68,16 +95,7 @@ impl Reflector {
         // The segment from a's image to b crosses the plane at s = sa / (sa + sb).
         let img = self.mirror(a);
         let p = img + (b - img) * (sa / (sa + sb));
-        if let Some([hu, hv]) = self.half_extent {
-            let n = Vector3::from(self.normal);
-            let u = Vector3::from(self.u);
-            let v = n.cross(&u);
-            let d = p - Point3::from(self.origin);
-            if d.dot(&u).abs() > hu || d.dot(&v).abs() > hv {
-                return None;
-            }
-        }
-        Some(p)
+        self.within_bounds(&p).then_some(p)
     }
 }
 
@@ -94,26 +112,40 @@ pub struct Ray {
     pub coefficient: f64,
 }
 
-/// The direct ray and one specular ray per reflector that has one.
+/// The direct ray and one specular ray per reflector that has one. A ray
+/// that passes through a panel with a transmission loss is attenuated by it
+/// (the amplitude factor is folded into the ray's coefficient).
 pub fn rays(antenna: &Point3<f64>, tag: &Point3<f64>, reflectors: &[Reflector]) -> Vec<Ray> {
     let mut out = Vec::with_capacity(1 + reflectors.len());
+    rays_into(antenna, tag, reflectors, &mut out);
+    out
+}
+
+/// [`rays`] into a reused buffer (cleared first).
+pub fn rays_into(antenna: &Point3<f64>, tag: &Point3<f64>, reflectors: &[Reflector], out: &mut Vec<Ray>) {
+    out.clear();
+    let blocked = |a: &Point3<f64>, b: &Point3<f64>, skip: Option<usize>| -> f64 {
+        let mut loss_db = 0.0;
+        for (i, r) in reflectors.iter().enumerate() {
+            if r.transmission_loss_db > 0.0 && Some(i) != skip && r.crosses(a, b) {
+                loss_db += r.transmission_loss_db;
+            }
+        }
+        10f64.powf(-loss_db / 20.0)
+    };
     let d = tag - antenna;
     let len = d.norm().max(1e-6);
-    out.push(Ray { length_m: len, departure: d / len, arrival: d / len, coefficient: 1.0 });
-    for r in reflectors {
+    let c = blocked(antenna, tag, None);
+    out.push(Ray { length_m: len, departure: d / len, arrival: d / len, coefficient: c });
+    for (i, r) in reflectors.iter().enumerate() {
         if let Some(p) = r.specular_point(antenna, tag) {
             let a = p - antenna;
             let b = tag - p;
             let (la, lb) = (a.norm().max(1e-9), b.norm().max(1e-9));
-            out.push(Ray {
-                length_m: la + lb,
-                departure: a / la,
-                arrival: b / lb,
-                coefficient: r.coefficient,
-            });
+            let c = r.coefficient * blocked(antenna, &p, Some(i)) * blocked(&p, tag, Some(i));
+            out.push(Ray { length_m: la + lb, departure: a / la, arrival: b / lb, coefficient: c });
         }
     }
-    out
 }
 
 /// The one-way complex channel from a reader antenna (boresight `boresight`)
@@ -172,5 +204,26 @@ mod tests {
         // A point below the floor sees no reflection.
         let below = Reflector::floor(2.0, -0.5);
         assert!(below.specular_point(&a, &t).is_none());
+    }
+
+    #[test]
+    fn panels_attenuate_rays_through_them() {
+        let panel = Reflector {
+            name: "panel".into(),
+            origin: [1.0, 0.0, 1.0],
+            normal: [-1.0, 0.0, 0.0],
+            u: [0.0, 1.0, 0.0],
+            half_extent: Some([0.5, 0.5]),
+            coefficient: -0.9,
+            transmission_loss_db: 20.0,
+        };
+        let a = Point3::new(0.0, 0.0, 1.0);
+        let behind = Point3::new(2.0, 0.0, 1.0);
+        let rs = rays(&a, &behind, &[panel.clone()]);
+        assert_eq!(rs.len(), 1);
+        assert!((rs[0].coefficient - 0.1).abs() < 1e-12);
+        // Passing beside the panel is not blocked.
+        let beside = Point3::new(2.0, 2.0, 1.0);
+        assert_eq!(rays(&a, &beside, &[panel])[0].coefficient, 1.0);
     }
 }
