@@ -39,7 +39,7 @@ impl Epc {
         if b.is_empty() {
             return Err(EpcError::Empty);
         }
-        if b.len() % 2 != 0 {
+        if !b.len().is_multiple_of(2) {
             return Err(EpcError::OddLength(s.to_string(), b.len()));
         }
         let mut out = Vec::with_capacity(b.len() / 2);

@@ -1,1 +1,35 @@
-//! placeholder
+//! # tagtwin-sim
+//!
+//! A seeded, deterministic simulator of handheld and fixed RFID scans, with
+//! ground truth. A [`Scenario`] (scene, device, motion, timeline and a
+//! [`SimConfig`] with a knob per physical effect) goes in; a [`Dataset`] in
+//! the project's canonical types comes out: reads with RSSI, phase, channel
+//! and inventory round, the true and the estimated trajectory, tag truth,
+//! device description, markers and the scene.
+//!
+//! Physics: the monostatic backscatter link budget with patch and dipole
+//! patterns and polarization loss (`tagtwin-rf`), first-order image-source
+//! multipath summed coherently, panels that attenuate rays through them,
+//! slow fading, RSSI noise and quantization, phase with per-channel and
+//! per-tag offsets wrapped to 2 pi or pi and quantized to 12 bits, FCC/ETSI
+//! hopping with a dwell time and random order, and Gen2 slotted-ALOHA rounds
+//! whose length grows with the tags in the field.
+//!
+//! The same seed gives the same dataset, whatever the number of threads:
+//! every random draw is keyed by (seed, stream, round, tag).
+//!
+//! ```
+//! let sc = tagtwin_sim::preset("retail-rack", 1).unwrap();
+//! assert_eq!(sc.scene.tags.len(), 40);
+//! ```
+
+pub mod config;
+pub mod engine;
+pub mod noise;
+pub mod presets;
+pub mod scene;
+
+pub use config::{Gen2Config, HopOrder, SimConfig, TrajectoryNoise};
+pub use engine::{Dataset, SimError, SimStats, simulate};
+pub use presets::{PRESETS, PresetInfo, preset};
+pub use scene::{Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet, look_at};

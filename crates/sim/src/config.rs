@@ -1,0 +1,200 @@
+//! Simulation settings: every physical effect has a knob with a default from
+//! the literature. Overridable from a TOML file (`simulate --config`).
+
+use serde::{Deserialize, Serialize};
+use tagtwin_rf::{ChannelPlan, LinkBudget};
+
+/// Order in which the reader visits its channels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HopOrder {
+    /// A fresh random permutation of the channels per cycle (FCC readers).
+    Random,
+    /// Channels in ascending order.
+    Sequential,
+}
+
+/// Timing and anti-collision of EPC Gen2 inventory rounds.
+///
+/// Each round the reader opens up to `frames_per_round` slotted-ALOHA frames
+/// of `2^Q` slots, with `Q = ceil(log2(tags still unread))` clamped to
+/// `[q_min, q_max]` (the Q-algorithm's aim). A slot with one reply is a read
+/// when the reverse link closes; colliding tags try again in the next frame,
+/// and are lost for this round after the last. A round therefore lasts
+/// longer the more tags are in the field. Slot times follow a Miller-4,
+/// 250 kHz link (EPC Gen2 v2.0 timing; Dobkin, *The RF in RFID*, ch. 8).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gen2Config {
+    /// Duration of an empty slot, s.
+    pub empty_slot_s: f64,
+    /// Duration of a slot with colliding replies, s.
+    pub collision_slot_s: f64,
+    /// Duration of a slot with a successful read, s.
+    pub success_slot_s: f64,
+    /// Query and settling overhead per frame, s.
+    pub frame_overhead_s: f64,
+    /// Frames per round.
+    pub frames_per_round: u32,
+    /// Smallest Q.
+    pub q_min: u32,
+    /// Largest Q.
+    pub q_max: u32,
+    /// Probability that a single reply with a closed link still fails to
+    /// decode (CRC error, interference).
+    pub decode_failure_prob: f64,
+}
+
+impl Default for Gen2Config {
+    fn default() -> Self {
+        Gen2Config {
+            empty_slot_s: 0.25e-3,
+            collision_slot_s: 0.6e-3,
+            success_slot_s: 1.6e-3,
+            frame_overhead_s: 1.0e-3,
+            frames_per_round: 3,
+            q_min: 0,
+            q_max: 15,
+            decode_failure_prob: 0.02,
+        }
+    }
+}
+
+/// How the *estimated* trajectory (what SLAM or a marker tracker reports)
+/// departs from the truth: white noise plus a slowly drifting bias (a random
+/// walk), in position and in rotation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectoryNoise {
+    /// White position noise per pose, m (one sigma per axis).
+    pub white_position_m: f64,
+    /// White rotation noise per pose, degrees (one sigma per axis).
+    pub white_rotation_deg: f64,
+    /// Random-walk position bias, m per sqrt(s).
+    pub drift_position_m_per_sqrt_s: f64,
+    /// Random-walk rotation bias, degrees per sqrt(s).
+    pub drift_rotation_deg_per_sqrt_s: f64,
+}
+
+impl Default for TrajectoryNoise {
+    fn default() -> Self {
+        TrajectoryNoise {
+            white_position_m: 0.01,
+            white_rotation_deg: 0.3,
+            drift_position_m_per_sqrt_s: 0.004,
+            drift_rotation_deg_per_sqrt_s: 0.05,
+        }
+    }
+}
+
+/// Every knob of the simulator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// The link budget (power, patterns, polarization, sensitivities).
+    pub link: LinkBudget,
+    /// Carriers hopped over.
+    pub channel_plan: ChannelPlan,
+    /// Time on one channel before hopping, s (FCC allows up to 0.4 s).
+    pub dwell_s: f64,
+    /// Channel visiting order.
+    pub hop_order: HopOrder,
+    /// Model multipath from the scene's reflectors (off: direct path only).
+    pub multipath: bool,
+    /// Slow fading not captured by the geometry (people, clutter), dB, one
+    /// sigma, drawn per tag per round and truncated at 3 sigma (so a tag
+    /// beyond the link-budget range plus 3 sigma is never read).
+    pub fading_sigma_db: f64,
+    /// RSSI measurement noise, dB, one sigma.
+    pub rssi_noise_db: f64,
+    /// RSSI reporting step, dB (0 = unquantized).
+    pub rssi_step_db: f64,
+    /// Phase measurement noise, rad, one sigma.
+    pub phase_noise_rad: f64,
+    /// Phase quantization bits (Impinj: 12).
+    pub phase_bits: u32,
+    /// Period the reader wraps phase to: 2 pi, or pi for readers with pi
+    /// ambiguity.
+    pub phase_period_rad: f64,
+    /// +1: reported phase grows with distance; -1: it shrinks.
+    pub phase_sign: i8,
+    /// Gen2 inventory rounds.
+    pub gen2: Gen2Config,
+    /// Estimated-trajectory noise.
+    pub trajectory_noise: TrajectoryNoise,
+    /// Pose rate of the written trajectories, Hz.
+    pub pose_rate_hz: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            link: LinkBudget::default(),
+            channel_plan: ChannelPlan::Fcc,
+            dwell_s: 0.2,
+            hop_order: HopOrder::Random,
+            multipath: true,
+            fading_sigma_db: 2.0,
+            rssi_noise_db: 1.0,
+            rssi_step_db: 0.5,
+            phase_noise_rad: 0.1,
+            phase_bits: 12,
+            phase_period_rad: std::f64::consts::TAU,
+            phase_sign: 1,
+            gen2: Gen2Config::default(),
+            trajectory_noise: TrajectoryNoise::default(),
+            pose_rate_hz: 30.0,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Check the values for ones that make no physical sense.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} must be a positive number, got {v}")) }
+        };
+        let nonneg = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(format!("{name} must be zero or positive, got {v}")) }
+        };
+        pos("dwell_s", self.dwell_s)?;
+        pos("pose_rate_hz", self.pose_rate_hz)?;
+        pos("phase_period_rad", self.phase_period_rad)?;
+        pos("link.reader_antenna.beamwidth_deg", self.link.reader_antenna.beamwidth_deg)?;
+        nonneg("fading_sigma_db", self.fading_sigma_db)?;
+        nonneg("rssi_noise_db", self.rssi_noise_db)?;
+        nonneg("rssi_step_db", self.rssi_step_db)?;
+        nonneg("phase_noise_rad", self.phase_noise_rad)?;
+        pos("gen2.success_slot_s", self.gen2.success_slot_s)?;
+        nonneg("gen2.empty_slot_s", self.gen2.empty_slot_s)?;
+        nonneg("gen2.collision_slot_s", self.gen2.collision_slot_s)?;
+        nonneg("gen2.frame_overhead_s", self.gen2.frame_overhead_s)?;
+        if self.gen2.frames_per_round == 0 {
+            return Err("gen2.frames_per_round must be at least 1".into());
+        }
+        if self.gen2.q_min > self.gen2.q_max || self.gen2.q_max > 15 {
+            return Err("gen2 needs q_min <= q_max <= 15".into());
+        }
+        if !(0.0..=1.0).contains(&self.gen2.decode_failure_prob) {
+            return Err("gen2.decode_failure_prob must be within 0..1".into());
+        }
+        if self.phase_sign != 1 && self.phase_sign != -1 {
+            return Err(format!("phase_sign must be 1 or -1, got {}", self.phase_sign));
+        }
+        if self.phase_bits == 0 || self.phase_bits > 24 {
+            return Err("phase_bits must be within 1..24".into());
+        }
+        if self.channel_plan.frequencies_hz().is_empty() {
+            return Err("channel_plan has no channels".into());
+        }
+        if self.channel_plan.frequencies_hz().iter().any(|f| !(f.is_finite() && *f > 1e6)) {
+            return Err("channel_plan frequencies must be in Hz (e.g. 915e6)".into());
+        }
+        let n = &self.trajectory_noise;
+        nonneg("trajectory_noise.white_position_m", n.white_position_m)?;
+        nonneg("trajectory_noise.white_rotation_deg", n.white_rotation_deg)?;
+        nonneg("trajectory_noise.drift_position_m_per_sqrt_s", n.drift_position_m_per_sqrt_s)?;
+        nonneg("trajectory_noise.drift_rotation_deg_per_sqrt_s", n.drift_rotation_deg_per_sqrt_s)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,160 @@
+//! What is simulated: fixtures, reflectors, tags, markers, the device's
+//! antenna mount and its motion. Serialised as `scene.json` beside the data.
+
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+use tagtwin_core::{Camera, Pose, Trajectory};
+use tagtwin_rf::Reflector;
+
+use crate::config::SimConfig;
+
+/// A box-shaped fixture (rack, shelf unit, gondola), for the scene
+/// description and the digital twin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Fixture {
+    /// Unique name, also used as the zone of the tags on it.
+    pub name: String,
+    /// What it is: "rack", "shelf", "gondola".
+    pub kind: String,
+    /// Centre of the box in `W`, m.
+    pub center: [f64; 3],
+    /// Size along its own x, y, z, m.
+    pub size: [f64; 3],
+    /// Rotation about world z, rad.
+    pub yaw_rad: f64,
+}
+
+/// A simulated tag.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimTag {
+    /// EPC, lower-case hex.
+    pub epc: String,
+    /// Position in `W`, m.
+    pub position: [f64; 3],
+    /// Unit dipole axis in `W`.
+    pub axis: [f64; 3],
+    /// Fixture (zone) it sits on.
+    pub fixture: String,
+}
+
+/// A fiducial marker in the scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneMarker {
+    /// Marker id.
+    pub id: u32,
+    /// Centre in `W`, m.
+    pub position: [f64; 3],
+    /// `T_WM` rotation, `qx qy qz qw`.
+    pub rotation: [f64; 4],
+    /// Printed side length, m.
+    pub size_m: f64,
+}
+
+/// The static world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// Fixtures.
+    pub fixtures: Vec<Fixture>,
+    /// Reflecting (and possibly blocking) surfaces.
+    pub reflectors: Vec<Reflector>,
+    /// Tags.
+    pub tags: Vec<SimTag>,
+    /// Fiducial markers.
+    pub markers: Vec<SceneMarker>,
+    /// Floor extent `[xmin, ymin, xmax, ymax]`, m.
+    pub floor: [f64; 4],
+}
+
+/// Which tags are in the field during a segment of the timeline.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TagSet {
+    /// Every tag of the scene.
+    All,
+    /// Only this one (calibration: one tag per grid cell at a time).
+    One(usize),
+}
+
+/// When a segment ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SegmentEnd {
+    /// After this much time, s.
+    Duration(f64),
+    /// After this many inventory rounds.
+    Rounds(u32),
+}
+
+/// A stretch of the timeline with a fixed set of tags.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Segment {
+    /// Tags present.
+    pub tags: TagSet,
+    /// When it ends.
+    pub end: SegmentEnd,
+}
+
+/// How the device moves.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Motion {
+    /// Dense true poses `T_WD` (held at the ends outside their span).
+    Path(Trajectory),
+    /// A device that does not move.
+    Static(Pose),
+}
+
+impl Motion {
+    /// The true device pose at `t`.
+    pub fn pose(&self, t: f64) -> Pose {
+        match self {
+            Motion::Static(p) => *p,
+            Motion::Path(tr) => {
+                let (t0, t1) = tr.span_s().unwrap_or((0.0, 0.0));
+                let tc = t.clamp(t0, t1);
+                tr.interpolate(tc).unwrap_or_else(|| tr.poses()[0])
+            }
+        }
+    }
+}
+
+/// A complete scenario: world, device, motion, timeline and settings.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Preset name.
+    pub name: String,
+    /// One paragraph: what it is and which paper it reproduces.
+    pub description: String,
+    /// The world.
+    pub scene: Scene,
+    /// `T_DA` of the reader antenna (port 1).
+    pub device_from_antenna: Pose,
+    /// The tracking camera, when the scenario has one.
+    pub camera: Option<Camera>,
+    /// Device motion.
+    pub motion: Motion,
+    /// Timeline.
+    pub segments: Vec<Segment>,
+    /// Physics and reader settings.
+    pub config: SimConfig,
+}
+
+/// The pose of a device at `position` looking at `target`, with the device
+/// frame x forward, y left, z up (REP 103), and no roll.
+pub fn look_at(position: Point3<f64>, target: Point3<f64>) -> Pose {
+    let fwd = (target - position).try_normalize(1e-9).unwrap_or_else(Vector3::x);
+    let up = Vector3::z();
+    let left = up.cross(&fwd).try_normalize(1e-9).unwrap_or_else(Vector3::y);
+    let z = fwd.cross(&left);
+    let rot = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[fwd, left, z]));
+    Isometry3::from_parts(
+        Translation3::from(position.coords),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
+}
+
+/// `T_DA` for an antenna whose boresight (+z of A) is the device's +x (and
+/// whose x is the device's -z): the rotation `Ry(+90 deg)`, at `offset_m`.
+pub fn forward_antenna(offset_m: [f64; 3]) -> Pose {
+    Isometry3::from_parts(
+        Translation3::new(offset_m[0], offset_m[1], offset_m[2]),
+        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2),
+    )
+}
