@@ -1,0 +1,112 @@
+//! The RSSI-ranging weighted-centroid baseline.
+//!
+//! Each read gives a range by inverting the free-space backscatter link
+//! budget (`tagtwin_rf::link`) at boresight gain, `d = lambda / (4 pi) ·
+//! 10^(-(P_rx - P_tx + 2 L_c + 2 L_pol + L_bs - 2 G_r - 2 G_t) / 40)`, and votes for the
+//! point at that range along the antenna's boresight. Votes are weighted
+//! by received power in milliwatts, so close, strong reads dominate. The
+//! sigma is the weighted spread of the votes divided by the square root of
+//! the effective number of votes (Kish), floored at 5 cm.
+//!
+//! It is a baseline, not a method to trust: it ignores off-boresight reads
+//! (it puts them on the boresight) and multipath.
+
+use nalgebra::{Point3, Vector3};
+use tagtwin_core::{Device, TagEstimate, wavelength_m};
+use tagtwin_rf::LinkBudget;
+
+use crate::{Localizer, TagObservations};
+
+/// Settings of the centroid baseline.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RssiCentroid {
+    /// Link budget terms not in device.toml (cable, polarization and
+    /// backscatter losses, tag gain); power and reader gain come from the
+    /// device file and the reads.
+    pub link: LinkBudget,
+    /// Ranges are clamped to this interval, metres.
+    pub range_clamp_m: (f64, f64),
+    /// Range used for reads without RSSI, metres.
+    pub default_range_m: f64,
+}
+
+impl Default for RssiCentroid {
+    fn default() -> Self {
+        RssiCentroid { link: LinkBudget::default(), range_clamp_m: (0.1, 10.0), default_range_m: 1.0 }
+    }
+}
+
+impl RssiCentroid {
+    /// Range implied by an RSSI at boresight, metres.
+    pub fn range_m(&self, rssi_dbm: f64, tx_power_dbm: f64, gain_dbi: f64, freq_hz: f64) -> f64 {
+        let lb = &self.link;
+        let path_gain_x2 = rssi_dbm - tx_power_dbm
+            + 2.0 * lb.cable_loss_db
+            + 2.0 * lb.polarization_loss_db
+            + lb.backscatter_loss_db
+            - 2.0 * gain_dbi
+            - 2.0 * lb.tag_antenna.gain_dbi;
+        let d = wavelength_m(freq_hz) / (4.0 * std::f64::consts::PI) * 10f64.powf(-path_gain_x2 / 40.0);
+        d.clamp(self.range_clamp_m.0, self.range_clamp_m.1)
+    }
+}
+
+impl Localizer for RssiCentroid {
+    fn name(&self) -> &str {
+        "centroid"
+    }
+
+    fn localize(&self, obs: &TagObservations<'_>, device: &Device) -> TagEstimate {
+        let mut sw = 0.0;
+        let mut sw2 = 0.0;
+        let mut sum = Vector3::zeros();
+        let mut sum2 = Vector3::zeros();
+        for (r, wa) in &obs.reads {
+            let gain = device.antenna(r.antenna).map_or(6.0, |a| a.gain_dbi);
+            let tx = r.tx_power_dbm.unwrap_or(device.reader.tx_power_dbm);
+            let f = r.frequency_hz.unwrap_or(device.reader.frequency_hz);
+            let (d, w) = match r.rssi_dbm {
+                Some(rssi) => (self.range_m(rssi, tx, gain, f), 10f64.powf(rssi / 10.0)),
+                None => (self.default_range_m, 1.0),
+            };
+            let p = wa * Point3::new(0.0, 0.0, d);
+            sw += w;
+            sw2 += w * w;
+            sum += p.coords * w;
+            sum2 += p.coords.component_mul(&p.coords) * w;
+        }
+        if !(sw > 0.0 && sw.is_finite()) {
+            return TagEstimate::unlocalized(obs.epc.clone(), obs.reads.len(), self.name(), "no usable reads");
+        }
+        let mean = sum / sw;
+        let var = (sum2 / sw - mean.component_mul(&mean)).map(|v| v.max(0.0));
+        let n_eff = sw * sw / sw2;
+        let sigma = var.map(|v| (v / n_eff).sqrt().max(0.05));
+        TagEstimate {
+            epc: obs.epc.clone(),
+            position: Some(mean),
+            sigma: Some(sigma),
+            n_reads: obs.reads.len(),
+            method: self.name().to_string(),
+            note: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_inverts_the_free_space_link_budget() {
+        let m = RssiCentroid::default();
+        let mut lb = m.link;
+        lb.tx_power_dbm = 27.0;
+        lb.reader_antenna.gain_dbi = 6.0;
+        let lambda = wavelength_m(915e6);
+        for d in [0.5, 1.0, 3.0] {
+            let rssi = lb.received_power_dbm_free_space(d, lambda, 0.0, 0.0);
+            assert!((m.range_m(rssi, 27.0, 6.0, 915e6) - d).abs() < 1e-9);
+        }
+    }
+}
