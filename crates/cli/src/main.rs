@@ -1,1 +1,83 @@
-fn main() {}
+//! `tagtwin`: find where every RFID-tagged item is, and check how well.
+//!
+//! Flags and glue only: every subcommand reads its inputs with `tagtwin-io`,
+//! calls the library crates, and writes its outputs atomically.
+
+mod commands;
+mod progress;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// tagtwin: locate RFID-tagged items from a handheld or robot-mounted reader
+/// and build a digital twin of the space.
+///
+/// Typical flow: `simulate` (or `import` real reader logs) -> `inspect` ->
+/// `localize` -> `eval`. `demo` runs all of it on a built-in scene.
+#[derive(Parser, Debug)]
+#[command(name = "tagtwin", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Simulate a scan with ground truth and write a complete dataset.
+    ///
+    /// Writes reads.csv, trajectory.tum (the estimated trajectory a tracker
+    /// would give), trajectory_true.tum, truth.csv, device.toml,
+    /// markers.csv, scene.json (and camera.toml where the scenario has a
+    /// camera) into --out. `tagtwin simulate --list` lists the scenarios.
+    ///
+    /// Example: tagtwin simulate retail-rack --out data/rack --seed 7
+    Simulate(commands::simulate::Args),
+    /// Convert a real reader export into tagtwin's canonical files.
+    ///
+    /// Example: tagtwin import adarf ../shared/data/adarf/181219-05-50-8 --out data/adarf-d1
+    Import(commands::import::Args),
+    /// Show what is in a reader log (and trajectory): reads, tags, rates,
+    /// channels, phase period, RSSI, gaps, reads outside the trajectory.
+    ///
+    /// Example: tagtwin inspect --reads data/rack/reads.csv --trajectory data/rack/trajectory.tum --device data/rack/device.toml
+    Inspect(commands::inspect::Args),
+    /// Localize every tag in a log and write tags.csv.
+    ///
+    /// Example: tagtwin localize --reads data/rack/reads.csv --trajectory data/rack/trajectory.tum --device data/rack/device.toml --out data/rack/tags.csv
+    Localize(commands::localize::Args),
+    /// Compare localized tags against ground truth: per-tag errors and a
+    /// summary (mean, median, p90, max; 3D and horizontal 2D).
+    ///
+    /// Example: tagtwin eval --truth data/rack/truth.csv --tags data/rack/tags.csv --plot data/rack/err.png
+    Eval(commands::eval::Args),
+    /// Run the whole pipeline on the built-in retail-rack scene: simulate,
+    /// localize with every method, evaluate, and print accuracy and time
+    /// per tag per method. No input files needed.
+    ///
+    /// Example: tagtwin demo --out tagtwin-demo
+    Demo(commands::demo::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => commands::simulate::run(a),
+        Command::Import(a) => commands::import::run(a),
+        Command::Inspect(a) => commands::inspect::run(a),
+        Command::Localize(a) => commands::localize::run(a),
+        Command::Eval(a) => commands::eval::run(a),
+        Command::Demo(a) => commands::demo::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// A path argument type, for clap.
+pub type PathArg = PathBuf;

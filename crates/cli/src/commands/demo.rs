@@ -1,0 +1,80 @@
+//! `tagtwin demo`: the whole pipeline on the built-in retail-rack scene.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Result;
+use tagtwin_core::{AlignOptions, align_reads};
+
+use super::Loaded;
+use super::localize::{Method, localize};
+
+/// Flags of `demo`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Output folder.
+    #[arg(long, default_value = "tagtwin-demo")]
+    pub out: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Run `demo`.
+pub fn run(a: Args) -> Result<()> {
+    super::prepare_out_dir(&a.out)?;
+    let data = a.out.join("data");
+    super::prepare_out_dir(&data)?;
+    let t0 = Instant::now();
+    let sc = super::simulate::scenario("retail-rack", a.seed)?;
+    let ds = super::simulate::run_scenario(&sc, a.seed)?;
+    super::simulate::write_dataset(&ds, &sc, a.seed, &data)?;
+    println!(
+        "simulated retail-rack (seed {}): {} tags, {} reads, {:.0} s walk ({:.2} s) -> {}",
+        a.seed,
+        ds.stats.tags,
+        ds.stats.reads,
+        ds.stats.duration_s,
+        t0.elapsed().as_secs_f64(),
+        data.display()
+    );
+    // Localize on the *estimated* trajectory, as a user would.
+    let alignment = align_reads(&ds.reads, Some(&ds.trajectory_est), &ds.device, &AlignOptions::default());
+    let loaded = Loaded { log: ds.reads, device: ds.device, alignment };
+    let mut rows_all = Vec::new();
+    let mut timing = Vec::new();
+    for &m in Method::ALL {
+        let (rows, secs) = localize(&loaded, m);
+        let name = m.localizer().name().to_string();
+        tagtwin_io::write_tags_file(a.out.join(format!("tags_{name}.csv")), &rows)?;
+        timing.push((name, secs / rows.len().max(1) as f64));
+        rows_all.extend(rows);
+    }
+    tagtwin_io::write_tags_file(a.out.join("tags.csv"), &rows_all)?;
+    let ev = tagtwin_report::evaluate(&ds.truth, &rows_all);
+    tagtwin_io::write_json_file(a.out.join("eval.json"), &ev)?;
+    let plots = tagtwin_report::plot_error_cdf(&ev, &a.out.join("error_cdf.png"))?;
+
+    println!();
+    println!("{:<10} {:>5} {:>9} {:>9} {:>9} {:>9} {:>9} {:>12}", "method", "tags", "mean3D", "median3D", "p90_3D", "max3D", "mean2D", "ms/tag");
+    for (name, per_tag) in &timing {
+        if let Some(s) = ev.method(name) {
+            let (e3, e2) = (s.error_3d.as_ref(), s.error_2d.as_ref());
+            println!(
+                "{:<10} {:>5} {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>12.4}",
+                name,
+                s.n_compared,
+                e3.map_or(f64::NAN, |e| e.mean_m),
+                e3.map_or(f64::NAN, |e| e.median_m),
+                e3.map_or(f64::NAN, |e| e.p90_m),
+                e3.map_or(f64::NAN, |e| e.max_m),
+                e2.map_or(f64::NAN, |e| e.mean_m),
+                per_tag * 1e3
+            );
+        }
+    }
+    println!();
+    println!("outputs in {}: tags.csv, eval.json, {}", a.out.display(), plots.iter().filter_map(|p| p.file_name()).map(|f| f.to_string_lossy().into_owned()).collect::<Vec<_>>().join(", "));
+    println!("total {:.2} s", t0.elapsed().as_secs_f64());
+    Ok(())
+}

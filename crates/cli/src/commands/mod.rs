@@ -1,0 +1,97 @@
+//! One module per subcommand, plus the loading helpers they share.
+
+pub mod demo;
+pub mod eval;
+pub mod import;
+pub mod inspect;
+pub mod localize;
+pub mod simulate;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use tagtwin_core::{AlignOptions, Alignment, Device, ReadLog, align_reads};
+
+/// Reads, optional trajectory and device, loaded and aligned.
+pub struct Loaded {
+    /// The log.
+    pub log: ReadLog,
+    /// The device.
+    pub device: Device,
+    /// Reads placed in the world.
+    pub alignment: Alignment,
+}
+
+/// Load reads (+ trajectory, device) and align them; a log that needs a
+/// trajectory but has none, or whose times miss the trajectory entirely,
+/// is an error with a fix.
+pub fn load_and_align(
+    reads: &Path,
+    trajectory: Option<&Path>,
+    device: Option<&Path>,
+    max_gap_s: f64,
+) -> Result<Loaded> {
+    let log = tagtwin_io::read_reads_file(reads)?;
+    let trajectory = trajectory.map(tagtwin_io::read_tum_file).transpose()?;
+    let device = match device {
+        Some(p) => tagtwin_io::read_device_file(p)?,
+        None => Device { antennas: vec![tagtwin_core::Antenna::default()], ..Device::default() },
+    };
+    let alignment = align_reads(&log, trajectory.as_ref(), &device, &AlignOptions { max_gap_s });
+    if alignment.reads.is_empty() && !log.reads.is_empty() {
+        let d = alignment.dropped;
+        if d.no_pose_source == log.reads.len() {
+            bail!(
+                "{}: the reads carry no antenna_x/y/z and no --trajectory was given, so no read can be placed. Fix: pass --trajectory with the device's TUM trajectory",
+                reads.display()
+            );
+        }
+        if d.unknown_antenna == log.reads.len() {
+            bail!(
+                "{}: no read's antenna port is in the device file. Fix: add an [[antenna]] with the port numbers the log uses",
+                reads.display()
+            );
+        }
+        let (r0, r1) = log.time_span().unwrap_or((0.0, 0.0));
+        let span = trajectory.as_ref().and_then(|t| t.span_s()).unwrap_or((0.0, 0.0));
+        bail!(
+            "{}: none of the {} reads falls inside the trajectory (reads {:.3}..{:.3} s + time_offset_s {} s, trajectory {:.3}..{:.3} s; {} in gaps > {} s). Fix: check that both use the same clock, or set [reader] time_offset_s in the device file",
+            reads.display(),
+            log.reads.len(),
+            r0,
+            r1,
+            device.reader.time_offset_s,
+            span.0,
+            span.1,
+            d.in_gap,
+            max_gap_s
+        );
+    }
+    Ok(Loaded { log, device, alignment })
+}
+
+/// Check that `--out` can be a directory we write into (created if needed).
+pub fn prepare_out_dir(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("{}: exists and is not a directory. Fix: give a folder path for --out", dir.display());
+    }
+    tagtwin_io::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(())
+}
+
+/// Check that an output file's folder exists (or can be created) and that
+/// the path is not a directory.
+pub fn prepare_out_file(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        bail!("{}: is a directory. Fix: give a file path for the output", path.display());
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        prepare_out_dir(parent)?;
+    }
+    Ok(())
+}
+
+/// `dir/name`.
+pub fn join(dir: &Path, name: &str) -> PathBuf {
+    dir.join(name)
+}

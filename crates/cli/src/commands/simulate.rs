@@ -1,0 +1,131 @@
+//! `tagtwin simulate`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use tagtwin_sim::{Dataset, PRESETS, Scenario, SimConfig};
+
+use crate::progress;
+
+/// Flags of `simulate`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Scenario preset (see --list): retail-rack, rack-calibration,
+    /// shelf-markers, store.
+    #[arg(required_unless_present = "list")]
+    pub scenario: Option<String>,
+    /// Output folder (created if missing).
+    #[arg(long, required_unless_present = "list")]
+    pub out: Option<PathBuf>,
+    /// Random seed: the same seed gives the same files, byte for byte.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// TOML file overriding simulation settings (any field of the
+    /// scenario's config, e.g. `multipath = false` or `[link]
+    /// tx_power_dbm = 20`). Unknown keys are errors.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// List the scenarios and what paper each reproduces.
+    #[arg(long)]
+    pub list: bool,
+}
+
+/// Run `simulate`.
+pub fn run(a: Args) -> Result<()> {
+    if a.list {
+        for p in PRESETS {
+            println!("{:<18} {}", p.name, p.summary);
+        }
+        return Ok(());
+    }
+    let (Some(name), Some(out)) = (a.scenario.as_deref(), a.out.as_deref()) else {
+        bail!("give a scenario and --out (see tagtwin simulate --list)");
+    };
+    let mut sc = scenario(name, a.seed)?;
+    if let Some(cfg) = &a.config {
+        sc.config = override_config(&sc.config, cfg)?;
+    }
+    super::prepare_out_dir(out)?;
+    let t0 = Instant::now();
+    let ds = run_scenario(&sc, a.seed)?;
+    let secs = t0.elapsed().as_secs_f64();
+    write_dataset(&ds, &sc, a.seed, out)?;
+    let s = ds.stats;
+    println!(
+        "simulated {name} (seed {}): {} tags, {} reads in {} rounds over {:.1} s of scan, in {:.2} s",
+        a.seed, s.tags, s.reads, s.rounds, s.duration_s, secs
+    );
+    println!(
+        "  powered tag-rounds {}, lost to collisions {}, reverse-link misses {}, decode errors {}",
+        s.powered, s.lost_to_collisions, s.reverse_link_failures, s.decode_failures
+    );
+    println!("  wrote {}", out.display());
+    Ok(())
+}
+
+/// A preset by name, or an error listing the names.
+pub fn scenario(name: &str, seed: u64) -> Result<Scenario> {
+    tagtwin_sim::preset(name, seed).with_context(|| {
+        let names: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
+        format!("unknown scenario '{name}'. Fix: use one of {}", names.join(", "))
+    })
+}
+
+/// Simulate with a progress bar.
+pub fn run_scenario(sc: &Scenario, seed: u64) -> Result<Dataset> {
+    let pb = progress::bar(1000, "simulating");
+    let ds = tagtwin_sim::simulate(sc, seed, &mut |f| pb.set_position((f * 1000.0) as u64))?;
+    pb.finish_and_clear();
+    Ok(ds)
+}
+
+/// Merge a TOML file over a config; unknown keys and wrong types are errors
+/// naming the file.
+pub fn override_config(base: &SimConfig, path: &Path) -> Result<SimConfig> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read the config file", path.display()))?;
+    let over: toml::Table =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let mut merged = toml::Table::try_from(base).context("serialising the default config")?;
+    merge(&mut merged, over);
+    let cfg: SimConfig = merged
+        .try_into()
+        .map_err(|e| anyhow::anyhow!("{}: {e}Fix: see the field names in `SimConfig` (docs/SIMULATOR.md)", path.display()))?;
+    cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(cfg)
+}
+
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Write every file of a dataset into `out`.
+pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
+    let j = |n: &str| super::join(out, n);
+    tagtwin_io::write_reads_file(j("reads.csv"), &ds.reads)?;
+    tagtwin_io::write_tum_file(j("trajectory.tum"), &ds.trajectory_est)?;
+    tagtwin_io::write_tum_file(j("trajectory_true.tum"), &ds.trajectory_true)?;
+    tagtwin_io::write_truth_file(j("truth.csv"), &ds.truth)?;
+    tagtwin_io::write_device_file(j("device.toml"), &ds.device)?;
+    tagtwin_io::write_markers_file(j("markers.csv"), &ds.markers)?;
+    if let Some(cam) = &ds.camera {
+        tagtwin_io::write_camera_file(j("camera.toml"), cam)?;
+    }
+    let scene = serde_json::json!({
+        "scenario": sc.name,
+        "description": sc.description,
+        "seed": seed,
+        "config": sc.config,
+        "stats": ds.stats,
+        "scene": ds.scene,
+    });
+    tagtwin_io::write_json_file(j("scene.json"), &scene)?;
+    Ok(())
+}
