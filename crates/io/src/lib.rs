@@ -1,1 +1,90 @@
-//! placeholder
+//! # tagtwin-io
+//!
+//! Every tagtwin file format, read and written (docs/FORMATS.md is the
+//! contract), plus importers for real reader exports. This is the only
+//! tagtwin library crate that touches files.
+//!
+//! | format | read | write |
+//! |---|---|---|
+//! | reads.csv | [`read_reads`], [`read_reads_file`] | [`write_reads`], [`write_reads_file`] |
+//! | TUM trajectory | [`read_tum`], [`read_tum_file`] | [`write_tum`], [`write_tum_file`] |
+//! | device.toml | [`read_device`], [`read_device_file`] | [`write_device`], [`write_device_file`] |
+//! | truth.csv | [`read_truth`], [`read_truth_file`] | [`write_truth`], [`write_truth_file`] |
+//! | tags.csv | [`read_tags`], [`read_tags_file`] | [`write_tags`], [`write_tags_file`] |
+//! | bearings.csv | [`read_bearings`], [`read_bearings_file`] | [`write_bearings`], [`write_bearings_file`] |
+//! | markers.csv | [`read_markers`], [`read_markers_file`] | [`write_markers`], [`write_markers_file`] |
+//! | camera.toml | [`read_camera`], [`read_camera_file`] | [`write_camera`], [`write_camera_file`] |
+//! | frames folder | [`read_frames_dir`], [`read_frames`] | [`write_frames`], [`write_frames_dir`] |
+//! | PLY | [`read_ply`], [`read_ply_file`] | [`write_ply`], [`write_ply_file`] |
+//! | JSON | | [`write_json`], [`write_json_file`] |
+//!
+//! Importers: [`adapters::impinj`] (sllurp CSV logs of Impinj readers) and
+//! [`adapters::adarf`] (the AdaRF rail dataset).
+//!
+//! Conventions shared by every reader and writer:
+//! - Parsers take `impl Read` plus a display name for messages; `*_file`
+//!   variants open a path and report a missing file, a directory or an
+//!   empty file as such.
+//! - Every [`IoError`] names the file and, where it has one, the 1-based line
+//!   and character column and the column name, says what is wrong, and how
+//!   to fix it.
+//! - `*_file` writers are atomic ([`write_atomic`]): a temporary file in the
+//!   same folder is synced and renamed over the target, and removed on error.
+//! - Numbers are written with Rust's shortest round-trip form, so a file
+//!   written and read back gives the same values.
+//!
+//! ```
+//! use tagtwin_io::{read_reads, write_reads, IoError};
+//!
+//! let csv = "epc,time_s,rssi_dbm\n3034abcd,0.5,-61.5\n3034ABCD,0.25,\n";
+//! let log = read_reads(csv.as_bytes(), "reads.csv").unwrap();
+//! assert_eq!(log.epcs.len(), 1);
+//! assert_eq!(log.reads[1].rssi_dbm, None);
+//!
+//! let mut out = Vec::new();
+//! write_reads(&mut out, &log).unwrap();
+//! assert_eq!(read_reads(out.as_slice(), "out.csv").unwrap(), log);
+//!
+//! let err = read_reads("time_s,epc,rssi_dbm\n1.0,aa,abc\n".as_bytes(), "reads.csv").unwrap_err();
+//! assert!(matches!(err, IoError::Bad { line: 2, col: 8, .. }));
+//! assert_eq!(
+//!     err.to_string(),
+//!     "reads.csv:2:8 (column 'rssi_dbm'): 'abc' is not a number. Fix: write a decimal number such as -61.5, or leave the cell empty"
+//! );
+//! ```
+
+pub mod adapters;
+pub mod atomic;
+pub mod bearings;
+pub mod camera;
+mod csvx;
+pub mod device;
+pub mod error;
+pub mod frames;
+mod geom;
+mod input;
+pub mod json;
+pub mod markers;
+pub mod ply;
+pub mod reads;
+pub mod tags;
+mod tomlx;
+pub mod truth;
+pub mod tum;
+
+pub use atomic::{create_dir_all, write_atomic};
+pub use bearings::{
+    Bearing, read_bearings, read_bearings_file, write_bearings, write_bearings_file,
+};
+pub use camera::{read_camera, read_camera_file, write_camera, write_camera_file};
+pub use device::{read_device, read_device_file, write_device, write_device_file};
+pub use error::IoError;
+pub use frames::{read_frames, read_frames_dir, write_frames, write_frames_dir, write_frames_file};
+pub use geom::QUAT_NORM_TOLERANCE;
+pub use json::{write_json, write_json_file};
+pub use markers::{read_markers, read_markers_file, write_markers, write_markers_file};
+pub use ply::{PlyEncoding, read_ply, read_ply_file, write_ply, write_ply_file};
+pub use reads::{read_reads, read_reads_file, write_reads, write_reads_file};
+pub use tags::{read_tags, read_tags_file, write_tags, write_tags_file};
+pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file};
+pub use tum::{read_tum, read_tum_file, write_tum, write_tum_file};

@@ -58,7 +58,6 @@ impl Localizer for RssiCentroid {
 
     fn localize(&self, obs: &TagObservations<'_>, device: &Device) -> TagEstimate {
         let mut sw = 0.0;
-        let mut sw2 = 0.0;
         let mut sum = Vector3::zeros();
         let mut sum2 = Vector3::zeros();
         for (r, wa) in &obs.reads {
@@ -71,7 +70,6 @@ impl Localizer for RssiCentroid {
             };
             let p = wa * Point3::new(0.0, 0.0, d);
             sw += w;
-            sw2 += w * w;
             sum += p.coords * w;
             sum2 += p.coords.component_mul(&p.coords) * w;
         }
@@ -80,8 +78,7 @@ impl Localizer for RssiCentroid {
         }
         let mean = sum / sw;
         let var = (sum2 / sw - mean.component_mul(&mean)).map(|v| v.max(0.0));
-        let n_eff = sw * sw / sw2;
-        let sigma = var.map(|v| (v / n_eff).sqrt().max(0.05));
+        let sigma = var.map(|v| v.sqrt().max(0.05));
         TagEstimate {
             epc: obs.epc.clone(),
             position: Some(mean),

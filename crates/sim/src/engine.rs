@@ -350,7 +350,8 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
                                 + cfg.phase_noise_rad * z2;
                             let period = cfg.phase_period_rad;
                             let ph = phase::quantize(phase::wrap(raw, period), period, cfg.phase_bits);
-                            let mut r = Read::new(tr, TagId(ti));
+                            // Readers time-stamp in microseconds.
+                            let mut r = Read::new((tr * 1e6).round() / 1e6, TagId(ti));
                             r.rssi_dbm = Some(rssi);
                             r.phase_rad = Some(ph);
                             r.frequency_hz = Some(freqs[ch]);

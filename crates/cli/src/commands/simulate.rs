@@ -90,7 +90,7 @@ pub fn override_config(base: &SimConfig, path: &Path) -> Result<SimConfig> {
     merge(&mut merged, over);
     let cfg: SimConfig = merged
         .try_into()
-        .map_err(|e| anyhow::anyhow!("{}: {e}Fix: see the field names in `SimConfig` (docs/SIMULATOR.md)", path.display()))?;
+        .map_err(|e| anyhow::anyhow!("{}: {e}Fix: use the field names of the simulator settings (README, section \"Simulator settings\")", path.display()))?;
     cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(cfg)
 }

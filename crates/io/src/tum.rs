@@ -1,0 +1,147 @@
+//! TUM trajectories: `timestamp tx ty tz qx qy qz qw` per line, whitespace
+//! separated, `#` starting a comment; each line is `T_WD` at that time.
+//!
+//! Quaternions whose norm is within 1e-2 of 1 are normalised, others are an
+//! error; timestamps must strictly increase.
+
+use std::io::{Read as IoRead, Write};
+use std::path::Path;
+
+use tagtwin_core::{Pose, Trajectory};
+
+use crate::atomic::write_atomic;
+use crate::error::IoError;
+use crate::geom::{QUAT_HINT, pose, txyz, xyzw};
+use crate::input::{char_col, read_all, read_input, text};
+
+const FIELDS: [&str; 8] = ["timestamp", "tx", "ty", "tz", "qx", "qy", "qz", "qw"];
+
+/// Read a TUM trajectory from `r`; `name` is used in error messages.
+pub fn read_tum(r: impl IoRead, name: &str) -> Result<Trajectory, IoError> {
+    parse_tum(&read_all(r, name)?, name)
+}
+
+/// Read a TUM trajectory file.
+pub fn read_tum_file(path: impl AsRef<Path>) -> Result<Trajectory, IoError> {
+    let path = path.as_ref();
+    parse_tum(&read_input(path)?, &path.display().to_string())
+}
+
+/// Parse a TUM trajectory from bytes.
+pub fn parse_tum(bytes: &[u8], name: &str) -> Result<Trajectory, IoError> {
+    let text = text(bytes, name)?;
+    let mut times = Vec::new();
+    let mut poses: Vec<Pose> = Vec::new();
+    let mut prev: Option<(f64, usize)> = None;
+    let mut line_start = 0usize;
+    for (k, raw) in text.split('\n').enumerate() {
+        let line_no = k + 1;
+        let this_start = line_start;
+        line_start += raw.len() + 1;
+        let content = raw.split('#').next().unwrap_or("");
+        let bad = |pos: usize, field: Option<usize>, message: String, hint: &str| IoError::Bad {
+            file: name.into(),
+            line: line_no,
+            col: char_col(text, this_start, this_start + pos),
+            column: field.map(|f| FIELDS[f].to_string()),
+            message,
+            hint: Some(hint.into()),
+        };
+        let mut tokens: Vec<(usize, &str)> = Vec::with_capacity(8);
+        let cb = content.as_bytes();
+        let mut i = 0;
+        while i < cb.len() {
+            if cb[i].is_ascii_whitespace() {
+                i += 1;
+                continue;
+            }
+            let s = i;
+            while i < cb.len() && !cb[i].is_ascii_whitespace() {
+                i += 1;
+            }
+            tokens.push((s, &content[s..i]));
+        }
+        if tokens.is_empty() {
+            continue;
+        }
+        if tokens.len() != 8 {
+            let pos = tokens.get(8).map_or(0, |t| t.0);
+            return Err(bad(
+                pos,
+                None,
+                format!(
+                    "{} fields, but a TUM pose line has 8: timestamp tx ty tz qx qy qz qw",
+                    tokens.len()
+                ),
+                "write one pose per line as 'timestamp tx ty tz qx qy qz qw', separated by spaces; start comments with #",
+            ));
+        }
+        let mut v = [0.0f64; 8];
+        for (f, (pos, tok)) in tokens.iter().enumerate() {
+            v[f] = match tok.parse::<f64>() {
+                Ok(x) if x.is_finite() => x,
+                Ok(_) => {
+                    return Err(bad(
+                        *pos,
+                        Some(f),
+                        format!("'{tok}' is not a finite number"),
+                        "write a decimal number such as 1305031102.175304",
+                    ));
+                }
+                Err(_) => {
+                    return Err(bad(
+                        *pos,
+                        Some(f),
+                        format!("'{tok}' is not a number"),
+                        "write a decimal number such as 1305031102.175304",
+                    ));
+                }
+            };
+        }
+        if let Some((pt, pl)) = prev
+            && v[0] <= pt
+        {
+            return Err(bad(
+                tokens[0].0,
+                Some(0),
+                format!(
+                    "unsorted times: {} on this line is not after {pt} on line {pl}; timestamps must strictly increase",
+                    v[0]
+                ),
+                "sort the poses by timestamp and remove duplicate timestamps",
+            ));
+        }
+        let p = pose([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]])
+            .map_err(|m| bad(tokens[4].0, Some(4), m, QUAT_HINT))?;
+        prev = Some((v[0], line_no));
+        times.push(v[0]);
+        poses.push(p);
+    }
+    if times.is_empty() {
+        return Err(IoError::Empty { file: name.into() });
+    }
+    Trajectory::new(times, poses).map_err(|e| IoError::Bad {
+        file: name.into(),
+        line: 1,
+        col: 1,
+        column: None,
+        message: e.to_string(),
+        hint: Some("sort the poses by timestamp".into()),
+    })
+}
+
+/// Write a trajectory in TUM format with full precision (`{}` on f64).
+pub fn write_tum(mut w: impl Write, traj: &Trajectory) -> std::io::Result<()> {
+    writeln!(w, "# timestamp tx ty tz qx qy qz qw")?;
+    for (t, p) in traj.times_s().iter().zip(traj.poses()) {
+        let [x, y, z] = txyz(p);
+        let [qx, qy, qz, qw] = xyzw(&p.rotation);
+        writeln!(w, "{t} {x} {y} {z} {qx} {qy} {qz} {qw}")?;
+    }
+    w.flush()
+}
+
+/// Write a TUM trajectory file atomically.
+pub fn write_tum_file(path: impl AsRef<Path>, traj: &Trajectory) -> Result<(), IoError> {
+    write_atomic(path.as_ref(), |w| write_tum(w, traj))
+}
