@@ -32,7 +32,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&ev)?);
     } else {
-        print!("{}", ev.table());
+        super::print_block(&ev.table());
     }
     if let Some(p) = &a.plot {
         for f in tagtwin_report::plot_error_cdf(&ev, p)? {

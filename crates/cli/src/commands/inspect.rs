@@ -48,7 +48,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&insp)?);
     } else {
-        print!("{}", insp.table());
+        super::print_block(&insp.table());
     }
     if let Some(p) = &a.plot {
         let files = tagtwin_report::plot_read_rate(&insp, p)?;

@@ -95,3 +95,12 @@ pub fn prepare_out_file(path: &Path) -> Result<()> {
 pub fn join(dir: &Path, name: &str) -> PathBuf {
     dir.join(name)
 }
+
+/// Print a text block, ending it with a newline.
+pub fn print_block(text: &str) {
+    if text.ends_with('\n') {
+        print!("{text}");
+    } else {
+        println!("{text}");
+    }
+}

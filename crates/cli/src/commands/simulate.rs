@@ -16,7 +16,7 @@ pub struct Args {
     #[arg(required_unless_present = "list")]
     pub scenario: Option<String>,
     /// Output folder (created if missing).
-    #[arg(long, required_unless_present = "list")]
+    #[arg(long, required_unless_present_any = ["list", "print_config"])]
     pub out: Option<PathBuf>,
     /// Random seed: the same seed gives the same files, byte for byte.
     #[arg(long, default_value_t = 1)]
@@ -29,6 +29,10 @@ pub struct Args {
     /// List the scenarios and what paper each reproduces.
     #[arg(long)]
     pub list: bool,
+    /// Print the scenario's settings as TOML (a starting point for
+    /// --config) and exit.
+    #[arg(long)]
+    pub print_config: bool,
 }
 
 /// Run `simulate`.
@@ -37,6 +41,12 @@ pub fn run(a: Args) -> Result<()> {
         for p in PRESETS {
             println!("{:<18} {}", p.name, p.summary);
         }
+        return Ok(());
+    }
+    if a.print_config {
+        let name = a.scenario.as_deref().unwrap_or("retail-rack");
+        let sc = scenario(name, a.seed)?;
+        print!("{}", toml::to_string(&sc.config).context("serialising the settings")?);
         return Ok(());
     }
     let (Some(name), Some(out)) = (a.scenario.as_deref(), a.out.as_deref()) else {
@@ -90,7 +100,7 @@ pub fn override_config(base: &SimConfig, path: &Path) -> Result<SimConfig> {
     merge(&mut merged, over);
     let cfg: SimConfig = merged
         .try_into()
-        .map_err(|e| anyhow::anyhow!("{}: {e}Fix: use the field names of the simulator settings (README, section \"Simulator settings\")", path.display()))?;
+        .map_err(|e| anyhow::anyhow!("{}: {e}Fix: use the setting names listed in docs/SIMULATOR.md", path.display()))?;
     cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(cfg)
 }
