@@ -121,9 +121,14 @@ pub fn align_reads(
             (p, t) => ant.device_from_antenna_at(p.unwrap_or(0.0), t.unwrap_or(0.0)),
         };
         if let Some(p) = r.antenna_in_world {
-            let world_from_antenna =
-                Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), device_from_antenna.rotation);
-            out.reads.push(AlignedRead { read: i, world_from_antenna });
+            let world_from_antenna = Isometry3::from_parts(
+                Translation3::new(p[0], p[1], p[2]),
+                device_from_antenna.rotation,
+            );
+            out.reads.push(AlignedRead {
+                read: i,
+                world_from_antenna,
+            });
             continue;
         }
         let (Some(traj), Some((t0, t1))) = (trajectory, span) else {
@@ -157,7 +162,10 @@ pub fn align_reads(
             }
             traj.interpolate_in(seg, t)
         };
-        out.reads.push(AlignedRead { read: i, world_from_antenna: world_from_device * device_from_antenna });
+        out.reads.push(AlignedRead {
+            read: i,
+            world_from_antenna: world_from_device * device_from_antenna,
+        });
     }
     out
 }
@@ -195,8 +203,10 @@ mod tests {
         );
         let traj = Trajectory::new(vec![0.0, 1.0], vec![wd, wd]).unwrap();
         let mut d = device();
-        d.antennas[0].device_from_antenna =
-            Isometry3::from_parts(Translation3::new(0.1, 0.0, 0.05), UnitQuaternion::identity());
+        d.antennas[0].device_from_antenna = Isometry3::from_parts(
+            Translation3::new(0.1, 0.0, 0.05),
+            UnitQuaternion::identity(),
+        );
         let mut log = ReadLog::new();
         let e: Epc = "01".parse().unwrap();
         log.push(&e, Read::new(0.5, TagId(0)));
@@ -228,7 +238,10 @@ mod tests {
         assert_eq!(a.reads.len(), 1);
         assert_eq!(a.reads[0].read, 1);
         let dr = a.dropped;
-        assert_eq!((dr.before_trajectory, dr.in_gap, dr.after_trajectory), (1, 1, 1));
+        assert_eq!(
+            (dr.before_trajectory, dr.in_gap, dr.after_trajectory),
+            (1, 1, 1)
+        );
         assert_eq!((dr.non_finite, dr.unknown_antenna), (1, 1));
         assert_eq!(dr.total(), 5);
         // Without a trajectory nothing can be placed.

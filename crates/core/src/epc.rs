@@ -15,7 +15,9 @@ pub enum EpcError {
     #[error("empty EPC")]
     Empty,
     /// An odd number of hex digits.
-    #[error("EPC '{0}' has an odd number of hex digits ({1}); an EPC is whole bytes, e.g. 24 hex digits for 96 bits")]
+    #[error(
+        "EPC '{0}' has an odd number of hex digits ({1}); an EPC is whole bytes, e.g. 24 hex digits for 96 bits"
+    )]
     OddLength(String, usize),
     /// A character that is not a hex digit.
     #[error("EPC '{0}' has a non-hex character '{1}' at position {2}")]
@@ -53,7 +55,10 @@ impl Epc {
 }
 
 fn not_hex(s: &str, byte_pos: usize) -> EpcError {
-    let c = s.get(byte_pos..).and_then(|r| r.chars().next()).unwrap_or('?');
+    let c = s
+        .get(byte_pos..)
+        .and_then(|r| r.chars().next())
+        .unwrap_or('?');
     EpcError::NotHex(s.to_string(), c, byte_pos + 1)
 }
 
@@ -116,8 +121,17 @@ mod tests {
     #[test]
     fn errors() {
         assert_eq!("".parse::<Epc>(), Err(EpcError::Empty));
-        assert!(matches!("abc".parse::<Epc>(), Err(EpcError::OddLength(_, 3))));
-        assert!(matches!("ab0g".parse::<Epc>(), Err(EpcError::NotHex(_, 'g', 4))));
-        assert!(matches!("aéb".parse::<Epc>(), Err(EpcError::NotHex(_, 'é', 2))));
+        assert!(matches!(
+            "abc".parse::<Epc>(),
+            Err(EpcError::OddLength(_, 3))
+        ));
+        assert!(matches!(
+            "ab0g".parse::<Epc>(),
+            Err(EpcError::NotHex(_, 'g', 4))
+        ));
+        assert!(matches!(
+            "aéb".parse::<Epc>(),
+            Err(EpcError::NotHex(_, 'é', 2))
+        ));
     }
 }

@@ -16,7 +16,9 @@ pub enum TrajectoryError {
     #[error("pose {0} has a non-finite timestamp")]
     NonFiniteTime(usize),
     /// Times that do not strictly increase.
-    #[error("pose {index} at t = {time_s} s is not after the previous pose (t = {prev_s} s); timestamps must strictly increase")]
+    #[error(
+        "pose {index} at t = {time_s} s is not after the previous pose (t = {prev_s} s); timestamps must strictly increase"
+    )]
     NotIncreasing {
         /// Index of the offending pose.
         index: usize,
@@ -170,10 +172,18 @@ mod tests {
     fn interpolates_hand_computed() {
         let t = traj();
         let p = t.interpolate(0.5).unwrap();
-        assert_relative_eq!(p.translation.vector, Vector3::new(0.5, 0.0, 0.0), epsilon = 1e-12);
+        assert_relative_eq!(
+            p.translation.vector,
+            Vector3::new(0.5, 0.0, 0.0),
+            epsilon = 1e-12
+        );
         assert_relative_eq!(p.rotation.angle(), PI / 4.0, epsilon = 1e-12);
         let p = t.interpolate(2.0).unwrap();
-        assert_relative_eq!(p.translation.vector, Vector3::new(1.0, 1.0, 0.0), epsilon = 1e-12);
+        assert_relative_eq!(
+            p.translation.vector,
+            Vector3::new(1.0, 1.0, 0.0),
+            epsilon = 1e-12
+        );
         assert_relative_eq!(p.rotation.angle(), 3.0 * PI / 4.0, epsilon = 1e-12);
         assert_relative_eq!(t.interpolate(3.0).unwrap().translation.vector.y, 2.0);
         assert!(t.interpolate(-0.1).is_none());

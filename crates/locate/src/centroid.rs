@@ -32,7 +32,11 @@ pub struct RssiCentroid {
 
 impl Default for RssiCentroid {
     fn default() -> Self {
-        RssiCentroid { link: LinkBudget::default(), range_clamp_m: (0.1, 10.0), default_range_m: 1.0 }
+        RssiCentroid {
+            link: LinkBudget::default(),
+            range_clamp_m: (0.1, 10.0),
+            default_range_m: 1.0,
+        }
     }
 }
 
@@ -46,7 +50,8 @@ impl RssiCentroid {
             + lb.backscatter_loss_db
             - 2.0 * gain_dbi
             - 2.0 * lb.tag_antenna.gain_dbi;
-        let d = wavelength_m(freq_hz) / (4.0 * std::f64::consts::PI) * 10f64.powf(-path_gain_x2 / 40.0);
+        let d =
+            wavelength_m(freq_hz) / (4.0 * std::f64::consts::PI) * 10f64.powf(-path_gain_x2 / 40.0);
         d.clamp(self.range_clamp_m.0, self.range_clamp_m.1)
     }
 }
@@ -74,7 +79,12 @@ impl Localizer for RssiCentroid {
             sum2 += p.coords.component_mul(&p.coords) * w;
         }
         if !(sw > 0.0 && sw.is_finite()) {
-            return TagEstimate::unlocalized(obs.epc.clone(), obs.reads.len(), self.name(), "no usable reads");
+            return TagEstimate::unlocalized(
+                obs.epc.clone(),
+                obs.reads.len(),
+                self.name(),
+                "no usable reads",
+            );
         }
         let mean = sum / sw;
         let var = (sum2 / sw - mean.component_mul(&mean)).map(|v| v.max(0.0));

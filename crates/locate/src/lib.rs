@@ -43,8 +43,14 @@ pub trait Localizer: Sync {
 /// Group aligned reads by tag, in tag-id order (tags with no placed read
 /// get an empty list).
 pub fn group_by_tag<'a>(log: &'a ReadLog, alignment: &Alignment) -> Vec<TagObservations<'a>> {
-    let mut groups: Vec<TagObservations<'a>> =
-        log.epcs.iter().map(|epc| TagObservations { epc, reads: Vec::new() }).collect();
+    let mut groups: Vec<TagObservations<'a>> = log
+        .epcs
+        .iter()
+        .map(|epc| TagObservations {
+            epc,
+            reads: Vec::new(),
+        })
+        .collect();
     for a in &alignment.reads {
         let r = &log.reads[a.read];
         let TagId(id) = r.tag;
@@ -67,7 +73,12 @@ pub fn localize_all(
         .par_iter()
         .map(|g| {
             let est = if g.reads.is_empty() {
-                TagEstimate::unlocalized(g.epc.clone(), 0, method.name(), "no reads inside the trajectory")
+                TagEstimate::unlocalized(
+                    g.epc.clone(),
+                    0,
+                    method.name(),
+                    "no reads inside the trajectory",
+                )
             } else {
                 method.localize(g, device)
             };

@@ -1,10 +1,12 @@
 //! The monostatic backscatter link budget (Friis, forward and reverse).
 //!
-//! Forward (reader to tag): `P_tag = P_tx - L_cable + G_r(theta) + G_t(psi)
-//! - L_pol - FSPL(d)`; the tag answers when `P_tag >= chip sensitivity`.
-//! Reverse (tag to reader, same path back): `P_rx = P_tx - 2 L_cable
-//! + 2 G_r + 2 G_t - 2 L_pol - 2 FSPL(d) - L_backscatter`; the reader decodes
-//! when `P_rx >= reader sensitivity`. `FSPL(d) = 20 log10(4 pi d / lambda)`.
+//! Forward (reader to tag):
+//! `P_tag = P_tx - L_cable + G_r(theta) + G_t(psi) - L_pol - FSPL(d)`;
+//! the tag answers when `P_tag >= chip sensitivity`.
+//! Reverse (tag to reader, same path back):
+//! `P_rx = P_tx - 2 L_cable + 2 G_r + 2 G_t - 2 L_pol - 2 FSPL(d) - L_backscatter`;
+//! the reader decodes when `P_rx >= reader sensitivity`.
+//! `FSPL(d) = 20 log10(4 pi d / lambda)`.
 //! (Nikitin & Rao, "Theory and measurement of backscattering from RFID
 //! tags", IEEE APM 2006; Dobkin, *The RF in RFID*, ch. 3.)
 
@@ -104,23 +106,26 @@ impl LinkBudget {
     /// Free-space distance at which the forward link just powers the tag,
     /// metres, for the given relative gains (dB, <= 0).
     pub fn forward_range_m(&self, wavelength_m: f64, reader_rel_db: f64, tag_rel_db: f64) -> f64 {
-        let margin = self.forward_power_dbm_free_space(1.0, wavelength_m, reader_rel_db, tag_rel_db)
-            - self.chip_sensitivity_dbm;
+        let margin =
+            self.forward_power_dbm_free_space(1.0, wavelength_m, reader_rel_db, tag_rel_db)
+                - self.chip_sensitivity_dbm;
         10f64.powf(margin / 20.0)
     }
 
     /// Free-space distance at which the reverse link just reaches the
     /// reader's sensitivity, metres.
     pub fn reverse_range_m(&self, wavelength_m: f64, reader_rel_db: f64, tag_rel_db: f64) -> f64 {
-        let margin = self.received_power_dbm_free_space(1.0, wavelength_m, reader_rel_db, tag_rel_db)
-            - self.reader_sensitivity_dbm;
+        let margin =
+            self.received_power_dbm_free_space(1.0, wavelength_m, reader_rel_db, tag_rel_db)
+                - self.reader_sensitivity_dbm;
         10f64.powf(margin / 40.0)
     }
 
     /// The range of a read in free space at peak gains: the smaller of the
     /// forward and reverse ranges, metres.
     pub fn max_range_m(&self, wavelength_m: f64) -> f64 {
-        self.forward_range_m(wavelength_m, 0.0, 0.0).min(self.reverse_range_m(wavelength_m, 0.0, 0.0))
+        self.forward_range_m(wavelength_m, 0.0, 0.0)
+            .min(self.reverse_range_m(wavelength_m, 0.0, 0.0))
     }
 }
 
@@ -136,7 +141,8 @@ mod tests {
             let fwd = lb.forward_power_dbm_free_space(d, lambda, 0.0, 0.0);
             let pr = lb.received_power_dbm_free_space(d, lambda, 0.0, 0.0);
             // P_rx = P_tx G_r^2 G_t^2 (lambda / 4 pi d)^4 / (L_c^2 L_pol^2 L_bs).
-            let lin = 1e-3 * 10f64.powf(30.0 / 10.0)
+            let lin = 1e-3
+                * 10f64.powf(30.0 / 10.0)
                 * 10f64.powf(2.0 * 6.0 / 10.0)
                 * 10f64.powf(2.0 * 2.0 / 10.0)
                 * (lambda / (4.0 * std::f64::consts::PI * d)).powi(4)

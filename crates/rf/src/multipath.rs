@@ -122,7 +122,12 @@ pub fn rays(antenna: &Point3<f64>, tag: &Point3<f64>, reflectors: &[Reflector]) 
 }
 
 /// [`rays`] into a reused buffer (cleared first).
-pub fn rays_into(antenna: &Point3<f64>, tag: &Point3<f64>, reflectors: &[Reflector], out: &mut Vec<Ray>) {
+pub fn rays_into(
+    antenna: &Point3<f64>,
+    tag: &Point3<f64>,
+    reflectors: &[Reflector],
+    out: &mut Vec<Ray>,
+) {
     out.clear();
     let blocked = |a: &Point3<f64>, b: &Point3<f64>, skip: Option<usize>| -> f64 {
         let mut loss_db = 0.0;
@@ -136,14 +141,24 @@ pub fn rays_into(antenna: &Point3<f64>, tag: &Point3<f64>, reflectors: &[Reflect
     let d = tag - antenna;
     let len = d.norm().max(1e-6);
     let c = blocked(antenna, tag, None);
-    out.push(Ray { length_m: len, departure: d / len, arrival: d / len, coefficient: c });
+    out.push(Ray {
+        length_m: len,
+        departure: d / len,
+        arrival: d / len,
+        coefficient: c,
+    });
     for (i, r) in reflectors.iter().enumerate() {
         if let Some(p) = r.specular_point(antenna, tag) {
             let a = p - antenna;
             let b = tag - p;
             let (la, lb) = (a.norm().max(1e-9), b.norm().max(1e-9));
             let c = r.coefficient * blocked(antenna, &p, Some(i)) * blocked(&p, tag, Some(i));
-            out.push(Ray { length_m: la + lb, departure: a / la, arrival: b / lb, coefficient: c });
+            out.push(Ray {
+                length_m: la + lb,
+                departure: a / la,
+                arrival: b / lb,
+                coefficient: c,
+            });
         }
     }
 }
@@ -182,7 +197,14 @@ mod tests {
         let t = Point3::new(2.0, 0.0, 1.0);
         let rs = rays(&a, &t, &[]);
         let lambda = 0.33;
-        let h = propagation(&rs, &Vector3::x(), &Vector3::z(), &PatchPattern::default(), &DipolePattern::default(), lambda);
+        let h = propagation(
+            &rs,
+            &Vector3::x(),
+            &Vector3::z(),
+            &PatchPattern::default(),
+            &DipolePattern::default(),
+            lambda,
+        );
         let gain_db = 20.0 * h.norm().log10();
         assert!((gain_db - (6.0 + 2.0 - fspl_db(2.0, lambda))).abs() < 1e-9);
         // Round-trip phase -arg(h^2) = 4 pi d / lambda (mod 2 pi).
@@ -219,7 +241,7 @@ mod tests {
         };
         let a = Point3::new(0.0, 0.0, 1.0);
         let behind = Point3::new(2.0, 0.0, 1.0);
-        let rs = rays(&a, &behind, &[panel.clone()]);
+        let rs = rays(&a, &behind, std::slice::from_ref(&panel));
         assert_eq!(rs.len(), 1);
         assert!((rs[0].coefficient - 0.1).abs() < 1e-12);
         // Passing beside the panel is not blocked.

@@ -23,7 +23,11 @@ pub struct PatchPattern {
 
 impl Default for PatchPattern {
     fn default() -> Self {
-        PatchPattern { gain_dbi: 6.0, beamwidth_deg: 70.0, front_to_back_db: 20.0 }
+        PatchPattern {
+            gain_dbi: 6.0,
+            beamwidth_deg: 70.0,
+            front_to_back_db: 20.0,
+        }
     }
 }
 
@@ -65,7 +69,10 @@ pub struct DipolePattern {
 
 impl Default for DipolePattern {
     fn default() -> Self {
-        DipolePattern { gain_dbi: 2.0, null_floor_db: 20.0 }
+        DipolePattern {
+            gain_dbi: 2.0,
+            null_floor_db: 20.0,
+        }
     }
 }
 

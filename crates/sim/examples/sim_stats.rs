@@ -15,7 +15,11 @@ fn main() {
             std::process::exit(1);
         }
     };
-    println!("{name}: {:?} in {:.2} s", ds.stats, t.elapsed().as_secs_f64());
+    println!(
+        "{name}: {:?} in {:.2} s",
+        ds.stats,
+        t.elapsed().as_secs_f64()
+    );
     let per_tag = ds.reads.reads_per_tag();
     let read_tags = per_tag.iter().filter(|&&n| n > 0).count();
     println!("tags read: {read_tags} / {}", per_tag.len());

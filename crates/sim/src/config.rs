@@ -152,15 +152,26 @@ impl SimConfig {
     /// Check the values for ones that make no physical sense.
     pub fn validate(&self) -> Result<(), String> {
         let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} must be a positive number, got {v}")) }
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be a positive number, got {v}"))
+            }
         };
         let nonneg = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(format!("{name} must be zero or positive, got {v}")) }
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be zero or positive, got {v}"))
+            }
         };
         pos("dwell_s", self.dwell_s)?;
         pos("pose_rate_hz", self.pose_rate_hz)?;
         pos("phase_period_rad", self.phase_period_rad)?;
-        pos("link.reader_antenna.beamwidth_deg", self.link.reader_antenna.beamwidth_deg)?;
+        pos(
+            "link.reader_antenna.beamwidth_deg",
+            self.link.reader_antenna.beamwidth_deg,
+        )?;
         nonneg("fading_sigma_db", self.fading_sigma_db)?;
         nonneg("rssi_noise_db", self.rssi_noise_db)?;
         nonneg("rssi_step_db", self.rssi_step_db)?;
@@ -179,7 +190,10 @@ impl SimConfig {
             return Err("gen2.decode_failure_prob must be within 0..1".into());
         }
         if self.phase_sign != 1 && self.phase_sign != -1 {
-            return Err(format!("phase_sign must be 1 or -1, got {}", self.phase_sign));
+            return Err(format!(
+                "phase_sign must be 1 or -1, got {}",
+                self.phase_sign
+            ));
         }
         if self.phase_bits == 0 || self.phase_bits > 24 {
             return Err("phase_bits must be within 1..24".into());
@@ -187,14 +201,25 @@ impl SimConfig {
         if self.channel_plan.frequencies_hz().is_empty() {
             return Err("channel_plan has no channels".into());
         }
-        if self.channel_plan.frequencies_hz().iter().any(|f| !(f.is_finite() && *f > 1e6)) {
+        if self
+            .channel_plan
+            .frequencies_hz()
+            .iter()
+            .any(|f| !(f.is_finite() && *f > 1e6))
+        {
             return Err("channel_plan frequencies must be in Hz (e.g. 915e6)".into());
         }
         let n = &self.trajectory_noise;
         nonneg("trajectory_noise.white_position_m", n.white_position_m)?;
         nonneg("trajectory_noise.white_rotation_deg", n.white_rotation_deg)?;
-        nonneg("trajectory_noise.drift_position_m_per_sqrt_s", n.drift_position_m_per_sqrt_s)?;
-        nonneg("trajectory_noise.drift_rotation_deg_per_sqrt_s", n.drift_rotation_deg_per_sqrt_s)?;
+        nonneg(
+            "trajectory_noise.drift_position_m_per_sqrt_s",
+            n.drift_position_m_per_sqrt_s,
+        )?;
+        nonneg(
+            "trajectory_noise.drift_rotation_deg_per_sqrt_s",
+            n.drift_rotation_deg_per_sqrt_s,
+        )?;
         Ok(())
     }
 }

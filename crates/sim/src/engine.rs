@@ -102,7 +102,7 @@ impl HopSchedule {
             HopOrder::Random => {
                 if self.cache.as_ref().map(|c| c.0) != Some(cycle) {
                     let mut perm: Vec<usize> = (0..self.freqs.len()).collect();
-                    perm.shuffle(&mut noise::rng(self.seed, &[0x40_9, cycle]));
+                    perm.shuffle(&mut noise::rng(self.seed, &[0x409, cycle]));
                     self.cache = Some((cycle, perm));
                 }
                 self.cache.as_ref().map_or(pos, |c| c.1[pos])
@@ -121,13 +121,20 @@ impl TagGrid {
     fn new(tags: &[TagState], cell: f64) -> Self {
         let mut cells: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
         for (i, t) in tags.iter().enumerate() {
-            cells.entry(Self::key(&t.pos, cell)).or_default().push(i as u32);
+            cells
+                .entry(Self::key(&t.pos, cell))
+                .or_default()
+                .push(i as u32);
         }
         TagGrid { cell, cells }
     }
 
     fn key(p: &Point3<f64>, cell: f64) -> (i64, i64, i64) {
-        ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64)
+        (
+            (p.x / cell).floor() as i64,
+            (p.y / cell).floor() as i64,
+            (p.z / cell).floor() as i64,
+        )
     }
 
     fn within(&self, tags: &[TagState], c: &Point3<f64>, r: f64, out: &mut Vec<u32>) {
@@ -138,7 +145,10 @@ impl TagGrid {
             for dy in -reach..=reach {
                 for dz in -reach..=reach {
                     if let Some(v) = self.cells.get(&(kx + dx, ky + dy, kz + dz)) {
-                        out.extend(v.iter().filter(|&&i| (tags[i as usize].pos - c).norm() <= r));
+                        out.extend(
+                            v.iter()
+                                .filter(|&&i| (tags[i as usize].pos - c).norm() <= r),
+                        );
                     }
                 }
             }
@@ -164,7 +174,11 @@ fn nearby_reflectors(all: &[Reflector], p: &Point3<f64>, near_m: f64) -> Vec<Ref
 
 /// Run a scenario with a seed. `progress` is called with the fraction of the
 /// timeline done (0..1), often enough for a progress bar.
-pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<Dataset, SimError> {
+pub fn simulate(
+    sc: &Scenario,
+    seed: u64,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Dataset, SimError> {
     let cfg = &sc.config;
     cfg.validate().map_err(SimError::Config)?;
     if sc.scene.tags.is_empty() || sc.segments.is_empty() {
@@ -172,7 +186,11 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
     }
     let mut epcs = Vec::with_capacity(sc.scene.tags.len());
     for t in &sc.scene.tags {
-        epcs.push(t.epc.parse::<Epc>().map_err(|_| SimError::BadEpc(t.epc.clone()))?);
+        epcs.push(
+            t.epc
+                .parse::<Epc>()
+                .map_err(|_| SimError::BadEpc(t.epc.clone()))?,
+        );
     }
     let tags: Vec<TagState> = sc
         .scene
@@ -181,8 +199,11 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
         .enumerate()
         .map(|(i, t)| {
             let pos = Point3::from(t.position);
-            let reflectors =
-                if cfg.multipath { nearby_reflectors(&sc.scene.reflectors, &pos, 2.0) } else { vec![] };
+            let reflectors = if cfg.multipath {
+                nearby_reflectors(&sc.scene.reflectors, &pos, 2.0)
+            } else {
+                vec![]
+            };
             // Culling bound: the direct path plus the two strongest
             // reflections in phase (more aligning at once does not happen
             // in practice; the bound only prunes the search).
@@ -191,9 +212,12 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
             let amp_margin = 1.0 + mags.iter().take(2).sum::<f64>();
             TagState {
                 pos,
-                axis: Vector3::from(t.axis).try_normalize(1e-9).unwrap_or_else(Vector3::z),
+                axis: Vector3::from(t.axis)
+                    .try_normalize(1e-9)
+                    .unwrap_or_else(Vector3::z),
                 reflectors,
-                offset_rad: noise::uniform(noise::key(seed, &[0x7a6, i as u64])) * std::f64::consts::TAU,
+                offset_rad: noise::uniform(noise::key(seed, &[0x7a6, i as u64]))
+                    * std::f64::consts::TAU,
                 amp_margin,
             }
         })
@@ -203,7 +227,13 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
     let channel_offsets: Vec<f64> = (0..freqs.len())
         .map(|i| noise::uniform(noise::key(seed, &[0xc4a, i as u64])) * std::f64::consts::TAU)
         .collect();
-    let mut hops = HopSchedule { freqs: freqs.clone(), dwell_s: cfg.dwell_s, order: cfg.hop_order, seed, cache: None };
+    let mut hops = HopSchedule {
+        freqs: freqs.clone(),
+        dwell_s: cfg.dwell_s,
+        order: cfg.hop_order,
+        seed,
+        cache: None,
+    };
     let lb = &cfg.link;
     let fade_sigma = cfg.fading_sigma_db;
     // Largest range at which any tag can be powered: free-space peak-gain
@@ -211,14 +241,18 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
     // and the 3-sigma fade.
     let lambda_max = tagtwin_core::wavelength_m(freqs[0]);
     let max_margin = tags.iter().map(|t| t.amp_margin).fold(1.0, f64::max);
-    let cull_r = lb.forward_range_m(lambda_max, 0.0, 0.0) * max_margin * 10f64.powf(3.0 * fade_sigma / 20.0);
+    let cull_r =
+        lb.forward_range_m(lambda_max, 0.0, 0.0) * max_margin * 10f64.powf(3.0 * fade_sigma / 20.0);
     let grid = TagGrid::new(&tags, cull_r.clamp(0.5, 50.0));
 
     let mut log = ReadLog::new();
     for e in &epcs {
         log.intern(e);
     }
-    let mut stats = SimStats { tags: tags.len() as u64, ..SimStats::default() };
+    let mut stats = SimStats {
+        tags: tags.len() as u64,
+        ..SimStats::default()
+    };
     let g2 = cfg.gen2;
     let mut t = 0.0f64;
     let mut round: u64 = 0;
@@ -240,7 +274,14 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
         let a = Point3::from(wa.translation.vector);
         rays_into(&a, &tag.pos, &tag.reflectors, buf);
         let bore = wa.rotation * Vector3::z();
-        let h = propagation(buf, &bore, &tag.axis, &lb.reader_antenna, &lb.tag_antenna, lambda);
+        let h = propagation(
+            buf,
+            &bore,
+            &tag.axis,
+            &lb.reader_antenna,
+            &lb.tag_antenna,
+            lambda,
+        );
         (20.0 * h.norm().max(1e-30).log10(), h)
     };
 
@@ -255,7 +296,11 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
             if done {
                 break;
             }
-            let frac = if total_time > 0.0 { t / total_time } else { si as f64 / total_segments as f64 };
+            let frac = if total_time > 0.0 {
+                t / total_time
+            } else {
+                si as f64 / total_segments as f64
+            };
             if frac - last_progress >= 0.005 {
                 last_progress = frac;
                 progress(frac.min(1.0));
@@ -264,13 +309,20 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
             let ch0 = hops.channel(t);
             let lambda0 = tagtwin_core::wavelength_m(freqs[ch0]);
             match &seg.tags {
-                TagSet::All => grid.within(&tags, &Point3::from(wa0.translation.vector), cull_r, &mut cand),
+                TagSet::All => grid.within(
+                    &tags,
+                    &Point3::from(wa0.translation.vector),
+                    cull_r,
+                    &mut cand,
+                ),
                 TagSet::One(i) => {
                     cand.clear();
                     cand.push(*i as u32);
                 }
             }
-            let fade = |ti: u32| fade_sigma * noise::normal_trunc3(noise::key(seed, &[0xfade, round, u64::from(ti)]));
+            let fade = |ti: u32| {
+                fade_sigma * noise::normal_trunc3(noise::key(seed, &[0xfade, round, u64::from(ti)]))
+            };
             let a0 = Point3::from(wa0.translation.vector);
             let bore0 = wa0.rotation * Vector3::z();
             let check = |ti: &u32| {
@@ -300,9 +352,13 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
                     break;
                 }
                 tr += g2.frame_overhead_s;
-                let q = ((powered.len() as f64).log2().ceil().max(0.0) as u32).clamp(g2.q_min, g2.q_max);
+                let q = ((powered.len() as f64).log2().ceil().max(0.0) as u32)
+                    .clamp(g2.q_min, g2.q_max);
                 let slots = 1usize << q;
-                let mut picks: Vec<(usize, u32)> = powered.iter().map(|&ti| (rng.random_range(0..slots), ti)).collect();
+                let mut picks: Vec<(usize, u32)> = powered
+                    .iter()
+                    .map(|&ti| (rng.random_range(0..slots), ti))
+                    .collect();
                 picks.sort_unstable();
                 let mut still: Vec<u32> = Vec::new();
                 let mut k = 0;
@@ -349,7 +405,8 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
                                 + tags[ti as usize].offset_rad
                                 + cfg.phase_noise_rad * z2;
                             let period = cfg.phase_period_rad;
-                            let ph = phase::quantize(phase::wrap(raw, period), period, cfg.phase_bits);
+                            let ph =
+                                phase::quantize(phase::wrap(raw, period), period, cfg.phase_bits);
                             // Readers time-stamp in microseconds.
                             let mut r = Read::new((tr * 1e6).round() / 1e6, TagId(ti));
                             r.rssi_dbm = Some(rssi);
@@ -367,7 +424,11 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
             }
             stats.lost_to_collisions += powered.len() as u64;
             // A round with no tag at all still takes a query's time.
-            t = if tr > t { tr } else { t + g2.frame_overhead_s + g2.empty_slot_s };
+            t = if tr > t {
+                tr
+            } else {
+                t + g2.frame_overhead_s + g2.empty_slot_s
+            };
             round += 1;
             seg_rounds += 1;
         }
@@ -381,7 +442,11 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
     let device = Device {
         reader: ReaderConfig {
             phase_period_rad: cfg.phase_period_rad,
-            phase_sign: if cfg.phase_sign > 0 { PhaseSign::Positive } else { PhaseSign::Negative },
+            phase_sign: if cfg.phase_sign > 0 {
+                PhaseSign::Positive
+            } else {
+                PhaseSign::Negative
+            },
             frequency_hz: freqs.iter().sum::<f64>() / freqs.len() as f64,
             tx_power_dbm: lb.tx_power_dbm,
             time_offset_s: 0.0,
@@ -398,7 +463,10 @@ pub fn simulate(sc: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Resu
         .tags
         .iter()
         .zip(&epcs)
-        .map(|(t, e)| TruthTag { epc: e.clone(), position: Vector3::from(t.position) })
+        .map(|(t, e)| TruthTag {
+            epc: e.clone(),
+            position: Vector3::from(t.position),
+        })
         .collect();
     let markers = sc
         .scene
@@ -458,7 +526,8 @@ fn trajectories(motion: &Motion, end: f64, cfg: &SimConfig, seed: u64) -> (Traje
             Isometry3::from_parts(Translation3::from(p.translation.vector + bias_p + wp), rot)
         })
         .collect();
-    let tt = Trajectory::new(times.clone(), truth).expect("pose times are a strictly increasing grid");
+    let tt =
+        Trajectory::new(times.clone(), truth).expect("pose times are a strictly increasing grid");
     let te = Trajectory::new(times, est).expect("pose times are a strictly increasing grid");
     (tt, te)
 }

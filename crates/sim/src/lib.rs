@@ -32,4 +32,6 @@ pub mod scene;
 pub use config::{Gen2Config, HopOrder, SimConfig, TrajectoryNoise};
 pub use engine::{Dataset, SimError, SimStats, simulate};
 pub use presets::{PRESETS, PresetInfo, preset};
-pub use scene::{Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet, look_at};
+pub use scene::{
+    Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet, look_at,
+};

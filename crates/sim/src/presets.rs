@@ -10,8 +10,8 @@ use tagtwin_rf::{ChannelPlan, PatchPattern, Reflector};
 use crate::config::SimConfig;
 use crate::noise;
 use crate::scene::{
-    Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet, forward_antenna,
-    look_at,
+    Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet,
+    forward_antenna, look_at,
 };
 
 /// A preset's name and one-line summary.
@@ -74,11 +74,23 @@ fn marker(id: u32, position: [f64; 3], normal: Vector3<f64>, size_m: f64) -> Sce
     let y = Vector3::z();
     let x = y.cross(&z);
     let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    SceneMarker { id, position, rotation: quat(&UnitQuaternion::from_rotation_matrix(&r)), size_m }
+    SceneMarker {
+        id,
+        position,
+        rotation: quat(&UnitQuaternion::from_rotation_matrix(&r)),
+        size_m,
+    }
 }
 
 /// A vertical panel reflector (normal horizontal).
-fn panel(name: String, origin: [f64; 3], normal: [f64; 3], half: [f64; 2], coef: f64, loss_db: f64) -> Reflector {
+fn panel(
+    name: String,
+    origin: [f64; 3],
+    normal: [f64; 3],
+    half: [f64; 2],
+    coef: f64,
+    loss_db: f64,
+) -> Reflector {
     let n = Vector3::from(normal);
     let u = Vector3::z().cross(&n).normalize();
     Reflector {
@@ -108,25 +120,32 @@ fn board(name: &str, c: [f64; 3], half: [f64; 2], coef: f64, loss_db: f64) -> [R
 }
 
 fn room_walls(half_x: f64, half_y: f64, coef: f64) -> Vec<Reflector> {
-    [([-half_x, 0.0], [1.0, 0.0]), ([half_x, 0.0], [-1.0, 0.0]), ([0.0, -half_y], [0.0, 1.0]), ([0.0, half_y], [0.0, -1.0])]
-        .iter()
-        .enumerate()
-        .map(|(i, (o, n))| Reflector {
-            name: format!("wall-{i}"),
-            origin: [o[0], o[1], 1.5],
-            normal: [n[0], n[1], 0.0],
-            u: [0.0, 0.0, 1.0],
-            half_extent: None,
-            coefficient: coef,
-            transmission_loss_db: 0.0,
-        })
-        .collect()
+    [
+        ([-half_x, 0.0], [1.0, 0.0]),
+        ([half_x, 0.0], [-1.0, 0.0]),
+        ([0.0, -half_y], [0.0, 1.0]),
+        ([0.0, half_y], [0.0, -1.0]),
+    ]
+    .iter()
+    .enumerate()
+    .map(|(i, (o, n))| Reflector {
+        name: format!("wall-{i}"),
+        origin: [o[0], o[1], 1.5],
+        normal: [n[0], n[1], 0.0],
+        u: [0.0, 0.0, 1.0],
+        half_extent: None,
+        coefficient: coef,
+        transmission_loss_db: 0.0,
+    })
+    .collect()
 }
 
 /// Dense path from a pose function, 100 Hz over `[0, duration]`.
 fn path(duration_s: f64, f: impl Fn(f64) -> Isometry3<f64>) -> Motion {
     let n = (duration_s * 100.0).ceil() as usize + 1;
-    let times: Vec<f64> = (0..n).map(|i| i as f64 * duration_s / (n - 1) as f64).collect();
+    let times: Vec<f64> = (0..n)
+        .map(|i| i as f64 * duration_s / (n - 1) as f64)
+        .collect();
     let poses = times.iter().map(|&t| f(t)).collect();
     Motion::Path(Trajectory::new(times, poses).expect("sample times strictly increase"))
 }
@@ -138,7 +157,11 @@ fn handheld_config() -> SimConfig {
     let mut c = SimConfig::default();
     c.link.tx_power_dbm = 12.0;
     c.link.cable_loss_db = 0.0;
-    c.link.reader_antenna = PatchPattern { gain_dbi: 4.0, beamwidth_deg: 80.0, front_to_back_db: 15.0 };
+    c.link.reader_antenna = PatchPattern {
+        gain_dbi: 4.0,
+        beamwidth_deg: 80.0,
+        front_to_back_db: 15.0,
+    };
     c
 }
 
@@ -157,7 +180,13 @@ fn retail_rack(seed: u64) -> Scenario {
     let mut reflectors = vec![Reflector::floor(0.0, -0.4)];
     reflectors.extend(room_walls(5.15, 5.15, -0.3));
     for (s, &z) in shelves.iter().enumerate() {
-        reflectors.extend(board(&format!("shelf-{}", s + 1), [0.0, 0.0, z], [hx, hy], -0.5, 3.0));
+        reflectors.extend(board(
+            &format!("shelf-{}", s + 1),
+            [0.0, 0.0, z],
+            [hx, hy],
+            -0.5,
+            3.0,
+        ));
         for k in 0..8 {
             let x = -0.4 + 0.8 * (k % 4) as f64 / 3.0 + rng.random_range(-0.04..0.04);
             let y = if k < 4 { -0.1 } else { 0.1 } + rng.random_range(-0.03..0.03);
@@ -199,14 +228,22 @@ fn retail_rack(seed: u64) -> Scenario {
         for i in 0..4 {
             let len = sides[i];
             if s <= len {
-                return Point3::new(starts[i][0] + dirs[i][0] * s, starts[i][1] + dirs[i][1] * s, 0.0);
+                return Point3::new(
+                    starts[i][0] + dirs[i][0] * s,
+                    starts[i][1] + dirs[i][1] * s,
+                    0.0,
+                );
             }
             s -= len;
             let arc = FRAC_PI_2 * d;
             if s <= arc {
                 let a0 = -FRAC_PI_2 + FRAC_PI_2 * i as f64;
                 let a = a0 + s / d;
-                return Point3::new(corners[i][0] + d * a.cos(), corners[i][1] + d * a.sin(), 0.0);
+                return Point3::new(
+                    corners[i][0] + d * a.cos(),
+                    corners[i][1] + d * a.sin(),
+                    0.0,
+                );
             }
             s -= arc;
         }
@@ -227,11 +264,20 @@ fn retail_rack(seed: u64) -> Scenario {
     Scenario {
         name: "retail-rack".into(),
         description: PRESETS[0].summary.into(),
-        scene: Scene { fixtures, reflectors, tags, markers, floor: [-5.15, -5.15, 5.15, 5.15] },
+        scene: Scene {
+            fixtures,
+            reflectors,
+            tags,
+            markers,
+            floor: [-5.15, -5.15, 5.15, 5.15],
+        },
         device_from_antenna: handheld_antenna(),
         camera: None,
         motion,
-        segments: vec![Segment { tags: TagSet::All, end: SegmentEnd::Duration(duration) }],
+        segments: vec![Segment {
+            tags: TagSet::All,
+            end: SegmentEnd::Duration(duration),
+        }],
         config: handheld_config(),
     }
 }
@@ -246,7 +292,11 @@ fn rack_calibration(seed: u64) -> Scenario {
     for ix in 0..nx {
         for iy in 0..ny {
             for iz in 0..nz {
-                let p = [x0 + cell * ix as f64, y0 + cell * iy as f64, z0 + cell * iz as f64];
+                let p = [
+                    x0 + cell * ix as f64,
+                    y0 + cell * iy as f64,
+                    z0 + cell * iz as f64,
+                ];
                 tags.push(SimTag {
                     epc: epc(0x0002, tags.len()),
                     position: p,
@@ -256,7 +306,12 @@ fn rack_calibration(seed: u64) -> Scenario {
             }
         }
     }
-    let segments = (0..tags.len()).map(|i| Segment { tags: TagSet::One(i), end: SegmentEnd::Rounds(20) }).collect();
+    let segments = (0..tags.len())
+        .map(|i| Segment {
+            tags: TagSet::One(i),
+            end: SegmentEnd::Rounds(20),
+        })
+        .collect();
     // Place the device so that the antenna itself sits at (0, 0, 1) with its
     // boresight along +x: T_WD = T_WA * T_DA^-1.
     let world_from_antenna = look_at(Point3::new(0.0, 0.0, 1.0), Point3::new(1.0, 0.0, 1.0))
@@ -290,7 +345,14 @@ fn shelf_markers(seed: u64) -> Scenario {
     let (w, depth) = (1.4, 0.4);
     let boards = [0.3, 0.7, 1.1, 1.5];
     let mut reflectors = vec![Reflector::floor(0.0, -0.4)];
-    reflectors.push(panel("shelf-back".into(), [0.0, depth, 0.9], [0.0, -1.0, 0.0], [w / 2.0, 0.9], -0.7, 20.0));
+    reflectors.push(panel(
+        "shelf-back".into(),
+        [0.0, depth, 0.9],
+        [0.0, -1.0, 0.0],
+        [w / 2.0, 0.9],
+        -0.7,
+        20.0,
+    ));
     reflectors.push(Reflector {
         name: "lab-wall".into(),
         origin: [0.0, -3.0, 1.5],
@@ -302,12 +364,22 @@ fn shelf_markers(seed: u64) -> Scenario {
     });
     let mut tags = Vec::new();
     for (b, &z) in boards.iter().take(3).enumerate() {
-        reflectors.extend(board(&format!("board-{}", b + 1), [0.0, depth / 2.0, z], [w / 2.0, depth / 2.0], -0.6, 6.0));
+        reflectors.extend(board(
+            &format!("board-{}", b + 1),
+            [0.0, depth / 2.0, z],
+            [w / 2.0, depth / 2.0],
+            -0.6,
+            6.0,
+        ));
         for k in 0..12 {
             let x = -0.6 + 1.2 * (k as f64 + 0.5) / 12.0 + rng.random_range(-0.03..0.03);
             tags.push(SimTag {
                 epc: epc(0x0003, tags.len()),
-                position: [x, rng.random_range(0.08..0.32), z + rng.random_range(0.05..0.2)],
+                position: [
+                    x,
+                    rng.random_range(0.08..0.32),
+                    z + rng.random_range(0.05..0.2),
+                ],
                 axis: random_axis(&mut rng),
                 fixture: format!("shelf/level-{}", b + 1),
             });
@@ -327,30 +399,33 @@ fn shelf_markers(seed: u64) -> Scenario {
     let one_way = 3.0 * pass_t + 2.0 * climb_t;
     let duration = 2.0 * one_way;
     let motion = path(duration, move |t| {
-        let (tt, back) = if t <= one_way { (t, false) } else { (t - one_way, true) };
+        let (tt, back) = if t <= one_way {
+            (t, false)
+        } else {
+            (t - one_way, true)
+        };
         let tt = if back { one_way - tt } else { tt };
         // Position along the zig-zag: pass, climb, pass, climb, pass.
         let mut rem = tt;
         let mut x = xa;
         let mut z = heights[0];
-        for i in 0..3 {
+        for (i, &hz) in heights.iter().enumerate() {
             let dir = if i % 2 == 0 { 1.0 } else { -1.0 };
             let start = if dir > 0.0 { xa } else { xb };
+            z = hz;
             if rem <= pass_t {
                 x = start + dir * speed * rem;
-                z = heights[i];
                 break;
             }
             rem -= pass_t;
             x = start + dir * (xb - xa);
-            if i < 2 {
+            if i + 1 < heights.len() {
                 if rem <= climb_t {
-                    z = heights[i] + speed * rem;
+                    z = hz + speed * rem;
                     break;
                 }
                 rem -= climb_t;
             }
-            z = heights[i];
         }
         let y = -0.75 + 0.08 * (TAU * t / 5.0).sin();
         let p = Point3::new(x, y, z);
@@ -363,7 +438,9 @@ fn shelf_markers(seed: u64) -> Scenario {
     config.pose_rate_hz = 30.0;
     // T_DC: optical frame (x right, y down, z forward) in the device frame
     // (x forward, y left, z up).
-    let r_dc = Rotation3::from_matrix_unchecked(Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0));
+    let r_dc = Rotation3::from_matrix_unchecked(Matrix3::new(
+        0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+    ));
     let camera = Camera {
         width: 1280,
         height: 720,
@@ -372,7 +449,10 @@ fn shelf_markers(seed: u64) -> Scenario {
         cx: 640.0,
         cy: 360.0,
         distortion: [0.08, -0.15, 0.0, 0.0, 0.05],
-        device_from_camera: Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_rotation_matrix(&r_dc)),
+        device_from_camera: Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_rotation_matrix(&r_dc),
+        ),
         dictionary: Some("DICT_4X4_50".into()),
     };
     Scenario {
@@ -394,7 +474,10 @@ fn shelf_markers(seed: u64) -> Scenario {
         device_from_antenna: forward_antenna([0.0, 0.0, -0.06]),
         camera: Some(camera),
         motion,
-        segments: vec![Segment { tags: TagSet::All, end: SegmentEnd::Duration(duration) }],
+        segments: vec![Segment {
+            tags: TagSet::All,
+            end: SegmentEnd::Duration(duration),
+        }],
         config,
     }
 }
@@ -439,16 +522,29 @@ fn store(seed: u64) -> Scenario {
                         let y = yc + ny * rng.random_range(0.08..0.42);
                         tags.push(SimTag {
                             epc: epc(0x0004, tags.len()),
-                            position: [xc + rng.random_range(-0.55..0.55), y, z + rng.random_range(0.04..0.3)],
+                            position: [
+                                xc + rng.random_range(-0.55..0.55),
+                                y,
+                                z + rng.random_range(0.04..0.3),
+                            ],
                             axis: random_axis(&mut rng),
-                            fixture: format!("{name}/{}-shelf-{}", if ny < 0.0 { "south" } else { "north" }, s + 1),
+                            fixture: format!(
+                                "{name}/{}-shelf-{}",
+                                if ny < 0.0 { "south" } else { "north" },
+                                s + 1
+                            ),
                         });
                     }
                 }
             }
             if g % 3 == 0 {
                 for ny in [-1.0, 1.0] {
-                    markers.push(marker(markers.len() as u32, [xc, yc + ny * gdepth / 2.0, gh + 0.1], Vector3::y() * ny, 0.15));
+                    markers.push(marker(
+                        markers.len() as u32,
+                        [xc, yc + ny * gdepth / 2.0, gh + 0.1],
+                        Vector3::y() * ny,
+                        0.15,
+                    ));
                 }
             }
         }
@@ -469,7 +565,11 @@ fn store(seed: u64) -> Scenario {
     // Build the walk as a polyline of (point, facing) and time it at constant speed.
     let mut pts: Vec<(Point3<f64>, f64)> = Vec::new();
     for (i, (ya, north)) in passes.iter().enumerate() {
-        let (xs, xe) = if i % 2 == 0 { (x_lo, x_hi) } else { (x_hi, x_lo) };
+        let (xs, xe) = if i % 2 == 0 {
+            (x_lo, x_hi)
+        } else {
+            (x_hi, x_lo)
+        };
         let yaw = if *north { FRAC_PI_2 } else { -FRAC_PI_2 };
         pts.push((Point3::new(xs, *ya, 0.0), yaw));
         pts.push((Point3::new(xe, *ya, 0.0), yaw));
@@ -494,7 +594,8 @@ fn store(seed: u64) -> Scenario {
         }
         let yaw = ya + dyaw * f + 0.15 * (TAU * t / 7.0).sin();
         p.z = 1.0 + 0.6 * (TAU * t / 6.0).sin();
-        let aim = p + Vector3::new(yaw.cos(), yaw.sin(), 0.0) + Vector3::new(0.0, 0.0, 0.3 * (0.9 - p.z));
+        let aim =
+            p + Vector3::new(yaw.cos(), yaw.sin(), 0.0) + Vector3::new(0.0, 0.0, 0.3 * (0.9 - p.z));
         look_at(p, aim)
     });
     let mut config = handheld_config();
@@ -512,7 +613,10 @@ fn store(seed: u64) -> Scenario {
         device_from_antenna: handheld_antenna(),
         camera: None,
         motion,
-        segments: vec![Segment { tags: TagSet::All, end: SegmentEnd::Duration(duration) }],
+        segments: vec![Segment {
+            tags: TagSet::All,
+            end: SegmentEnd::Duration(duration),
+        }],
         config,
     }
 }

@@ -139,9 +139,14 @@ pub struct Scenario {
 /// The pose of a device at `position` looking at `target`, with the device
 /// frame x forward, y left, z up (REP 103), and no roll.
 pub fn look_at(position: Point3<f64>, target: Point3<f64>) -> Pose {
-    let fwd = (target - position).try_normalize(1e-9).unwrap_or_else(Vector3::x);
+    let fwd = (target - position)
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
     let up = Vector3::z();
-    let left = up.cross(&fwd).try_normalize(1e-9).unwrap_or_else(Vector3::y);
+    let left = up
+        .cross(&fwd)
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::y);
     let z = fwd.cross(&left);
     let rot = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[fwd, left, z]));
     Isometry3::from_parts(

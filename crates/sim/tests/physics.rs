@@ -49,12 +49,13 @@ fn bench_scenario(tags: Vec<[f64; 3]>, rounds: u32) -> Scenario {
         device_from_antenna: forward_antenna([0.0, 0.0, 0.0]),
         camera: None,
         motion: Motion::Static(Isometry3::identity()),
-        segments: vec![Segment { tags: TagSet::All, end: SegmentEnd::Rounds(rounds) }],
+        segments: vec![Segment {
+            tags: TagSet::All,
+            end: SegmentEnd::Rounds(rounds),
+        }],
         config,
     }
 }
-
-
 
 #[test]
 fn free_space_rssi_is_friis_within_0_1_db() {
@@ -64,10 +65,16 @@ fn free_space_rssi_is_friis_within_0_1_db() {
         let ds = simulate(&sc, 1, &mut |_| {}).unwrap();
         assert!(!ds.reads.reads.is_empty(), "no reads at {d} m");
         let lambda = wavelength_m(915e6);
-        let expect = sc.config.link.received_power_dbm_free_space(d, lambda, 0.0, 0.0);
+        let expect = sc
+            .config
+            .link
+            .received_power_dbm_free_space(d, lambda, 0.0, 0.0);
         for r in &ds.reads.reads {
             let got = r.rssi_dbm.unwrap();
-            assert!((got - expect).abs() < 0.1, "at {d} m: rssi {got} vs Friis {expect}");
+            assert!(
+                (got - expect).abs() < 0.1,
+                "at {d} m: rssi {got} vs Friis {expect}"
+            );
         }
     }
 }
@@ -79,9 +86,15 @@ fn phase_slope_is_four_pi_over_lambda() {
     let dur = 10.0;
     let n = 1001;
     let times: Vec<f64> = (0..n).map(|i| i as f64 * dur / (n - 1) as f64).collect();
-    let poses = times.iter().map(|t| Isometry3::translation(1.0 - 0.1 * t, 0.0, 0.0)).collect();
+    let poses = times
+        .iter()
+        .map(|t| Isometry3::translation(1.0 - 0.1 * t, 0.0, 0.0))
+        .collect();
     sc.motion = Motion::Path(Trajectory::new(times, poses).unwrap());
-    sc.segments = vec![Segment { tags: TagSet::All, end: SegmentEnd::Duration(dur) }];
+    sc.segments = vec![Segment {
+        tags: TagSet::All,
+        end: SegmentEnd::Duration(dur),
+    }];
     let ds = simulate(&sc, 3, &mut |_| {}).unwrap();
     let reads = &ds.reads.reads;
     assert!(reads.len() > 200, "{} reads", reads.len());
@@ -96,7 +109,12 @@ fn phase_slope_is_four_pi_over_lambda() {
         dp -= TAU * (dp / TAU).round();
         acc += dp;
         prev = p;
-        let dist = 3.0 - ds.trajectory_true.interpolate(r.time_s).unwrap().translation.x;
+        let dist = 3.0
+            - ds.trajectory_true
+                .interpolate(r.time_s)
+                .unwrap()
+                .translation
+                .x;
         xs.push(dist);
         ys.push(acc);
     }
@@ -106,7 +124,10 @@ fn phase_slope_is_four_pi_over_lambda() {
     let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
     let slope = sxy / sxx;
     let expect = 4.0 * std::f64::consts::PI / wavelength_m(915e6);
-    assert!((slope - expect).abs() / expect < 1e-4, "slope {slope} vs {expect}");
+    assert!(
+        (slope - expect).abs() / expect < 1e-4,
+        "slope {slope} vs {expect}"
+    );
 }
 
 #[test]
@@ -126,7 +147,10 @@ fn no_reads_beyond_the_link_budget_range() {
     let ds = simulate(&sc, 5, &mut |_| {}).unwrap();
     let per = ds.reads.reads_per_tag();
     assert!(per[0] >= 190, "tag well inside range read {} / 200", per[0]);
-    assert!(per[1..].iter().all(|&n| n == 0), "reads beyond range: {per:?}");
+    assert!(
+        per[1..].iter().all(|&n| n == 0),
+        "reads beyond range: {per:?}"
+    );
 }
 
 #[test]
@@ -137,24 +161,33 @@ fn per_channel_offsets_are_constant_per_channel() {
     let ds = simulate(&sc, 9, &mut |_| {}).unwrap();
     let mut by_ch: std::collections::BTreeMap<u64, Vec<f64>> = Default::default();
     for r in &ds.reads.reads {
-        by_ch.entry(r.frequency_hz.unwrap() as u64).or_default().push(r.phase_rad.unwrap());
+        by_ch
+            .entry(r.frequency_hz.unwrap() as u64)
+            .or_default()
+            .push(r.phase_rad.unwrap());
     }
     assert!(by_ch.len() >= 20, "only {} channels visited", by_ch.len());
     let mut firsts = vec![];
     for (f, v) in &by_ch {
-        let spread = v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
+        let spread =
+            v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
         assert!(spread < 1e-9, "channel {f} Hz: phase spread {spread}");
         firsts.push(v[0]);
     }
     // Offsets differ between channels (random per channel).
-    let distinct = firsts.windows(2).filter(|w| (w[0] - w[1]).abs() > 1e-3).count();
+    let distinct = firsts
+        .windows(2)
+        .filter(|w| (w[0] - w[1]).abs() > 1e-3)
+        .count();
     assert!(distinct > firsts.len() / 2);
 }
 
 #[test]
 fn rounds_grow_with_tags_in_the_field() {
     let dur_per_round = |n: usize| {
-        let tags = (0..n).map(|i| [1.0, -0.3 + 0.6 * i as f64 / n as f64, 0.0]).collect();
+        let tags = (0..n)
+            .map(|i| [1.0, -0.3 + 0.6 * i as f64 / n as f64, 0.0])
+            .collect();
         let sc = bench_scenario(tags, 50);
         let ds = simulate(&sc, 2, &mut |_| {}).unwrap();
         ds.stats.duration_s / ds.stats.rounds as f64
@@ -165,14 +198,19 @@ fn rounds_grow_with_tags_in_the_field() {
 
 #[test]
 fn collisions_lose_replies_with_one_frame() {
-    let tags = (0..50).map(|i| [1.0, -0.3 + 0.6 * i as f64 / 50.0, 0.0]).collect();
+    let tags = (0..50)
+        .map(|i| [1.0, -0.3 + 0.6 * i as f64 / 50.0, 0.0])
+        .collect();
     let mut sc = bench_scenario(tags, 40);
     sc.config.gen2.frames_per_round = 1;
     let ds = simulate(&sc, 4, &mut |_| {}).unwrap();
     let per_round = ds.stats.reads as f64 / ds.stats.rounds as f64;
     // Slotted ALOHA with N = 64 slots and n = 50 tags: n (1 - 1/N)^(n-1) ~ 23 singletons.
     let expect = 50.0 * (1.0f64 - 1.0 / 64.0).powi(49);
-    assert!((per_round - expect).abs() < 3.0, "{per_round} reads per round, expected about {expect}");
+    assert!(
+        (per_round - expect).abs() < 3.0,
+        "{per_round} reads per round, expected about {expect}"
+    );
     assert!(ds.stats.lost_to_collisions > 0);
 }
 
@@ -180,7 +218,10 @@ fn collisions_lose_replies_with_one_frame() {
 fn same_seed_same_data_any_thread_count() {
     let sc = preset("retail-rack", 11).unwrap();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| simulate(&sc, 11, &mut |_| {}).unwrap())
     };
     let (a, b) = (run(1), run(2));

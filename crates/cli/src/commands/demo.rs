@@ -39,8 +39,17 @@ pub fn run(a: Args) -> Result<()> {
         data.display()
     );
     // Localize on the *estimated* trajectory, as a user would.
-    let alignment = align_reads(&ds.reads, Some(&ds.trajectory_est), &ds.device, &AlignOptions::default());
-    let loaded = Loaded { log: ds.reads, device: ds.device, alignment };
+    let alignment = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_est),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    let loaded = Loaded {
+        log: ds.reads,
+        device: ds.device,
+        alignment,
+    };
     let mut rows_all = Vec::new();
     let mut timing = Vec::new();
     for &m in Method::ALL {
@@ -56,7 +65,10 @@ pub fn run(a: Args) -> Result<()> {
     let plots = tagtwin_report::plot_error_cdf(&ev, &a.out.join("error_cdf.png"))?;
 
     println!();
-    println!("{:<10} {:>5} {:>9} {:>9} {:>9} {:>9} {:>9} {:>12}", "method", "tags", "mean3D", "median3D", "p90_3D", "max3D", "mean2D", "ms/tag");
+    println!(
+        "{:<10} {:>5} {:>9} {:>9} {:>9} {:>9} {:>9} {:>12}",
+        "method", "tags", "mean3D", "median3D", "p90_3D", "max3D", "mean2D", "ms/tag"
+    );
     for (name, per_tag) in &timing {
         if let Some(s) = ev.method(name) {
             let (e3, e2) = (s.error_3d.as_ref(), s.error_2d.as_ref());
@@ -74,7 +86,16 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     println!();
-    println!("outputs in {}: tags.csv, eval.json, {}", a.out.display(), plots.iter().filter_map(|p| p.file_name()).map(|f| f.to_string_lossy().into_owned()).collect::<Vec<_>>().join(", "));
+    println!(
+        "outputs in {}: tags.csv, eval.json, {}",
+        a.out.display(),
+        plots
+            .iter()
+            .filter_map(|p| p.file_name())
+            .map(|f| f.to_string_lossy().into_owned())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     println!("total {:.2} s", t0.elapsed().as_secs_f64());
     Ok(())
 }

@@ -41,7 +41,10 @@ pub fn run(a: Args) -> Result<()> {
     let j = |n: &str| super::join(&a.out, n);
     match a.kind {
         Kind::Impinj => {
-            let opts = impinj::ImpinjOptions { first_channel_hz: a.first_channel_hz, channel_step_hz: a.channel_step_hz };
+            let opts = impinj::ImpinjOptions {
+                first_channel_hz: a.first_channel_hz,
+                channel_step_hz: a.channel_step_hz,
+            };
             let imp = if a.input.is_dir() {
                 impinj::import_impinj_dir(&a.input, &opts)?
             } else {
@@ -56,7 +59,9 @@ pub fn run(a: Args) -> Result<()> {
                 imp.files.len(),
                 a.out.display()
             );
-            println!("  note: the device file lists the antenna ports seen at the origin; set their poses before localizing");
+            println!(
+                "  note: the device file lists the antenna ports seen at the origin; set their poses before localizing"
+            );
         }
         Kind::Adarf => {
             let imp = adarf::import_adarf_dir(&a.input)?;

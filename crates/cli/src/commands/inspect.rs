@@ -34,13 +34,38 @@ pub fn run(a: Args) -> Result<()> {
         super::prepare_out_file(p)?;
     }
     let log = tagtwin_io::read_reads_file(&a.reads)?;
-    let traj = a.trajectory.as_ref().map(tagtwin_io::read_tum_file).transpose()?;
-    let device = a.device.as_ref().map(tagtwin_io::read_device_file).transpose()?;
+    let traj = a
+        .trajectory
+        .as_ref()
+        .map(tagtwin_io::read_tum_file)
+        .transpose()?;
+    let device = a
+        .device
+        .as_ref()
+        .map(tagtwin_io::read_device_file)
+        .transpose()?;
     let alignment = match (&traj, &device) {
-        (Some(_), Some(d)) => Some(align_reads(&log, traj.as_ref(), d, &AlignOptions { max_gap_s: a.max_gap_s })),
+        (Some(_), Some(d)) => Some(align_reads(
+            &log,
+            traj.as_ref(),
+            d,
+            &AlignOptions {
+                max_gap_s: a.max_gap_s,
+            },
+        )),
         (Some(_), None) => {
-            let d = tagtwin_core::Device { antennas: vec![tagtwin_core::Antenna::default()], ..Default::default() };
-            Some(align_reads(&log, traj.as_ref(), &d, &AlignOptions { max_gap_s: a.max_gap_s }))
+            let d = tagtwin_core::Device {
+                antennas: vec![tagtwin_core::Antenna::default()],
+                ..Default::default()
+            };
+            Some(align_reads(
+                &log,
+                traj.as_ref(),
+                &d,
+                &AlignOptions {
+                    max_gap_s: a.max_gap_s,
+                },
+            ))
         }
         _ => None,
     };

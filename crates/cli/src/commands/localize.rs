@@ -66,7 +66,12 @@ pub fn localize(l: &Loaded, method: Method) -> (Vec<TagEstimate>, f64) {
 /// Run `localize`.
 pub fn run(a: Args) -> Result<()> {
     super::prepare_out_file(&a.out)?;
-    let l = super::load_and_align(&a.reads, a.trajectory.as_deref(), Some(&a.device), a.max_gap_s)?;
+    let l = super::load_and_align(
+        &a.reads,
+        a.trajectory.as_deref(),
+        Some(&a.device),
+        a.max_gap_s,
+    )?;
     let (rows, secs) = localize(&l, a.method);
     tagtwin_io::write_tags_file(&a.out, &rows)?;
     let ok = rows.iter().filter(|r| r.position.is_some()).count();

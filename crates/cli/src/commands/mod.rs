@@ -35,9 +35,17 @@ pub fn load_and_align(
     let trajectory = trajectory.map(tagtwin_io::read_tum_file).transpose()?;
     let device = match device {
         Some(p) => tagtwin_io::read_device_file(p)?,
-        None => Device { antennas: vec![tagtwin_core::Antenna::default()], ..Device::default() },
+        None => Device {
+            antennas: vec![tagtwin_core::Antenna::default()],
+            ..Device::default()
+        },
     };
-    let alignment = align_reads(&log, trajectory.as_ref(), &device, &AlignOptions { max_gap_s });
+    let alignment = align_reads(
+        &log,
+        trajectory.as_ref(),
+        &device,
+        &AlignOptions { max_gap_s },
+    );
     if alignment.reads.is_empty() && !log.reads.is_empty() {
         let d = alignment.dropped;
         if d.no_pose_source == log.reads.len() {
@@ -53,7 +61,10 @@ pub fn load_and_align(
             );
         }
         let (r0, r1) = log.time_span().unwrap_or((0.0, 0.0));
-        let span = trajectory.as_ref().and_then(|t| t.span_s()).unwrap_or((0.0, 0.0));
+        let span = trajectory
+            .as_ref()
+            .and_then(|t| t.span_s())
+            .unwrap_or((0.0, 0.0));
         bail!(
             "{}: none of the {} reads falls inside the trajectory (reads {:.3}..{:.3} s + time_offset_s {} s, trajectory {:.3}..{:.3} s; {} in gaps > {} s). Fix: check that both use the same clock, or set [reader] time_offset_s in the device file",
             reads.display(),
@@ -67,13 +78,20 @@ pub fn load_and_align(
             max_gap_s
         );
     }
-    Ok(Loaded { log, device, alignment })
+    Ok(Loaded {
+        log,
+        device,
+        alignment,
+    })
 }
 
 /// Check that `--out` can be a directory we write into (created if needed).
 pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
-        bail!("{}: exists and is not a directory. Fix: give a folder path for --out", dir.display());
+        bail!(
+            "{}: exists and is not a directory. Fix: give a folder path for --out",
+            dir.display()
+        );
     }
     tagtwin_io::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     Ok(())
@@ -83,7 +101,10 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
 /// the path is not a directory.
 pub fn prepare_out_file(path: &Path) -> Result<()> {
     if path.is_dir() {
-        bail!("{}: is a directory. Fix: give a file path for the output", path.display());
+        bail!(
+            "{}: is a directory. Fix: give a file path for the output",
+            path.display()
+        );
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         prepare_out_dir(parent)?;

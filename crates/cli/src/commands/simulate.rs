@@ -46,7 +46,10 @@ pub fn run(a: Args) -> Result<()> {
     if a.print_config {
         let name = a.scenario.as_deref().unwrap_or("retail-rack");
         let sc = scenario(name, a.seed)?;
-        print!("{}", toml::to_string(&sc.config).context("serialising the settings")?);
+        print!(
+            "{}",
+            toml::to_string(&sc.config).context("serialising the settings")?
+        );
         return Ok(());
     }
     let (Some(name), Some(out)) = (a.scenario.as_deref(), a.out.as_deref()) else {
@@ -78,7 +81,10 @@ pub fn run(a: Args) -> Result<()> {
 pub fn scenario(name: &str, seed: u64) -> Result<Scenario> {
     tagtwin_sim::preset(name, seed).with_context(|| {
         let names: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
-        format!("unknown scenario '{name}'. Fix: use one of {}", names.join(", "))
+        format!(
+            "unknown scenario '{name}'. Fix: use one of {}",
+            names.join(", ")
+        )
     })
 }
 
@@ -93,15 +99,20 @@ pub fn run_scenario(sc: &Scenario, seed: u64) -> Result<Dataset> {
 /// Merge a TOML file over a config; unknown keys and wrong types are errors
 /// naming the file.
 pub fn override_config(base: &SimConfig, path: &Path) -> Result<SimConfig> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read the config file", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the config file", path.display()))?;
     let over: toml::Table =
         toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let mut merged = toml::Table::try_from(base).context("serialising the default config")?;
     merge(&mut merged, over);
-    let cfg: SimConfig = merged
-        .try_into()
-        .map_err(|e| anyhow::anyhow!("{}: {e}Fix: use the setting names listed in docs/SIMULATOR.md", path.display()))?;
-    cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let cfg: SimConfig = merged.try_into().map_err(|e| {
+        anyhow::anyhow!(
+            "{}: {e}Fix: use the setting names listed in docs/SIMULATOR.md",
+            path.display()
+        )
+    })?;
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(cfg)
 }
 
