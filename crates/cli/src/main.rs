@@ -3,10 +3,24 @@
 //! Flags and glue only: every subcommand reads its inputs with `tagtwin-io`,
 //! calls the library crates, and writes its outputs atomically.
 
+/// `println!` to stdout that ends the program quietly when the reader of
+/// the pipe has gone (`tagtwin inspect ... | head`), instead of panicking.
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::write_stdout(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `print!` counterpart of [`outln!`].
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::write_stdout(format_args!($($arg)*))
+    };
+}
+
 mod commands;
 mod progress;
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -79,5 +93,15 @@ fn main() -> ExitCode {
     }
 }
 
-/// A path argument type, for clap.
-pub type PathArg = PathBuf;
+/// Write to stdout; exit with success when the pipe is closed.
+pub fn write_stdout(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(args).and_then(|()| out.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: writing to stdout: {e}");
+        std::process::exit(1);
+    }
+}

@@ -29,7 +29,7 @@ pub fn run(a: Args) -> Result<()> {
     let sc = super::simulate::scenario("retail-rack", a.seed)?;
     let ds = super::simulate::run_scenario(&sc, a.seed)?;
     super::simulate::write_dataset(&ds, &sc, a.seed, &data)?;
-    println!(
+    outln!(
         "simulated retail-rack (seed {}): {} tags, {} reads, {:.0} s walk ({:.2} s) -> {}",
         a.seed,
         ds.stats.tags,
@@ -64,15 +64,22 @@ pub fn run(a: Args) -> Result<()> {
     tagtwin_io::write_json_file(a.out.join("eval.json"), &ev)?;
     let plots = tagtwin_report::plot_error_cdf(&ev, &a.out.join("error_cdf.png"))?;
 
-    println!();
-    println!(
+    outln!("");
+    outln!(
         "{:<10} {:>5} {:>9} {:>9} {:>9} {:>9} {:>9} {:>12}",
-        "method", "tags", "mean3D", "median3D", "p90_3D", "max3D", "mean2D", "ms/tag"
+        "method",
+        "tags",
+        "mean3D",
+        "median3D",
+        "p90_3D",
+        "max3D",
+        "mean2D",
+        "ms/tag"
     );
     for (name, per_tag) in &timing {
         if let Some(s) = ev.method(name) {
             let (e3, e2) = (s.error_3d.as_ref(), s.error_2d.as_ref());
-            println!(
+            outln!(
                 "{:<10} {:>5} {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>12.4}",
                 name,
                 s.n_compared,
@@ -85,8 +92,8 @@ pub fn run(a: Args) -> Result<()> {
             );
         }
     }
-    println!();
-    println!(
+    outln!("");
+    outln!(
         "outputs in {}: tags.csv, eval.json, {}",
         a.out.display(),
         plots
@@ -96,6 +103,6 @@ pub fn run(a: Args) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    println!("total {:.2} s", t0.elapsed().as_secs_f64());
+    outln!("total {:.2} s", t0.elapsed().as_secs_f64());
     Ok(())
 }

@@ -30,7 +30,7 @@ pub fn run(a: Args) -> Result<()> {
     let tags = tagtwin_io::read_tags_file(&a.tags)?;
     let ev = tagtwin_report::evaluate(&truth, &tags);
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&ev)?);
+        outln!("{}", serde_json::to_string_pretty(&ev)?);
     } else {
         super::print_block(&ev.table());
     }

@@ -52,14 +52,14 @@ pub fn run(a: Args) -> Result<()> {
             };
             tagtwin_io::write_reads_file(j("reads.csv"), &imp.log)?;
             tagtwin_io::write_device_file(j("device.toml"), &imp.device)?;
-            println!(
+            outln!(
                 "imported {} reads of {} tags from {} file(s) into {}",
                 imp.log.reads.len(),
                 imp.log.epcs.len(),
                 imp.files.len(),
                 a.out.display()
             );
-            println!(
+            outln!(
                 "  note: the device file lists the antenna ports seen at the origin; set their poses before localizing"
             );
         }
@@ -68,7 +68,7 @@ pub fn run(a: Args) -> Result<()> {
             tagtwin_io::write_reads_file(j("reads.csv"), &imp.log)?;
             tagtwin_io::write_device_file(j("device.toml"), &imp.device)?;
             tagtwin_io::write_truth_file(j("truth.csv"), &imp.truth)?;
-            println!(
+            outln!(
                 "imported {} reads of {} tags ({} in the truth) from {} aperture files into {}",
                 imp.log.reads.len(),
                 imp.log.epcs.len(),

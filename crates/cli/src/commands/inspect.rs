@@ -71,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     let insp = tagtwin_report::inspect(&log, traj.as_ref(), device.as_ref(), alignment.as_ref());
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&insp)?);
+        outln!("{}", serde_json::to_string_pretty(&insp)?);
     } else {
         super::print_block(&insp.table());
     }

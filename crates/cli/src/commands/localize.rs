@@ -75,7 +75,7 @@ pub fn run(a: Args) -> Result<()> {
     let (rows, secs) = localize(&l, a.method);
     tagtwin_io::write_tags_file(&a.out, &rows)?;
     let ok = rows.iter().filter(|r| r.position.is_some()).count();
-    println!(
+    outln!(
         "localized {ok} of {} tags with {:?} in {:.3} s ({:.3} ms per tag); {} reads placed, {} dropped",
         rows.len(),
         a.method,
@@ -85,8 +85,8 @@ pub fn run(a: Args) -> Result<()> {
         l.alignment.dropped.total()
     );
     for (why, n) in l.alignment.dropped.nonzero() {
-        println!("  dropped {n} reads: {why}");
+        outln!("  dropped {n} reads: {why}");
     }
-    println!("wrote {}", a.out.display());
+    outln!("wrote {}", a.out.display());
     Ok(())
 }

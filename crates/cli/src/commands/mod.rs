@@ -120,8 +120,8 @@ pub fn join(dir: &Path, name: &str) -> PathBuf {
 /// Print a text block, ending it with a newline.
 pub fn print_block(text: &str) {
     if text.ends_with('\n') {
-        print!("{text}");
+        out!("{text}");
     } else {
-        println!("{text}");
+        outln!("{text}");
     }
 }

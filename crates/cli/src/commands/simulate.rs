@@ -39,14 +39,14 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     if a.list {
         for p in PRESETS {
-            println!("{:<18} {}", p.name, p.summary);
+            outln!("{:<18} {}", p.name, p.summary);
         }
         return Ok(());
     }
     if a.print_config {
         let name = a.scenario.as_deref().unwrap_or("retail-rack");
         let sc = scenario(name, a.seed)?;
-        print!(
+        out!(
             "{}",
             toml::to_string(&sc.config).context("serialising the settings")?
         );
@@ -65,15 +65,23 @@ pub fn run(a: Args) -> Result<()> {
     let secs = t0.elapsed().as_secs_f64();
     write_dataset(&ds, &sc, a.seed, out)?;
     let s = ds.stats;
-    println!(
+    outln!(
         "simulated {name} (seed {}): {} tags, {} reads in {} rounds over {:.1} s of scan, in {:.2} s",
-        a.seed, s.tags, s.reads, s.rounds, s.duration_s, secs
+        a.seed,
+        s.tags,
+        s.reads,
+        s.rounds,
+        s.duration_s,
+        secs
     );
-    println!(
+    outln!(
         "  powered tag-rounds {}, lost to collisions {}, reverse-link misses {}, decode errors {}",
-        s.powered, s.lost_to_collisions, s.reverse_link_failures, s.decode_failures
+        s.powered,
+        s.lost_to_collisions,
+        s.reverse_link_failures,
+        s.decode_failures
     );
-    println!("  wrote {}", out.display());
+    outln!("  wrote {}", out.display());
     Ok(())
 }
 
