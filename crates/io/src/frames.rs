@@ -18,13 +18,7 @@ pub const FRAMES_CSV: &str = "frames.csv";
 /// frames.csv. File names are returned as written (relative to `dir`).
 pub fn read_frames_dir(dir: impl AsRef<Path>) -> Result<Vec<Frame>, IoError> {
     let dir = dir.as_ref();
-    let shown = dir.display().to_string();
-    if !dir.exists() {
-        return Err(IoError::NotFound { file: shown });
-    }
-    if !dir.is_dir() {
-        return Err(IoError::NotADirectory { file: shown });
-    }
+    crate::input::check_dir(dir)?;
     let csv = dir.join(FRAMES_CSV);
     let name = csv.display().to_string();
     parse_frames(&read_input(&csv)?, &name)

@@ -88,3 +88,26 @@ pub(crate) fn line_col(text: &str, pos: usize) -> (usize, usize) {
     }
     (line, char_col(text, line_start, p))
 }
+
+/// The entries of folder `dir` (paths), after checking that it exists and
+/// is a folder.
+pub(crate) fn list_dir(dir: &Path) -> Result<Vec<std::path::PathBuf>, IoError> {
+    let shown = dir.display().to_string();
+    check_dir(dir)?;
+    Ok(std::fs::read_dir(dir)
+        .map_err(|e| IoError::io(shown, "list", e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect())
+}
+
+/// Check that `dir` exists and is a folder.
+pub(crate) fn check_dir(dir: &Path) -> Result<(), IoError> {
+    let shown = dir.display().to_string();
+    if !dir.exists() {
+        return Err(IoError::NotFound { file: shown });
+    }
+    if !dir.is_dir() {
+        return Err(IoError::NotADirectory { file: shown });
+    }
+    Ok(())
+}

@@ -66,17 +66,11 @@ pub fn adarf_device() -> Device {
 pub fn import_adarf_dir(dir: impl AsRef<Path>) -> Result<AdarfImport, IoError> {
     let dir = dir.as_ref();
     let shown = dir.display().to_string();
-    if !dir.exists() {
-        return Err(IoError::NotFound { file: shown });
-    }
-    if !dir.is_dir() {
-        return Err(IoError::NotADirectory { file: shown });
-    }
+    let entries = crate::input::list_dir(dir)?;
     let truth = read_truth_file(dir.join("ground_truth.csv"))?;
     let keep: HashSet<Epc> = truth.iter().map(|t| t.epc.clone()).collect();
-    let mut numbered: Vec<(u32, PathBuf)> = std::fs::read_dir(dir)
-        .map_err(|e| IoError::io(shown.clone(), "list", e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
+    let mut numbered: Vec<(u32, PathBuf)> = entries
+        .into_iter()
         .filter_map(|p| {
             let name = p.file_name()?.to_str()?;
             let n = name.strip_suffix(".csv.gz")?.parse::<u32>().ok()?;

@@ -130,15 +130,8 @@ pub fn import_impinj_dir(
 ) -> Result<ImpinjImport, IoError> {
     let dir = dir.as_ref();
     let shown = dir.display().to_string();
-    if !dir.exists() {
-        return Err(IoError::NotFound { file: shown });
-    }
-    if !dir.is_dir() {
-        return Err(IoError::NotADirectory { file: shown });
-    }
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| IoError::io(shown.clone(), "list", e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
+    let mut paths: Vec<PathBuf> = crate::input::list_dir(dir)?
+        .into_iter()
         .filter(|p| p.is_file() && p.extension().is_some_and(|x| x.eq_ignore_ascii_case("csv")))
         .collect();
     paths.sort();
