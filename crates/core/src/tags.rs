@@ -11,6 +11,21 @@ pub struct TruthTag {
     pub epc: Epc,
     /// Position in `W`, metres.
     pub position: Vector3<f64>,
+    /// When the tag was in place, `[from, to]` seconds on the read clock,
+    /// for calibration recordings that place one tag after another; `None`
+    /// means present throughout.
+    pub present_s: Option<[f64; 2]>,
+}
+
+impl TruthTag {
+    /// A tag present throughout.
+    pub fn new(epc: Epc, position: Vector3<f64>) -> Self {
+        TruthTag {
+            epc,
+            position,
+            present_s: None,
+        }
+    }
 }
 
 /// A localized tag (a row of tags.csv).

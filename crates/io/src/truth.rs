@@ -1,5 +1,7 @@
 //! truth.csv: ground-truth tag positions `epc,x,y,z` in `W`, metres; extra
-//! columns are ignored; an EPC listed twice is an error.
+//! columns are ignored; an EPC listed twice is an error. Optional
+//! `present_from_s,present_to_s` give the time window in which a tag was in
+//! place (calibration recordings that place one tag after another).
 
 use std::collections::HashMap;
 use std::io::{Read as IoRead, Write};
@@ -34,6 +36,7 @@ pub fn parse_truth(bytes: &[u8], name: &str) -> Result<Vec<TruthTag>, IoError> {
         t.require("y")?,
         t.require("z")?,
     ];
+    let (from, to) = (t.find("present_from_s"), t.find("present_to_s"));
     let mut out = Vec::new();
     let mut first_line: HashMap<Epc, usize> = HashMap::new();
     while t.next_row()? {
@@ -47,17 +50,48 @@ pub fn parse_truth(bytes: &[u8], name: &str) -> Result<Vec<TruthTag>, IoError> {
         }
         first_line.insert(epc.clone(), t.row_line());
         let position = Vector3::new(t.f64_req(c[1])?, t.f64_req(c[2])?, t.f64_req(c[3])?);
-        out.push(TruthTag { epc, position });
+        let present_s = match (t.f64_opt(from)?, t.f64_opt(to)?) {
+            (None, None) => None,
+            (Some(a), Some(b)) if a <= b => Some([a, b]),
+            (Some(_), Some(_)) => {
+                return Err(t.bad(
+                    from.unwrap_or(c[0]),
+                    "present_from_s is after present_to_s".to_string(),
+                    "give the window as from <= to, in seconds on the read clock",
+                ));
+            }
+            _ => {
+                return Err(t.bad(
+                    from.or(to).unwrap_or(c[0]),
+                    "only one of present_from_s / present_to_s is given".to_string(),
+                    "give both, or leave both empty for a tag present throughout",
+                ));
+            }
+        };
+        out.push(TruthTag {
+            epc,
+            position,
+            present_s,
+        });
     }
     Ok(out)
 }
 
 /// Write truth.csv.
 pub fn write_truth(mut w: impl Write, tags: &[TruthTag]) -> std::io::Result<()> {
-    writeln!(w, "epc,x,y,z")?;
+    let windows = tags.iter().any(|t| t.present_s.is_some());
+    if windows {
+        writeln!(w, "epc,x,y,z,present_from_s,present_to_s")?;
+    } else {
+        writeln!(w, "epc,x,y,z")?;
+    }
     for t in tags {
         let p = t.position;
-        writeln!(w, "{},{},{},{}", t.epc, p.x, p.y, p.z)?;
+        match (windows, t.present_s) {
+            (false, _) => writeln!(w, "{},{},{},{}", t.epc, p.x, p.y, p.z)?,
+            (true, Some([a, b])) => writeln!(w, "{},{},{},{},{a},{b}", t.epc, p.x, p.y, p.z)?,
+            (true, None) => writeln!(w, "{},{},{},{},,", t.epc, p.x, p.y, p.z)?,
+        }
     }
     w.flush()
 }

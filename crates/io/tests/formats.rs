@@ -227,13 +227,11 @@ fn device_round_trip() {
 #[test]
 fn truth_round_trip_and_errors() {
     let tags = vec![
-        TruthTag {
-            epc: epc("aa01"),
-            position: Vector3::new(0.33, 0.68, -1e-3),
-        },
+        TruthTag::new(epc("aa01"), Vector3::new(0.33, 0.68, -1e-3)),
         TruthTag {
             epc: epc("bb02"),
             position: Vector3::new(1.0 / 3.0, 0.0, 2.5),
+            present_s: Some([1.5, 7.25]),
         },
     ];
     let mut out = Vec::new();
@@ -600,10 +598,7 @@ fn file_variants_round_trip() {
         read_device_file(d.join("device.toml")).unwrap().reader,
         dev.reader
     );
-    let truth = vec![TruthTag {
-        epc: epc("aa"),
-        position: Vector3::new(1.0, 2.0, 3.0),
-    }];
+    let truth = vec![TruthTag::new(epc("aa"), Vector3::new(1.0, 2.0, 3.0))];
     write_truth_file(d.join("truth.csv"), &truth).unwrap();
     assert_eq!(read_truth_file(d.join("truth.csv")).unwrap(), truth);
     let tags = vec![TagEstimate::unlocalized(epc("aa"), 0, "m", "none")];

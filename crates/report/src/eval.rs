@@ -439,10 +439,7 @@ mod tests {
     }
 
     fn truth(e: &str, x: f64, y: f64, z: f64) -> TruthTag {
-        TruthTag {
-            epc: epc(e),
-            position: Vector3::new(x, y, z),
-        }
+        TruthTag::new(epc(e), Vector3::new(x, y, z))
     }
 
     fn est(e: &str, x: f64, y: f64, z: f64, method: &str) -> TagEstimate {

@@ -25,8 +25,8 @@
 //!
 //! let epc = |s: &str| s.parse::<Epc>().unwrap();
 //! let truth = vec![
-//!     TruthTag { epc: epc("01"), position: Vector3::new(0.0, 0.0, 0.0) },
-//!     TruthTag { epc: epc("02"), position: Vector3::new(1.0, 0.0, 0.0) },
+//!     TruthTag::new(epc("01"), Vector3::new(0.0, 0.0, 0.0)),
+//!     TruthTag::new(epc("02"), Vector3::new(1.0, 0.0, 0.0)),
 //! ];
 //! let at = |e: &str, x: f64, y: f64, z: f64| TagEstimate {
 //!     epc: epc(e),

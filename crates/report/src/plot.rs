@@ -593,10 +593,7 @@ mod tests {
         let mut ests = Vec::new();
         for i in 0..20u8 {
             let epc = Epc::from_bytes(&[i]);
-            truth.push(TruthTag {
-                epc: epc.clone(),
-                position: Vector3::zeros(),
-            });
+            truth.push(TruthTag::new(epc.clone(), Vector3::zeros()));
             for (m, scale) in [("phase", 0.05), ("rssi", 0.4)] {
                 let e = scale * (1.0 + i as f64);
                 ests.push(TagEstimate {

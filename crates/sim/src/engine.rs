@@ -285,6 +285,8 @@ pub fn simulate(
         (20.0 * h.norm().max(1e-30).log10(), h)
     };
 
+    // Tags placed for one segment only (calibration) get that window.
+    let mut presence: Vec<Option<[f64; 2]>> = vec![None; tags.len()];
     for (si, seg) in sc.segments.iter().enumerate() {
         let seg_start = t;
         let mut seg_rounds = 0u32;
@@ -432,6 +434,9 @@ pub fn simulate(
             round += 1;
             seg_rounds += 1;
         }
+        if let TagSet::One(i) = seg.tags {
+            presence[i] = Some([seg_start, t]);
+        }
     }
     progress(1.0);
     stats.rounds = round;
@@ -463,9 +468,11 @@ pub fn simulate(
         .tags
         .iter()
         .zip(&epcs)
-        .map(|(t, e)| TruthTag {
+        .zip(&presence)
+        .map(|((t, e), w)| TruthTag {
             epc: e.clone(),
             position: Vector3::from(t.position),
+            present_s: *w,
         })
         .collect();
     let markers = sc

@@ -276,3 +276,24 @@ fn presets_have_what_their_papers_describe() {
 fn rr_antenna(sc: &Scenario) -> Isometry3<f64> {
     sc.motion.pose(0.0) * sc.device_from_antenna
 }
+
+#[test]
+fn one_tag_segments_record_presence_windows() {
+    let mut sc = bench_scenario(vec![[1.0, 0.0, 0.0], [1.2, 0.1, 0.0]], 0);
+    sc.segments = vec![
+        Segment { tags: TagSet::One(0), end: SegmentEnd::Rounds(20) },
+        Segment { tags: TagSet::One(1), end: SegmentEnd::Rounds(20) },
+    ];
+    let ds = simulate(&sc, 1, &mut |_| {}).unwrap();
+    let [a0, a1] = ds.truth[0].present_s.unwrap();
+    let [b0, b1] = ds.truth[1].present_s.unwrap();
+    assert_eq!(a0, 0.0);
+    assert!(a1 > a0 && (b0 - a1).abs() < 1e-12 && b1 > b0);
+    for r in &ds.reads.reads {
+        let [lo, hi] = ds.truth[r.tag.0 as usize].present_s.unwrap();
+        assert!(r.time_s >= lo - 1e-6 && r.time_s <= hi + 1e-6);
+    }
+    let per = ds.reads.reads_per_tag();
+    assert!(per[0] >= 18 && per[1] >= 18, "{per:?}");
+    assert_eq!(ds.stats.rounds, 40);
+}

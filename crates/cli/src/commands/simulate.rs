@@ -135,9 +135,48 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
     }
 }
 
-/// Write every file of a dataset into `out`.
+/// Write every file of a dataset into `out`, all or nothing: the files are
+/// written into a staging folder inside `out` and moved into place only
+/// when every one of them is complete.
 pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
-    let j = |n: &str| super::join(out, n);
+    let mut names = vec![
+        "reads.csv",
+        "trajectory.tum",
+        "trajectory_true.tum",
+        "truth.csv",
+        "device.toml",
+        "markers.csv",
+        "scene.json",
+    ];
+    if ds.camera.is_some() {
+        names.push("camera.toml");
+    }
+    for n in &names {
+        let target = out.join(n);
+        if target.is_dir() {
+            bail!(
+                "{}: is a directory, not a file. Fix: remove it or choose another --out",
+                target.display()
+            );
+        }
+    }
+    let stage = out.join(format!(".tagtwin-stage-{}", std::process::id()));
+    tagtwin_io::create_dir_all(&stage)?;
+    let result = write_into(ds, sc, seed, &stage).and_then(|()| {
+        for n in &names {
+            std::fs::rename(stage.join(n), out.join(n))
+                .with_context(|| format!("moving {n} into {}", out.display()))?;
+        }
+        Ok(())
+    });
+    // Best effort: the staging folder is empty on success, and holds only
+    // files of this run on failure.
+    let _ = std::fs::remove_dir_all(&stage);
+    result
+}
+
+fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> {
+    let j = |n: &str| super::join(dir, n);
     tagtwin_io::write_reads_file(j("reads.csv"), &ds.reads)?;
     tagtwin_io::write_tum_file(j("trajectory.tum"), &ds.trajectory_est)?;
     tagtwin_io::write_tum_file(j("trajectory_true.tum"), &ds.trajectory_true)?;
