@@ -281,8 +281,14 @@ fn rr_antenna(sc: &Scenario) -> Isometry3<f64> {
 fn one_tag_segments_record_presence_windows() {
     let mut sc = bench_scenario(vec![[1.0, 0.0, 0.0], [1.2, 0.1, 0.0]], 0);
     sc.segments = vec![
-        Segment { tags: TagSet::One(0), end: SegmentEnd::Rounds(20) },
-        Segment { tags: TagSet::One(1), end: SegmentEnd::Rounds(20) },
+        Segment {
+            tags: TagSet::One(0),
+            end: SegmentEnd::Rounds(20),
+        },
+        Segment {
+            tags: TagSet::One(1),
+            end: SegmentEnd::Rounds(20),
+        },
     ];
     let ds = simulate(&sc, 1, &mut |_| {}).unwrap();
     let [a0, a1] = ds.truth[0].present_s.unwrap();
