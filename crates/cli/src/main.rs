@@ -57,6 +57,11 @@ enum Command {
     ///
     /// Example: tagtwin inspect --reads data/rack/reads.csv --trajectory data/rack/trajectory.tum --device data/rack/device.toml
     Inspect(commands::inspect::Args),
+    /// Learn the read-probability model of a reader from a calibration
+    /// recording (tags at known positions, reader at known poses).
+    ///
+    /// Example: tagtwin calibrate --reads cal/reads.csv --trajectory cal/trajectory_true.tum --device cal/device.toml --truth cal/truth.csv --out model.json --plot model.png
+    Calibrate(commands::calibrate::Args),
     /// Localize every tag in a log and write tags.csv.
     ///
     /// Example: tagtwin localize --reads data/rack/reads.csv --trajectory data/rack/trajectory.tum --device data/rack/device.toml --out data/rack/tags.csv
@@ -80,6 +85,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Import(a) => commands::import::run(a),
         Command::Inspect(a) => commands::inspect::run(a),
+        Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Localize(a) => commands::localize::run(a),
         Command::Eval(a) => commands::eval::run(a),
         Command::Demo(a) => commands::demo::run(a),

@@ -18,6 +18,9 @@
 //! ```
 
 pub mod centroid;
+pub mod empirical;
+pub mod model;
+pub mod rounds;
 
 use nalgebra::Isometry3;
 use rayon::prelude::*;

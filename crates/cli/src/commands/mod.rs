@@ -1,5 +1,6 @@
 //! One module per subcommand, plus the loading helpers they share.
 
+pub mod calibrate;
 pub mod demo;
 pub mod eval;
 pub mod import;

@@ -1,0 +1,1 @@
+//! The empirical read-probability model learned by `calibrate` (being written).

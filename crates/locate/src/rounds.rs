@@ -1,0 +1,227 @@
+//! Inventory rounds: the trials that make reads *and non-reads* evidence.
+//!
+//! Every tag in the field is queried once per round, so a tag missing from
+//! a round is a non-read. Rounds come from the reads' `round` column or,
+//! when the log has none, from fixed time bins (`round_s`). With a `round`
+//! column the ids are taken to be consecutive, as readers number them: a
+//! round id between two seen ones in which nothing at all was read still
+//! happened, and its time is interpolated from its neighbours' ids.
+
+use std::collections::HashMap;
+
+use nalgebra::{Isometry3, Translation3};
+use tagtwin_core::{AlignOptions, Device, ReadLog, Trajectory};
+
+/// How rounds are found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RoundSource {
+    /// The `round` column (falls back to time bins of this width, seconds,
+    /// when the log has no round column).
+    Column {
+        /// Bin width for logs without a round column, seconds.
+        fallback_round_s: f64,
+    },
+    /// Fixed time bins of this width, seconds, whatever the log carries.
+    TimeBins(f64),
+}
+
+impl Default for RoundSource {
+    fn default() -> Self {
+        RoundSource::Column {
+            fallback_round_s: 0.1,
+        }
+    }
+}
+
+/// One inventory round.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Round {
+    /// Round time (mean time of its reads, or interpolated), read clock, s.
+    pub time_s: f64,
+    /// Transmit power, dBm.
+    pub tx_power_dbm: f64,
+    /// `T_WA` of the antenna that ran the round, when known.
+    pub world_from_antenna: Option<Isometry3<f64>>,
+    /// Whether any read of the log fell in this round (rounds interpolated
+    /// between seen ids have none).
+    pub seen: bool,
+}
+
+/// All rounds of a log and, per tag, the rounds in which it was read.
+#[derive(Clone, Debug, Default)]
+pub struct RoundTable {
+    /// Rounds, in time order.
+    pub rounds: Vec<Round>,
+    /// Per tag (by `TagId`): `(round index, mean RSSI of its reads in that
+    /// round)` for every round the tag was read in, ascending.
+    pub reads_of_tag: Vec<Vec<(u32, Option<f64>)>>,
+    /// Whether rounds came from time bins rather than the `round` column.
+    pub from_time_bins: bool,
+}
+
+/// Largest gap of round ids that is filled by interpolation; a larger jump
+/// means the reader was stopped (or the ids restarted), and the missing ids
+/// are not taken to have happened.
+pub const MAX_FILLED_ROUND_GAP: u64 = 100_000;
+
+/// Build the rounds of `log` and place each in the world (trajectory, or
+/// the mean per-read antenna position).
+pub fn round_table(
+    log: &ReadLog,
+    trajectory: Option<&Trajectory>,
+    device: &Device,
+    source: RoundSource,
+    align: &AlignOptions,
+) -> RoundTable {
+    let has_round = log.reads.iter().any(|r| r.round.is_some());
+    let bins = match source {
+        RoundSource::TimeBins(w) => Some(w),
+        RoundSource::Column { fallback_round_s } if !has_round => Some(fallback_round_s),
+        RoundSource::Column { .. } => None,
+    };
+    // Key each read to a round id.
+    let t0 = log.time_span().map_or(0.0, |s| s.0);
+    let key = |r: &tagtwin_core::Read| -> Option<u64> {
+        match bins {
+            Some(w) if w > 0.0 && r.time_s.is_finite() => {
+                Some(((r.time_s - t0) / w).floor() as u64)
+            }
+            Some(_) => None,
+            None => r.round,
+        }
+    };
+    struct Acc {
+        t_sum: f64,
+        n: usize,
+        tx_sum: f64,
+        port_counts: HashMap<u32, usize>,
+        pos_sum: [f64; 3],
+        n_pos: usize,
+    }
+    let mut by_id: HashMap<u64, Acc> = HashMap::new();
+    for r in &log.reads {
+        let Some(id) = key(r) else { continue };
+        if !r.time_s.is_finite() {
+            continue;
+        }
+        let a = by_id.entry(id).or_insert(Acc {
+            t_sum: 0.0,
+            n: 0,
+            tx_sum: 0.0,
+            port_counts: HashMap::new(),
+            pos_sum: [0.0; 3],
+            n_pos: 0,
+        });
+        a.t_sum += r.time_s;
+        a.n += 1;
+        a.tx_sum += r.tx_power_dbm.unwrap_or(device.reader.tx_power_dbm);
+        *a.port_counts.entry(r.antenna).or_default() += 1;
+        if let Some(p) = r.antenna_in_world {
+            for k in 0..3 {
+                a.pos_sum[k] += p[k];
+            }
+            a.n_pos += 1;
+        }
+    }
+    let mut ids: Vec<u64> = by_id.keys().copied().collect();
+    ids.sort_unstable();
+    // Seen rounds with their summaries.
+    struct Seen {
+        id: u64,
+        time_s: f64,
+        tx: f64,
+        port: u32,
+        pos: Option<[f64; 3]>,
+    }
+    let seen: Vec<Seen> = ids
+        .iter()
+        .map(|id| {
+            let a = &by_id[id];
+            let port = a
+                .port_counts
+                .iter()
+                .max_by_key(|(p, n)| (**n, std::cmp::Reverse(**p)))
+                .map_or(1, |(p, _)| *p);
+            let pos = (a.n_pos > 0).then(|| a.pos_sum.map(|s| s / a.n_pos as f64));
+            let time_s = match bins {
+                Some(w) => t0 + (*id as f64 + 0.5) * w,
+                None => a.t_sum / a.n as f64,
+            };
+            Seen {
+                id: *id,
+                time_s,
+                tx: a.tx_sum / a.n as f64,
+                port,
+                pos,
+            }
+        })
+        .collect();
+    // All rounds: seen ones plus the ids between them.
+    let mut rounds = Vec::new();
+    let mut index_of: HashMap<u64, u32> = HashMap::new();
+    let place = |time_s: f64, port: u32, pos: Option<[f64; 3]>| -> Option<Isometry3<f64>> {
+        let ant = device.antenna(port)?;
+        if let Some(p) = pos {
+            return Some(Isometry3::from_parts(
+                Translation3::new(p[0], p[1], p[2]),
+                ant.device_from_antenna.rotation,
+            ));
+        }
+        let traj = trajectory?;
+        let t = time_s + device.reader.time_offset_s;
+        let seg = traj.segment(t)?;
+        let ts = traj.times_s();
+        if ts[seg + 1] - ts[seg] > align.max_gap_s {
+            return None;
+        }
+        Some(traj.interpolate_in(seg, t) * ant.device_from_antenna)
+    };
+    for (i, s) in seen.iter().enumerate() {
+        index_of.insert(s.id, rounds.len() as u32);
+        rounds.push(Round {
+            time_s: s.time_s,
+            tx_power_dbm: s.tx,
+            world_from_antenna: place(s.time_s, s.port, s.pos),
+            seen: true,
+        });
+        if let Some(next) = seen.get(i + 1) {
+            let gap = next.id - s.id;
+            if gap > 1 && gap <= MAX_FILLED_ROUND_GAP && (bins.is_some() || s.pos.is_none()) {
+                for k in 1..gap {
+                    let f = k as f64 / gap as f64;
+                    let t = s.time_s + f * (next.time_s - s.time_s);
+                    rounds.push(Round {
+                        time_s: t,
+                        tx_power_dbm: s.tx,
+                        world_from_antenna: place(t, s.port, None),
+                        seen: false,
+                    });
+                }
+            }
+        }
+    }
+    let mut reads_of_tag: Vec<Vec<(u32, Option<f64>)>> = vec![Vec::new(); log.epcs.len()];
+    let mut acc: HashMap<(u32, u32), (f64, usize)> = HashMap::new();
+    for r in &log.reads {
+        let Some(id) = key(r) else { continue };
+        let Some(&ri) = index_of.get(&id) else {
+            continue;
+        };
+        let e = acc.entry((r.tag.0, ri)).or_insert((0.0, 0));
+        if let Some(rssi) = r.rssi_dbm {
+            e.0 += rssi;
+            e.1 += 1;
+        }
+    }
+    for ((tag, ri), (sum, n)) in acc {
+        reads_of_tag[tag as usize].push((ri, (n > 0).then(|| sum / n as f64)));
+    }
+    for v in &mut reads_of_tag {
+        v.sort_unstable_by_key(|x| x.0);
+    }
+    RoundTable {
+        rounds,
+        reads_of_tag,
+        from_time_bins: bins.is_some(),
+    }
+}
