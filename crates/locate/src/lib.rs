@@ -17,10 +17,15 @@
 //! assert_eq!(m.name(), "centroid");
 //! ```
 
+pub mod analytic;
+pub mod bayes;
 pub mod centroid;
 pub mod empirical;
+pub mod lut;
 pub mod model;
 pub mod rounds;
+pub mod steps;
+pub mod turner;
 
 use nalgebra::Isometry3;
 use rayon::prelude::*;

@@ -117,8 +117,8 @@ pub fn round_table(
         a.tx_sum += r.tx_power_dbm.unwrap_or(device.reader.tx_power_dbm);
         *a.port_counts.entry(r.antenna).or_default() += 1;
         if let Some(p) = r.antenna_in_world {
-            for k in 0..3 {
-                a.pos_sum[k] += p[k];
+            for (sum, v) in a.pos_sum.iter_mut().zip(p) {
+                *sum += v;
             }
             a.n_pos += 1;
         }

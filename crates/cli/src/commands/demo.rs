@@ -7,7 +7,8 @@ use anyhow::Result;
 use tagtwin_core::{AlignOptions, align_reads};
 
 use super::Loaded;
-use super::localize::{Method, localize};
+use super::localize::{BayesArgs, Method, localize};
+use tagtwin_locate::analytic::AnalyticModel;
 
 /// Flags of `demo`.
 #[derive(clap::Args, Debug)]
@@ -18,6 +19,9 @@ pub struct Args {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Particles of the particle filter.
+    #[arg(long, default_value_t = 512)]
+    pub particles: usize,
 }
 
 /// Run `demo`.
@@ -38,6 +42,7 @@ pub fn run(a: Args) -> Result<()> {
         t0.elapsed().as_secs_f64(),
         data.display()
     );
+    let truth = ds.truth.clone();
     // Localize on the *estimated* trajectory, as a user would.
     let alignment = align_reads(
         &ds.reads,
@@ -47,24 +52,55 @@ pub fn run(a: Args) -> Result<()> {
     );
     let loaded = Loaded {
         log: ds.reads,
+        trajectory: Some(ds.trajectory_est),
         device: ds.device,
         alignment,
     };
+    let model = AnalyticModel::from_device(&loaded.device);
+    let mut bayes = BayesArgs {
+        model: None,
+        region: None,
+        use_rssi: false,
+        particles: a.particles,
+        seed: a.seed,
+        grid_cell_m: 0.1,
+        grid_fine_m: 0.025,
+        round_s: None,
+        fallback_round_s: 0.1,
+        efficiency: 1.0,
+    };
+    let runs = [
+        (Method::Pf, false),
+        (Method::Grid, false),
+        (Method::Pf, true),
+        (Method::Grid, true),
+        (Method::Centroid, false),
+    ];
     let mut rows_all = Vec::new();
     let mut timing = Vec::new();
-    for &m in Method::ALL {
-        let (rows, secs) = localize(&loaded, m);
-        let name = m.localizer().name().to_string();
-        tagtwin_io::write_tags_file(a.out.join(format!("tags_{name}.csv")), &rows)?;
+    for (m, rssi) in runs {
+        bayes.use_rssi = rssi;
+        let (rows, secs, _setup) = localize(&loaded, m, &bayes, &model)?;
+        let name = rows
+            .first()
+            .map_or_else(|| format!("{m:?}"), |r| r.method.clone());
+        tagtwin_io::write_tags_file(
+            a.out.join(format!("tags_{}.csv", name.replace('+', "_"))),
+            &rows,
+        )?;
         timing.push((name, secs / rows.len().max(1) as f64));
         rows_all.extend(rows);
     }
     tagtwin_io::write_tags_file(a.out.join("tags.csv"), &rows_all)?;
-    let ev = tagtwin_report::evaluate(&ds.truth, &rows_all);
+    let ev = tagtwin_report::evaluate(&truth, &rows_all);
     tagtwin_io::write_json_file(a.out.join("eval.json"), &ev)?;
     let plots = tagtwin_report::plot_error_cdf(&ev, &a.out.join("error_cdf.png"))?;
 
     outln!("");
+    outln!(
+        "model: {}",
+        tagtwin_locate::model::ReadModel::describe(&model)
+    );
     outln!(
         "{:<10} {:>5} {:>9} {:>9} {:>9} {:>9} {:>9} {:>12}",
         "method",
@@ -91,6 +127,16 @@ pub fn run(a: Args) -> Result<()> {
                 per_tag * 1e3
             );
         }
+    }
+    let t = |n: &str| timing.iter().find(|x| x.0 == n).map(|x| x.1);
+    if let (Some(pf), Some(grid)) = (t("pf"), t("grid")) {
+        outln!("");
+        outln!(
+            "Turner et al. Table I: pf {:.3} ms/tag vs grid {:.3} ms/tag: pf is {:.1}x faster (paper: 0.954 s vs 2.49 s, 2.6x)",
+            pf * 1e3,
+            grid * 1e3,
+            grid / pf
+        );
     }
     outln!("");
     outln!(

@@ -11,12 +11,14 @@ pub mod simulate;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use tagtwin_core::{AlignOptions, Alignment, Device, ReadLog, align_reads};
+use tagtwin_core::{AlignOptions, Alignment, Device, ReadLog, Trajectory, align_reads};
 
 /// Reads, optional trajectory and device, loaded and aligned.
 pub struct Loaded {
     /// The log.
     pub log: ReadLog,
+    /// The trajectory, when given.
+    pub trajectory: Option<Trajectory>,
     /// The device.
     pub device: Device,
     /// Reads placed in the world.
@@ -81,6 +83,7 @@ pub fn load_and_align(
     }
     Ok(Loaded {
         log,
+        trajectory,
         device,
         alignment,
     })
@@ -125,4 +128,23 @@ pub fn print_block(text: &str) {
     } else {
         outln!("{text}");
     }
+}
+
+/// Parse a `--region xmin,ymin,zmin,xmax,ymax,zmax` value.
+pub fn parse_region(s: &str) -> Result<[f64; 6], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{}' is not a number", x.trim()))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+        return Err("expected six finite numbers: xmin,ymin,zmin,xmax,ymax,zmax".into());
+    }
+    if v[0] > v[3] || v[1] > v[4] || v[2] > v[5] {
+        return Err("each min must be <= its max (a zero extent fixes that axis)".into());
+    }
+    Ok([v[0], v[1], v[2], v[3], v[4], v[5]])
 }

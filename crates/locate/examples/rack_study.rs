@@ -1,0 +1,91 @@
+//! Study the Bayesian filters on the simulated retail rack:
+//! `cargo run --release -p tagtwin-locate --example rack_study -- [seed] [particles]`.
+use std::time::Instant;
+
+use tagtwin_core::{AlignOptions, TagId};
+use tagtwin_locate::analytic::AnalyticModel;
+use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig};
+use tagtwin_locate::rounds::{RoundSource, round_table};
+use tagtwin_locate::steps::{StepOptions, default_region, tag_steps};
+use tagtwin_locate::turner::{BayesOptions, localize_tag, prepare};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let seed: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let particles: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(512);
+    let sc = tagtwin_sim::preset("retail-rack", seed).expect("preset");
+    let ds = tagtwin_sim::simulate(&sc, seed, &mut |_| {}).expect("sim");
+    let table = round_table(
+        &ds.reads,
+        Some(&ds.trajectory_est),
+        &ds.device,
+        RoundSource::default(),
+        &AlignOptions::default(),
+    );
+    println!(
+        "rounds {} (seen {})",
+        table.rounds.len(),
+        table.rounds.iter().filter(|r| r.seen).count()
+    );
+    let model = AnalyticModel::from_device(&ds.device);
+    let t = Instant::now();
+    let opts0 = BayesOptions::new(BayesMethod::Pf(PfConfig {
+        particles,
+        ..PfConfig::default()
+    }));
+    let prep = prepare(&model, &table, &opts0.lut);
+    println!(
+        "prepare {:.3} s, range {:.2} m",
+        t.elapsed().as_secs_f64(),
+        prep.range_m
+    );
+    let r0 = default_region(&table, TagId(0), prep.range_m, 0.1, None).expect("region");
+    let lv = |_tx: f64| Some(0u16);
+    let st = tag_steps(
+        &table,
+        TagId(0),
+        &r0,
+        prep.range_m,
+        &StepOptions::default(),
+        &lv,
+    );
+    println!(
+        "tag 0: region {:?} size {:?}, steps {}, rounds {}, reads {}",
+        r0.min.as_slice(),
+        r0.size().as_slice(),
+        st.steps.len(),
+        st.rounds,
+        st.reads
+    );
+    for (name, method) in [
+        (
+            "pf",
+            BayesMethod::Pf(PfConfig {
+                particles,
+                ..PfConfig::default()
+            }),
+        ),
+        ("grid", BayesMethod::Grid(GridConfig::default())),
+    ] {
+        for rssi in [false, true] {
+            let mut o = BayesOptions::new(method);
+            o.use_rssi = rssi;
+            o.seed = seed;
+            let t = Instant::now();
+            let mut errs = vec![];
+            for (i, truth) in ds.truth.iter().enumerate() {
+                let e = localize_tag(&ds.reads.epcs[i], TagId(i as u32), &table, &prep, &o);
+                if let Some(p) = e.position {
+                    errs.push((p - truth.position).norm());
+                }
+            }
+            let per = t.elapsed().as_secs_f64() / ds.truth.len() as f64;
+            let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+            let max = errs.iter().copied().fold(0.0, f64::max);
+            println!(
+                "{name:<5} rssi={rssi:<5} mean {mean:.3} m max {max:.3} m  {:.2} ms/tag (1 thread)",
+                per * 1e3
+            );
+        }
+    }
+}

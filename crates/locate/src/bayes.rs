@@ -1,0 +1,304 @@
+//! The two Bayesian estimators of Turner et al. over the same likelihood:
+//! the particle filter of Algorithm 1 and the recursive grid filter (BFVP)
+//! it is compared against in Table I.
+//!
+//! The state is the tag position (static). Each step (rounds at one
+//! antenna pose) contributes `k ln p + (n - k) ln(1 - p)`, plus, with RSSI,
+//! `sum over reads of ln N(rssi; mu, sd)` from the model.
+
+use nalgebra::{Matrix3, Vector3};
+use rand::RngExt;
+use rand_distr::StandardNormal;
+
+use crate::lut::Lut;
+use crate::steps::{Region, Step};
+
+/// Log-likelihood of one step at world position `p`.
+#[inline]
+pub fn step_ll(step: &Step, luts: &[Lut], p: [f32; 3], use_rssi: bool) -> f32 {
+    let c = luts[step.level as usize].at(step.to_antenna(p));
+    let k = step.k as f32;
+    let mut ll = k * c[0] + (step.n as f32 - k) * c[1];
+    if use_rssi && step.n_rssi > 0 {
+        let (mu, m) = (c[2] as f64, step.n_rssi as f64);
+        let sq = step.s2 - 2.0 * mu * step.s1 + m * mu * mu;
+        ll += (-0.5 * sq * c[3] as f64) as f32 - step.n_rssi as f32 * c[4];
+    }
+    ll
+}
+
+/// A posterior summary.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Posterior {
+    /// Mean position, m.
+    pub mean: Vector3<f64>,
+    /// Covariance, m^2.
+    pub cov: Matrix3<f64>,
+}
+
+fn summarize(points: &[[f32; 3]], w: &[f64]) -> Posterior {
+    let sw: f64 = w.iter().sum();
+    let mut mean = Vector3::zeros();
+    for (p, wi) in points.iter().zip(w) {
+        mean += Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) * *wi;
+    }
+    mean /= sw;
+    let mut cov = Matrix3::zeros();
+    for (p, wi) in points.iter().zip(w) {
+        let d = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) - mean;
+        cov += d * d.transpose() * *wi;
+    }
+    cov /= sw;
+    Posterior { mean, cov }
+}
+
+/// Normalised weights `exp(lw - max)` (not summing to one).
+fn weights(lw: &[f64]) -> Vec<f64> {
+    let m = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    lw.iter().map(|l| (l - m).exp()).collect()
+}
+
+/// Order in which the particle filter takes its steps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepOrder {
+    /// As recorded (the paper's sequential processing).
+    Time,
+    /// A low-discrepancy interleaving (golden-ratio stride), so early
+    /// resampling sees evidence from every side of the tag rather than only
+    /// from the first stretch of the walk.
+    Interleaved,
+}
+
+/// Particle filter settings (Algorithm 1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PfConfig {
+    /// Number of particles N.
+    pub particles: usize,
+    /// Resample when `N_eff < resample_fraction · N` (the paper: 1/2).
+    pub resample_fraction: f64,
+    /// Regularization after resampling (Liu & West 2001 kernel shrinkage):
+    /// `x' = a x + (1 - a) mean + h N(0, cov)`, `a = sqrt(1 - h^2)`, so the
+    /// cloud keeps its mean and covariance while duplicates spread out.
+    pub jitter_h: f64,
+    /// Step order.
+    pub order: StepOrder,
+}
+
+impl Default for PfConfig {
+    fn default() -> Self {
+        PfConfig {
+            particles: 512,
+            resample_fraction: 0.5,
+            jitter_h: 0.2,
+            order: StepOrder::Interleaved,
+        }
+    }
+}
+
+fn order(n: usize, how: StepOrder) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    if how == StepOrder::Interleaved {
+        let phi = 0.618_033_988_749_894_9;
+        idx.sort_by(|a, b| ((*a as f64 * phi).fract()).total_cmp(&(*b as f64 * phi).fract()));
+    }
+    idx
+}
+
+fn sample_in(region: &Region, rng: &mut impl RngExt) -> [f32; 3] {
+    let s = region.size();
+    let mut p = [0f32; 3];
+    for k in 0..3 {
+        p[k] = (region.min[k]
+            + if s[k] > 0.0 {
+                rng.random::<f64>() * s[k]
+            } else {
+                0.0
+            }) as f32;
+    }
+    p
+}
+
+/// Systematic resampling (the paper's eq. 5): one uniform offset, N evenly
+/// spaced pointers through the cumulative weights; linear time.
+pub fn systematic_resample(w: &[f64], u0: f64) -> Vec<usize> {
+    let n = w.len();
+    let total: f64 = w.iter().sum();
+    let step = total / n as f64;
+    let mut out = Vec::with_capacity(n);
+    let mut c = w[0];
+    let mut i = 0;
+    for j in 0..n {
+        let u = (u0 + j as f64) * step;
+        while u > c && i + 1 < n {
+            i += 1;
+            c += w[i];
+        }
+        out.push(i);
+    }
+    out
+}
+
+/// Run the particle filter over `steps` in `region`.
+pub fn particle_filter(
+    steps: &[Step],
+    luts: &[Lut],
+    region: &Region,
+    cfg: &PfConfig,
+    use_rssi: bool,
+    rng: &mut impl RngExt,
+) -> Posterior {
+    let n = cfg.particles.max(1);
+    let mut x: Vec<[f32; 3]> = (0..n).map(|_| sample_in(region, rng)).collect();
+    let mut lw = vec![0f64; n];
+    let a = (1.0 - cfg.jitter_h * cfg.jitter_h).max(0.0).sqrt();
+    for &si in &order(steps.len(), cfg.order) {
+        let s = &steps[si];
+        for (p, l) in x.iter().zip(lw.iter_mut()) {
+            *l += step_ll(s, luts, *p, use_rssi) as f64;
+        }
+        let w = weights(&lw);
+        let (sw, sw2) = w
+            .iter()
+            .fold((0.0, 0.0), |(a, b), wi| (a + wi, b + wi * wi));
+        let n_eff = sw * sw / sw2;
+        if n_eff < cfg.resample_fraction * n as f64 {
+            let post = summarize(&x, &w);
+            let idx = systematic_resample(&w, rng.random::<f64>());
+            let chol =
+                (post.cov * (cfg.jitter_h * cfg.jitter_h) + Matrix3::identity() * 1e-10).cholesky();
+            let mut nx = Vec::with_capacity(n);
+            for i in idx {
+                let p = Vector3::new(x[i][0] as f64, x[i][1] as f64, x[i][2] as f64);
+                let mut q = p * a + post.mean * (1.0 - a);
+                if let Some(c) = &chol {
+                    let z = Vector3::new(
+                        rng.sample(StandardNormal),
+                        rng.sample(StandardNormal),
+                        rng.sample(StandardNormal),
+                    );
+                    q += c.l() * z;
+                }
+                let q = region.clamp(&q);
+                nx.push([q.x as f32, q.y as f32, q.z as f32]);
+            }
+            x = nx;
+            lw.iter_mut().for_each(|l| *l = 0.0);
+        }
+    }
+    summarize(&x, &weights(&lw))
+}
+
+/// Grid filter settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridConfig {
+    /// Cell size of the pass over the whole region, m.
+    pub coarse_m: f64,
+    /// Cell size of the refinement pass around the coarse maximum, m
+    /// (equal to `coarse_m` for a single pass).
+    pub fine_m: f64,
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        GridConfig {
+            coarse_m: 0.1,
+            fine_m: 0.025,
+        }
+    }
+}
+
+fn grid_cells(region: &Region, cell: f64) -> Vec<[f32; 3]> {
+    let s = region.size();
+    let n: Vec<usize> = (0..3)
+        .map(|k| ((s[k] / cell).round() as usize).max(1))
+        .collect();
+    let mut out = Vec::with_capacity(n[0] * n[1] * n[2]);
+    for iz in 0..n[2] {
+        for iy in 0..n[1] {
+            for ix in 0..n[0] {
+                let c = |k: usize, i: usize| {
+                    if s[k] > 0.0 {
+                        region.min[k] + (i as f64 + 0.5) * s[k] / n[k] as f64
+                    } else {
+                        region.min[k]
+                    }
+                };
+                out.push([c(0, ix) as f32, c(1, iy) as f32, c(2, iz) as f32]);
+            }
+        }
+    }
+    out
+}
+
+fn grid_pass(steps: &[Step], luts: &[Lut], cells: &[[f32; 3]], use_rssi: bool) -> Vec<f64> {
+    let mut lw = vec![0f64; cells.len()];
+    // Recursive Bayes with a static state: the posterior after step k is
+    // the prior times the product of the first k likelihoods.
+    for s in steps {
+        for (c, l) in cells.iter().zip(lw.iter_mut()) {
+            *l += step_ll(s, luts, *c, use_rssi) as f64;
+        }
+    }
+    lw
+}
+
+/// Run the grid filter: a pass over the region at `coarse_m`, then a pass
+/// at `fine_m` over the box of three posterior sigmas (at least two coarse
+/// cells) around the coarse maximum.
+pub fn grid_filter(
+    steps: &[Step],
+    luts: &[Lut],
+    region: &Region,
+    cfg: &GridConfig,
+    use_rssi: bool,
+) -> Posterior {
+    let cells = grid_cells(region, cfg.coarse_m);
+    let lw = grid_pass(steps, luts, &cells, use_rssi);
+    let w = weights(&lw);
+    let coarse = summarize(&cells, &w);
+    if cfg.fine_m >= cfg.coarse_m {
+        return coarse;
+    }
+    let best = lw
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i);
+    let c = Vector3::new(
+        cells[best][0] as f64,
+        cells[best][1] as f64,
+        cells[best][2] as f64,
+    );
+    let half =
+        Vector3::from_fn(|k, _| (3.0 * coarse.cov[(k, k)].sqrt()).clamp(2.0 * cfg.coarse_m, 0.5));
+    let fine_region = Region {
+        min: c - half,
+        max: c + half,
+    }
+    .intersect(region)
+    .unwrap_or(*region);
+    let cells = grid_cells(&fine_region, cfg.fine_m);
+    let lw = grid_pass(steps, luts, &cells, use_rssi);
+    summarize(&cells, &weights(&lw))
+}
+
+/// Which Bayesian estimator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BayesMethod {
+    /// Particle filter (Algorithm 1).
+    Pf(PfConfig),
+    /// Grid filter (BFVP).
+    Grid(GridConfig),
+}
+
+impl BayesMethod {
+    /// The `method` column value.
+    pub fn name(&self, use_rssi: bool) -> &'static str {
+        match (self, use_rssi) {
+            (BayesMethod::Pf(_), false) => "pf",
+            (BayesMethod::Pf(_), true) => "pf+rssi",
+            (BayesMethod::Grid(_), false) => "grid",
+            (BayesMethod::Grid(_), true) => "grid+rssi",
+        }
+    }
+}
