@@ -39,6 +39,9 @@ fn main() {
         t.elapsed().as_secs_f64(),
         prep.range_m
     );
+    for l in &prep.luts {
+        println!("lut cells {} extent {:?}", l.len(), l.extent());
+    }
     let r0 = default_region(&table, TagId(0), prep.range_m, 0.1, None).expect("region");
     let lv = |_tx: f64| Some(0u16);
     let st = tag_steps(
@@ -62,6 +65,15 @@ fn main() {
             "pf",
             BayesMethod::Pf(PfConfig {
                 particles,
+                jitter_h: std::env::var("JITTER")
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(0.6),
+                order: if std::env::var("TIMEORDER").is_ok() {
+                    tagtwin_locate::bayes::StepOrder::Time
+                } else {
+                    tagtwin_locate::bayes::StepOrder::Interleaved
+                },
                 ..PfConfig::default()
             }),
         ),
@@ -69,6 +81,14 @@ fn main() {
     ] {
         for rssi in [false, true] {
             let mut o = BayesOptions::new(method);
+            let env = |k: &str, d: f64| {
+                std::env::var(k)
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(d)
+            };
+            o.steps.merge_position_m = env("MERGE_M", 0.1);
+            o.steps.merge_angle_deg = env("MERGE_DEG", 10.0);
             o.use_rssi = rssi;
             o.seed = seed;
             let t = Instant::now();
@@ -80,6 +100,16 @@ fn main() {
                 }
             }
             let per = t.elapsed().as_secs_f64() / ds.truth.len() as f64;
+            let steps: usize = (0..ds.truth.len())
+                .map(|i| {
+                    tagtwin_locate::turner::tag_evidence(TagId(i as u32), &table, &prep, &o)
+                        .map_or(0, |e| e.0.steps.len())
+                })
+                .sum();
+            println!("  mean steps per tag {}", steps / ds.truth.len());
+            if let Ok((_, r)) = tagtwin_locate::turner::tag_evidence(TagId(5), &table, &prep, &o) {
+                println!("  tag 5 region size {:?}", r.size().as_slice());
+            }
             let mean = errs.iter().sum::<f64>() / errs.len() as f64;
             let max = errs.iter().copied().fold(0.0, f64::max);
             println!(

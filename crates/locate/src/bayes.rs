@@ -16,13 +16,18 @@ use crate::steps::{Region, Step};
 /// Log-likelihood of one step at world position `p`.
 #[inline]
 pub fn step_ll(step: &Step, luts: &[Lut], p: [f32; 3], use_rssi: bool) -> f32 {
-    let c = luts[step.level as usize].at(step.to_antenna(p));
+    let lut = &luts[step.level as usize];
+    let i = lut.index(step.to_antenna(p));
+    let c = lut.bin_at(i);
     let k = step.k as f32;
     let mut ll = k * c[0] + (step.n as f32 - k) * c[1];
     if use_rssi && step.n_rssi > 0 {
-        let (mu, m) = (c[2] as f64, step.n_rssi as f64);
-        let sq = step.s2 - 2.0 * mu * step.s1 + m * mu * mu;
-        ll += (-0.5 * sq * c[3] as f64) as f32 - step.n_rssi as f32 * c[4];
+        // The reads of one step share the tag's orientation and the
+        // multipath of that pose, so their RSSI errors are one error, not
+        // n independent ones: the step's mean RSSI is one observation.
+        let r = lut.rssi_at(i);
+        let d = (step.s1 / f64::from(step.n_rssi)) as f32 - r[0];
+        ll += -0.5 * d * d * r[1] - r[2];
     }
     ll
 }
@@ -89,7 +94,7 @@ impl Default for PfConfig {
         PfConfig {
             particles: 512,
             resample_fraction: 0.5,
-            jitter_h: 0.2,
+            jitter_h: 0.6,
             order: StepOrder::Interleaved,
         }
     }
@@ -138,7 +143,31 @@ pub fn systematic_resample(w: &[f64], u0: f64) -> Vec<usize> {
     out
 }
 
-/// Run the particle filter over `steps` in `region`.
+/// `e^x` for `x <= 0`, to about 1e-6 relative (Cody-Waite split into
+/// `2^i · 2^f`, a degree-5 polynomial for `2^f`); underflows to 0 below -87.
+#[inline]
+pub fn fast_exp(x: f32) -> f32 {
+    if x < -87.0 {
+        return 0.0;
+    }
+    let y = x * std::f32::consts::LOG2_E;
+    // floor without libm (baseline x86-64 has no SSE4.1 round).
+    let t = y as i32;
+    let i = if (t as f32) > y { t - 1 } else { t };
+    let f = y - i as f32;
+    // 2^f on [0, 1): minimax-style Taylor in f·ln2, degree 5.
+    let t = f * std::f32::consts::LN_2;
+    let p = 1.0 + t * (1.0 + t * (0.5 + t * (1.0 / 6.0 + t * (1.0 / 24.0 + t * (1.0 / 120.0)))));
+    f32::from_bits(((i + 127) as u32) << 23) * p
+}
+
+/// Run the particle filter over `steps` in `region`: Algorithm 1 of Turner
+/// et al. Particles start uniform in the region with equal weights; each
+/// step multiplies the weights by its likelihood (in logs); after every
+/// step `N_eff = (sum w)^2 / sum w^2` is checked and the cloud is
+/// systematically resampled when it falls below `resample_fraction · N`,
+/// then regularized ([`PfConfig::jitter_h`]); the estimate is the weighted
+/// mean (eq. 6) with its weighted covariance.
 pub fn particle_filter(
     steps: &[Step],
     luts: &[Lut],
@@ -149,19 +178,27 @@ pub fn particle_filter(
 ) -> Posterior {
     let n = cfg.particles.max(1);
     let mut x: Vec<[f32; 3]> = (0..n).map(|_| sample_in(region, rng)).collect();
-    let mut lw = vec![0f64; n];
+    let mut lw = vec![0f32; n];
+    let mut w = vec![0f64; n];
     let a = (1.0 - cfg.jitter_h * cfg.jitter_h).max(0.0).sqrt();
+    let mut resamples = 0usize;
     for &si in &order(steps.len(), cfg.order) {
         let s = &steps[si];
+        let mut mx = f32::NEG_INFINITY;
         for (p, l) in x.iter().zip(lw.iter_mut()) {
-            *l += step_ll(s, luts, *p, use_rssi) as f64;
+            *l += step_ll(s, luts, *p, use_rssi);
+            mx = mx.max(*l);
         }
-        let w = weights(&lw);
-        let (sw, sw2) = w
-            .iter()
-            .fold((0.0, 0.0), |(a, b), wi| (a + wi, b + wi * wi));
-        let n_eff = sw * sw / sw2;
-        if n_eff < cfg.resample_fraction * n as f64 {
+        let (mut sw, mut sw2) = (0f32, 0f32);
+        for l in &lw {
+            let e = fast_exp(*l - mx);
+            sw += e;
+            sw2 += e * e;
+        }
+        if sw * sw < (cfg.resample_fraction * n as f64) as f32 * sw2 {
+            for (wi, l) in w.iter_mut().zip(&lw) {
+                *wi = f64::from(fast_exp(*l - mx));
+            }
             let post = summarize(&x, &w);
             let idx = systematic_resample(&w, rng.random::<f64>());
             let chol =
@@ -183,9 +220,14 @@ pub fn particle_filter(
             }
             x = nx;
             lw.iter_mut().for_each(|l| *l = 0.0);
+            resamples += 1;
         }
     }
-    summarize(&x, &weights(&lw))
+    if std::env::var_os("TAGTWIN_DEBUG_PF").is_some() {
+        eprintln!("pf: {} steps, {resamples} resamples", steps.len());
+    }
+    let lw64: Vec<f64> = lw.iter().map(|l| f64::from(*l)).collect();
+    summarize(&x, &weights(&lw64))
 }
 
 /// Grid filter settings.

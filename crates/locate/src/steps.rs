@@ -71,6 +71,8 @@ pub struct Step {
     pub s2: f64,
     /// Index of the transmit-power level (lookup table) of these rounds.
     pub level: u16,
+    /// Antenna position in `W` (of the first round), m.
+    pub pos: [f32; 3],
 }
 
 impl Step {
@@ -92,6 +94,7 @@ impl Step {
             s1: 0.0,
             s2: 0.0,
             level,
+            pos: to_f32(&Point3::from(world_from_antenna.translation.vector)),
         }
     }
 
@@ -123,8 +126,8 @@ pub struct StepOptions {
 impl Default for StepOptions {
     fn default() -> Self {
         StepOptions {
-            merge_position_m: 0.05,
-            merge_angle_deg: 5.0,
+            merge_position_m: 0.1,
+            merge_angle_deg: 10.0,
         }
     }
 }
@@ -264,4 +267,37 @@ pub fn default_region(
 #[inline]
 pub fn to_f32(p: &Point3<f64>) -> [f32; 3] {
     [p.x as f32, p.y as f32, p.z as f32]
+}
+
+/// Shrink a region with the *strong* steps (read in at least half of two or
+/// more rounds): a tag read that reliably is within `strong_range_m` (the
+/// distance where the model's boresight probability falls to 0.1) of the
+/// antenna. The box is the robust intersection (10th/90th percentiles) of
+/// `antenna ± strong_range_m` over strong steps, grown by `margin_m` and
+/// kept inside `region`. With fewer than three strong steps the region is
+/// returned unchanged.
+pub fn shrink_region(
+    steps: &[Step],
+    region: &Region,
+    strong_range_m: f64,
+    margin_m: f64,
+) -> Region {
+    let strong: Vec<[f32; 3]> = steps
+        .iter()
+        .filter(|s| s.n >= 2 && 2 * s.k >= s.n)
+        .map(|s| s.pos)
+        .collect();
+    if strong.len() < 3 {
+        return *region;
+    }
+    let mut min = Vector3::zeros();
+    let mut max = Vector3::zeros();
+    for ax in 0..3 {
+        let mut v: Vec<f64> = strong.iter().map(|p| f64::from(p[ax])).collect();
+        v.sort_by(f64::total_cmp);
+        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+        min[ax] = q(0.9) - strong_range_m - margin_m;
+        max[ax] = q(0.1) + strong_range_m + margin_m;
+    }
+    Region { min, max }.intersect(region).unwrap_or(*region)
 }

@@ -9,7 +9,7 @@ use crate::bayes::{BayesMethod, Posterior, grid_filter, particle_filter};
 use crate::lut::{Lut, LutOptions};
 use crate::model::ReadModel;
 use crate::rounds::RoundTable;
-use crate::steps::{Region, StepOptions, default_region, tag_steps};
+use crate::steps::{Region, StepOptions, TagSteps, default_region, shrink_region, tag_steps};
 
 /// Settings of a Bayesian localization run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,6 +56,8 @@ pub struct Prepared {
     pub luts: Vec<Lut>,
     /// Largest model range over the levels, m.
     pub range_m: f64,
+    /// Largest boresight distance where the model's probability is 0.1, m.
+    pub strong_range_m: f64,
 }
 
 /// Round a power to its level (0.5 dB).
@@ -78,11 +80,30 @@ pub fn prepare(model: &dyn ReadModel, table: &RoundTable, opts: &LutOptions) -> 
         .map(|&p| model.max_range_m(p))
         .fold(0.0, f64::max)
         .min(opts.max_half_size_m);
+    let strong_range_m = levels
+        .iter()
+        .map(|&tx| boresight_range(model, tx, 0.1 / opts.efficiency.max(1e-3), range_m))
+        .fold(0.0, f64::max);
     Prepared {
         levels,
         luts,
         range_m,
+        strong_range_m,
     }
+}
+
+/// The largest distance along the boresight at which the model's
+/// probability is still at least `p` (scanning out to `limit_m`).
+fn boresight_range(model: &dyn ReadModel, tx: f64, p: f64, limit_m: f64) -> f64 {
+    let n = 200;
+    let mut best = 0.0;
+    for i in 1..=n {
+        let d = limit_m * i as f64 / n as f64;
+        if model.p_read(&nalgebra::Point3::new(0.0, 0.0, d), tx) >= p {
+            best = d;
+        }
+    }
+    best.max(limit_m / n as f64)
 }
 
 fn seeded(seed: u64, tag: u32) -> rand_xoshiro::Xoshiro256PlusPlus {
@@ -90,6 +111,60 @@ fn seeded(seed: u64, tag: u32) -> rand_xoshiro::Xoshiro256PlusPlus {
     let mut z = seed ^ (u64::from(tag).wrapping_mul(0x9E37_79B9_7F4A_7C15));
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(z ^ (z >> 27))
+}
+
+/// The evidence of one tag: its steps and search region, or why there is
+/// none.
+pub fn tag_evidence(
+    tag: TagId,
+    table: &RoundTable,
+    prep: &Prepared,
+    opts: &BayesOptions,
+) -> Result<(TagSteps, Region), &'static str> {
+    let n_reads = table.reads_of_tag.get(tag.0 as usize).map_or(0, Vec::len);
+    if n_reads == 0 {
+        return Err("never read in a round with a known antenna pose");
+    }
+    let region = default_region(
+        table,
+        tag,
+        prep.range_m,
+        opts.region_margin_m,
+        opts.region.as_ref(),
+    )
+    .ok_or(if opts.region.is_some() {
+        "the --region excludes every position it could have been read from"
+    } else {
+        "no read has a known antenna pose"
+    })?;
+    let level_of = |tx: f64| {
+        let l = power_level(tx);
+        prep.levels.iter().position(|&x| x == l).map(|i| i as u16)
+    };
+    let mut ts = tag_steps(table, tag, &region, prep.range_m, &opts.steps, &level_of);
+    let region = shrink_region(
+        &ts.steps,
+        &region,
+        prep.strong_range_m,
+        opts.region_margin_m,
+    );
+    // Keep the steps that can tell positions of the region apart: those
+    // whose lookup table (the support of p above the floor) reaches the
+    // region's bounding sphere; elsewhere every position scores the same.
+    let centre = (region.min + region.max) * 0.5;
+    let radius = (region.size() * 0.5).norm() as f32;
+    let c32 = [centre.x as f32, centre.y as f32, centre.z as f32];
+    ts.steps.retain(|s| {
+        let (lo, hi) = prep.luts[s.level as usize].extent();
+        let pa = s.to_antenna(c32);
+        (0..3).all(|k| pa[k] + radius >= lo[k] as f32 && pa[k] - radius <= hi[k] as f32)
+    });
+    ts.reads = ts.steps.iter().map(|s| s.k).sum();
+    ts.rounds = ts.steps.iter().map(|s| s.n).sum();
+    if ts.reads == 0 {
+        return Err("no read inside the search region");
+    }
+    Ok((ts, region))
 }
 
 /// Localize one tag.
@@ -102,41 +177,10 @@ pub fn localize_tag(
 ) -> TagEstimate {
     let name = opts.method.name(opts.use_rssi);
     let n_reads = table.reads_of_tag.get(tag.0 as usize).map_or(0, Vec::len);
-    if n_reads == 0 {
-        return TagEstimate::unlocalized(
-            epc.clone(),
-            0,
-            name,
-            "never read in a round with a known antenna pose",
-        );
-    }
-    let Some(region) = default_region(
-        table,
-        tag,
-        prep.range_m,
-        opts.region_margin_m,
-        opts.region.as_ref(),
-    ) else {
-        let why = if opts.region.is_some() {
-            "the --region excludes every position it could have been read from"
-        } else {
-            "no read has a known antenna pose"
-        };
-        return TagEstimate::unlocalized(epc.clone(), n_reads, name, why);
+    let (ts, region) = match tag_evidence(tag, table, prep, opts) {
+        Ok(e) => e,
+        Err(why) => return TagEstimate::unlocalized(epc.clone(), n_reads, name, why),
     };
-    let level_of = |tx: f64| {
-        let l = power_level(tx);
-        prep.levels.iter().position(|&x| x == l).map(|i| i as u16)
-    };
-    let ts = tag_steps(table, tag, &region, prep.range_m, &opts.steps, &level_of);
-    if ts.reads == 0 {
-        return TagEstimate::unlocalized(
-            epc.clone(),
-            n_reads,
-            name,
-            "no read inside the search region",
-        );
-    }
     let mut rng = seeded(opts.seed, tag.0);
     let post: Posterior = match &opts.method {
         BayesMethod::Pf(c) => {
