@@ -88,15 +88,21 @@ fn main() {
                     .unwrap_or(d)
             };
             o.steps.merge_position_m = env("MERGE_M", 0.1);
+            o.temper = env("TEMPER", 0.02);
             o.steps.merge_angle_deg = env("MERGE_DEG", 10.0);
             o.use_rssi = rssi;
             o.seed = seed;
             let t = Instant::now();
             let mut errs = vec![];
+            let mut within = 0;
             for (i, truth) in ds.truth.iter().enumerate() {
                 let e = localize_tag(&ds.reads.epcs[i], TagId(i as u32), &table, &prep, &o);
-                if let Some(p) = e.position {
+                if let (Some(p), Some(sg)) = (e.position, e.sigma) {
                     errs.push((p - truth.position).norm());
+                    let m = (p - truth.position).component_div(&sg).norm();
+                    if m <= 2.8 {
+                        within += 1;
+                    }
                 }
             }
             let per = t.elapsed().as_secs_f64() / ds.truth.len() as f64;
@@ -113,8 +119,9 @@ fn main() {
             let mean = errs.iter().sum::<f64>() / errs.len() as f64;
             let max = errs.iter().copied().fold(0.0, f64::max);
             println!(
-                "{name:<5} rssi={rssi:<5} mean {mean:.3} m max {max:.3} m  {:.2} ms/tag (1 thread)",
-                per * 1e3
+                "{name:<5} rssi={rssi:<5} mean {mean:.3} m max {max:.3} m  {:.2} ms/tag (1 thread), {within}/{} within the 95% ellipsoid",
+                per * 1e3,
+                errs.len()
             );
         }
     }

@@ -29,7 +29,7 @@ pub fn step_ll(step: &Step, luts: &[Lut], p: [f32; 3], use_rssi: bool) -> f32 {
         let d = (step.s1 / f64::from(step.n_rssi)) as f32 - r[0];
         ll += -0.5 * d * d * r[1] - r[2];
     }
-    ll
+    ll * step.weight
 }
 
 /// A posterior summary.
@@ -243,8 +243,8 @@ pub struct GridConfig {
 impl Default for GridConfig {
     fn default() -> Self {
         GridConfig {
-            coarse_m: 0.1,
-            fine_m: 0.025,
+            coarse_m: 0.2,
+            fine_m: 0.05,
         }
     }
 }
@@ -284,9 +284,11 @@ fn grid_pass(steps: &[Step], luts: &[Lut], cells: &[[f32; 3]], use_rssi: bool) -
     lw
 }
 
-/// Run the grid filter: a pass over the region at `coarse_m`, then a pass
-/// at `fine_m` over the box of three posterior sigmas (at least two coarse
-/// cells) around the coarse maximum.
+/// Run the grid filter: recursive Bayes over the cells of the region at
+/// `coarse_m`, whose posterior mean and covariance are the estimate; when
+/// that posterior is compact (three sigmas under 0.5 m on every axis) it is
+/// recomputed at `fine_m` over the box of three sigmas around its mean,
+/// which holds practically all of its mass.
 pub fn grid_filter(
     steps: &[Step],
     luts: &[Lut],
@@ -296,26 +298,15 @@ pub fn grid_filter(
 ) -> Posterior {
     let cells = grid_cells(region, cfg.coarse_m);
     let lw = grid_pass(steps, luts, &cells, use_rssi);
-    let w = weights(&lw);
-    let coarse = summarize(&cells, &w);
-    if cfg.fine_m >= cfg.coarse_m {
+    let coarse = summarize(&cells, &weights(&lw));
+    let three_sigma = coarse.cov.diagonal().map(|v| 3.0 * v.max(0.0).sqrt());
+    if cfg.fine_m >= cfg.coarse_m || three_sigma.max() >= 0.5 {
         return coarse;
     }
-    let best = lw
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i);
-    let c = Vector3::new(
-        cells[best][0] as f64,
-        cells[best][1] as f64,
-        cells[best][2] as f64,
-    );
-    let half =
-        Vector3::from_fn(|k, _| (3.0 * coarse.cov[(k, k)].sqrt()).clamp(2.0 * cfg.coarse_m, 0.5));
+    let half = three_sigma.map(|v| v.max(cfg.coarse_m));
     let fine_region = Region {
-        min: c - half,
-        max: c + half,
+        min: coarse.mean - half,
+        max: coarse.mean + half,
     }
     .intersect(region)
     .unwrap_or(*region);

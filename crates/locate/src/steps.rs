@@ -73,6 +73,8 @@ pub struct Step {
     pub level: u16,
     /// Antenna position in `W` (of the first round), m.
     pub pos: [f32; 3],
+    /// Power of this step's likelihood (tempering), 1 = plain Bayes.
+    pub weight: f32,
 }
 
 impl Step {
@@ -95,6 +97,7 @@ impl Step {
             s2: 0.0,
             level,
             pos: to_f32(&Point3::from(world_from_antenna.translation.vector)),
+            weight: 1.0,
         }
     }
 

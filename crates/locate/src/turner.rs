@@ -30,6 +30,16 @@ pub struct BayesOptions {
     pub seed: u64,
     /// Tags with fewer reads are still localized, with a note.
     pub min_reads: u32,
+    /// Power of the likelihood (a tempered, "safe Bayes" posterior, Grünwald
+    /// 2012, for a misspecified model): 1 treats every round as independent
+    /// evidence. Rounds are not independent: a tag's orientation, its
+    /// neighbours and the multipath at a pose stay the same for many rounds,
+    /// so plain Bayes is far too sure of itself (posterior sigmas of 2 cm
+    /// against errors of 30 cm on the simulated rack). The default 0.02
+    /// counts about fifty rounds as one independent observation; `demo` and
+    /// `eval` report how often the truth falls inside the sigmas, so a rig
+    /// with other statistics can set its own.
+    pub temper: f64,
 }
 
 impl BayesOptions {
@@ -44,6 +54,7 @@ impl BayesOptions {
             lut: LutOptions::default(),
             seed: 1,
             min_reads: 3,
+            temper: 0.02,
         }
     }
 }
@@ -161,6 +172,9 @@ pub fn tag_evidence(
     });
     ts.reads = ts.steps.iter().map(|s| s.k).sum();
     ts.rounds = ts.steps.iter().map(|s| s.n).sum();
+    for s in &mut ts.steps {
+        s.weight = opts.temper as f32;
+    }
     if ts.reads == 0 {
         return Err("no read inside the search region");
     }
@@ -226,4 +240,41 @@ pub fn localize_bayes(
             e
         })
         .collect()
+}
+
+/// Estimate the read efficiency of a scan relative to `model`: the reads
+/// seen over the reads the model predicts at the estimated positions,
+/// counting only steps where the model is confident (p >= 0.3), so the
+/// estimate is about missed replies (Gen2 collisions in a crowded field,
+/// which a one-tag calibration never sees), not about the model's tails.
+/// `None` when there is too little evidence (fewer than 100 predicted reads).
+pub fn estimate_efficiency(
+    log: &ReadLog,
+    table: &RoundTable,
+    prep: &Prepared,
+    opts: &BayesOptions,
+    model: &dyn ReadModel,
+    estimates: &[TagEstimate],
+) -> Option<f64> {
+    let (mut seen, mut predicted) = (0.0f64, 0.0f64);
+    for (i, est) in estimates.iter().enumerate().take(log.epcs.len()) {
+        let Some(x) = est.position else { continue };
+        let Ok((ts, _)) = tag_evidence(TagId(i as u32), table, prep, opts) else {
+            continue;
+        };
+        let p32 = [x.x as f32, x.y as f32, x.z as f32];
+        for s in &ts.steps {
+            let pa = s.to_antenna(p32);
+            let tx = prep.levels[s.level as usize];
+            let p = model.p_read(
+                &nalgebra::Point3::new(f64::from(pa[0]), f64::from(pa[1]), f64::from(pa[2])),
+                tx,
+            );
+            if p >= 0.3 {
+                seen += f64::from(s.k);
+                predicted += p * f64::from(s.n);
+            }
+        }
+    }
+    (predicted >= 100.0).then(|| (seen / predicted).clamp(0.05, 1.0))
 }

@@ -7,8 +7,10 @@ use anyhow::Result;
 use tagtwin_core::{AlignOptions, align_reads};
 
 use super::Loaded;
-use super::localize::{BayesArgs, Method, localize};
+use super::localize::{BayesArgs, Efficiency, Method, localize};
 use tagtwin_locate::analytic::AnalyticModel;
+use tagtwin_locate::empirical::{CalibrationOptions, calibrate_with_stats};
+use tagtwin_locate::model::ReadModel;
 
 /// Flags of `demo`.
 #[derive(clap::Args, Debug)]
@@ -56,39 +58,70 @@ pub fn run(a: Args) -> Result<()> {
         device: ds.device,
         alignment,
     };
-    let model = AnalyticModel::from_device(&loaded.device);
+    // The observation model, calibrated as the paper does: the same reader
+    // fixed, a tag in every 10 cm cell, 20 rounds each.
+    let tc = Instant::now();
+    let cal_sc = super::simulate::scenario("rack-calibration", a.seed)?;
+    let cal = super::simulate::run_scenario(&cal_sc, a.seed)?;
+    let (model, _) = calibrate_with_stats(
+        &cal.reads,
+        Some(&cal.trajectory_true),
+        &cal.device,
+        &cal.truth,
+        &CalibrationOptions::default(),
+    )?;
+    tagtwin_io::write_atomic(&a.out.join("model.json"), |w| {
+        w.write_all(model.to_json_string().as_bytes())
+    })?;
+    outln!(
+        "calibrated the read model from rack-calibration ({} tags, {} reads) in {:.2} s -> {}",
+        cal.truth.len(),
+        cal.reads.reads.len(),
+        tc.elapsed().as_secs_f64(),
+        a.out.join("model.json").display()
+    );
+    let analytic = AnalyticModel::from_device(&loaded.device);
     let mut bayes = BayesArgs {
         model: None,
         region: None,
         use_rssi: false,
         particles: a.particles,
         seed: a.seed,
-        grid_cell_m: 0.1,
-        grid_fine_m: 0.025,
+        grid_cell_m: 0.2,
+        grid_fine_m: 0.05,
         round_s: None,
         fallback_round_s: 0.1,
-        efficiency: 1.0,
+        efficiency: Efficiency::Auto,
+        temper: 0.02,
     };
     let runs = [
-        (Method::Pf, false),
-        (Method::Grid, false),
-        (Method::Pf, true),
-        (Method::Grid, true),
-        (Method::Centroid, false),
+        (Method::Pf, false, true),
+        (Method::Grid, false, true),
+        (Method::Pf, true, true),
+        (Method::Grid, true, true),
+        (Method::Pf, false, false),
+        (Method::Centroid, false, false),
     ];
     let mut rows_all = Vec::new();
     let mut timing = Vec::new();
-    for (m, rssi) in runs {
+    for (m, rssi, calibrated) in runs {
         bayes.use_rssi = rssi;
-        let (rows, secs, _setup) = localize(&loaded, m, &bayes, &model)?;
+        let used: &dyn ReadModel = if calibrated { &model } else { &analytic };
+        let (mut rows, secs, _setup, eta) = localize(&loaded, m, &bayes, used)?;
+        if !calibrated && m != Method::Centroid {
+            for r in &mut rows {
+                r.method.push_str("/analytic");
+            }
+        }
         let name = rows
             .first()
             .map_or_else(|| format!("{m:?}"), |r| r.method.clone());
         tagtwin_io::write_tags_file(
-            a.out.join(format!("tags_{}.csv", name.replace('+', "_"))),
+            a.out
+                .join(format!("tags_{}.csv", name.replace(['+', '/'], "_"))),
             &rows,
         )?;
-        timing.push((name, secs / rows.len().max(1) as f64));
+        timing.push((name, secs / rows.len().max(1) as f64, eta));
         rows_all.extend(rows);
     }
     tagtwin_io::write_tags_file(a.out.join("tags.csv"), &rows_all)?;
@@ -102,7 +135,7 @@ pub fn run(a: Args) -> Result<()> {
         tagtwin_locate::model::ReadModel::describe(&model)
     );
     outln!(
-        "{:<10} {:>5} {:>9} {:>9} {:>9} {:>9} {:>9} {:>12}",
+        "{:<13} {:>5} {:>9} {:>9} {:>9} {:>9} {:>9} {:>7} {:>6} {:>10}",
         "method",
         "tags",
         "mean3D",
@@ -110,13 +143,16 @@ pub fn run(a: Args) -> Result<()> {
         "p90_3D",
         "max3D",
         "mean2D",
+        "in2sig",
+        "eta",
         "ms/tag"
     );
-    for (name, per_tag) in &timing {
+    for (name, per_tag, eta) in &timing {
         if let Some(s) = ev.method(name) {
             let (e3, e2) = (s.error_3d.as_ref(), s.error_2d.as_ref());
+            let cov = s.coverage.as_ref().map_or(f64::NAN, |c| 100.0 * c.within_2);
             outln!(
-                "{:<10} {:>5} {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>12.4}",
+                "{:<13} {:>5} {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>8.3}m {:>6.0}% {:>6.2} {:>10.3}",
                 name,
                 s.n_compared,
                 e3.map_or(f64::NAN, |e| e.mean_m),
@@ -124,10 +160,15 @@ pub fn run(a: Args) -> Result<()> {
                 e3.map_or(f64::NAN, |e| e.p90_m),
                 e3.map_or(f64::NAN, |e| e.max_m),
                 e2.map_or(f64::NAN, |e| e.mean_m),
+                cov,
+                eta,
                 per_tag * 1e3
             );
         }
     }
+    outln!(
+        "(in2sig: share of tags within 2 sigma, a Gaussian gives 74%; eta: read efficiency vs the model; ms/tag: wall time on all cores, both passes)"
+    );
     let t = |n: &str| timing.iter().find(|x| x.0 == n).map(|x| x.1);
     if let (Some(pf), Some(grid)) = (t("pf"), t("grid")) {
         outln!("");

@@ -10,7 +10,7 @@ use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig, StepOrder};
 use tagtwin_locate::model::ReadModel;
 use tagtwin_locate::rounds::{RoundSource, round_table};
 use tagtwin_locate::steps::Region;
-use tagtwin_locate::turner::{BayesOptions, localize_bayes, prepare};
+use tagtwin_locate::turner::{BayesOptions, estimate_efficiency, localize_bayes, prepare};
 use tagtwin_locate::{Localizer, centroid::RssiCentroid, localize_all};
 
 use super::Loaded;
@@ -61,11 +61,11 @@ pub struct BayesArgs {
     /// Seed (pf); the same seed gives the same tags.csv.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Coarse grid cell (grid), m.
-    #[arg(long, default_value_t = 0.1)]
+    /// Grid cell over the whole search region (grid), m.
+    #[arg(long, default_value_t = 0.2)]
     pub grid_cell_m: f64,
-    /// Refinement grid cell (grid), m.
-    #[arg(long, default_value_t = 0.025)]
+    /// Refinement cell around a compact posterior (grid), m.
+    #[arg(long, default_value_t = 0.05)]
     pub grid_fine_m: f64,
     /// Treat fixed time bins of this width (s) as inventory rounds, even
     /// when the reads carry a round column.
@@ -75,9 +75,36 @@ pub struct BayesArgs {
     #[arg(long, default_value_t = 0.1)]
     pub fallback_round_s: f64,
     /// Share of powered tags read per round in this scan, relative to the
-    /// model (collisions in a crowded field), 0..1.
-    #[arg(long, default_value_t = 1.0)]
-    pub efficiency: f64,
+    /// model (collisions in a crowded field lose replies a one-tag
+    /// calibration never loses): a number in (0, 1], or `auto` to estimate
+    /// it from a first pass (reads seen / reads the model predicts at the
+    /// first estimates).
+    #[arg(long, default_value = "auto", value_parser = parse_efficiency)]
+    pub efficiency: Efficiency,
+    /// Power of the likelihood, (0, 1]: 1 treats every round as independent
+    /// evidence; the default counts about fifty rounds as one observation
+    /// (rounds share the tag's orientation and multipath).
+    #[arg(long, default_value_t = 0.02)]
+    pub temper: f64,
+}
+
+/// `--efficiency`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Efficiency {
+    /// Estimate from a first pass.
+    Auto,
+    /// A fixed share.
+    Fixed(f64),
+}
+
+fn parse_efficiency(s: &str) -> Result<Efficiency, String> {
+    if s.eq_ignore_ascii_case("auto") {
+        return Ok(Efficiency::Auto);
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(Efficiency::Fixed(v)),
+        _ => Err(format!("'{s}' is not `auto` or a number in (0, 1]")),
+    }
 }
 
 /// Localization methods.
@@ -110,11 +137,8 @@ impl BayesArgs {
         if let Some(r) = self.round_s {
             pos("--round-s", r)?;
         }
-        if !(self.efficiency > 0.0 && self.efficiency <= 1.0) {
-            bail!(
-                "--efficiency must be within (0, 1], got {}",
-                self.efficiency
-            );
+        if !(self.temper > 0.0 && self.temper <= 1.0) {
+            bail!("--temper must be within (0, 1], got {}", self.temper);
         }
         if let Some(m) = &self.model
             && !m.is_file()
@@ -171,20 +195,21 @@ fn tx_levels(l: &Loaded) -> Vec<f64> {
 }
 
 /// Localize with a progress bar; returns the rows, the wall time of the
-/// per-tag work, and that of the setup (model tables, rounds).
+/// per-tag work, that of the setup (model tables, rounds), and the read
+/// efficiency used (estimated with `auto`).
 pub fn localize(
     l: &Loaded,
     method: Method,
     b: &BayesArgs,
     model: &dyn ReadModel,
-) -> Result<(Vec<TagEstimate>, f64, f64)> {
+) -> Result<(Vec<TagEstimate>, f64, f64, f64)> {
     let t0 = Instant::now();
     if method == Method::Centroid {
         let m = RssiCentroid::default();
         let pb = progress::bar(l.log.epcs.len() as u64, m.name());
         let rows = localize_all(&l.log, &l.alignment, &l.device, &m, &|| pb.inc(1));
         pb.finish_and_clear();
-        return Ok((rows, t0.elapsed().as_secs_f64(), 0.0));
+        return Ok((rows, t0.elapsed().as_secs_f64(), 0.0, 1.0));
     }
     let source = match b.round_s {
         Some(w) => RoundSource::TimeBins(w),
@@ -213,14 +238,31 @@ pub fn localize(
     opts.use_rssi = b.use_rssi;
     opts.seed = b.seed;
     opts.region = b.region.map(Region::from_array);
-    opts.lut.efficiency = b.efficiency;
-    let prep = prepare(model, &table, &opts.lut);
+    opts.temper = b.temper;
+    opts.lut.efficiency = match b.efficiency {
+        Efficiency::Fixed(e) => e,
+        Efficiency::Auto => 1.0,
+    };
+    let mut prep = prepare(model, &table, &opts.lut);
     let setup = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let pb = progress::bar(l.log.epcs.len() as u64, opts.method.name(b.use_rssi));
-    let rows = localize_bayes(&l.log, &table, &prep, &opts, &|| pb.inc(1));
+    let mut rows = localize_bayes(&l.log, &table, &prep, &opts, &|| pb.inc(1));
     pb.finish_and_clear();
-    Ok((rows, t1.elapsed().as_secs_f64(), setup))
+    if b.efficiency == Efficiency::Auto {
+        // A second pass only when the scan loses clearly more replies than
+        // the model expects (within 5 % the first pass stands).
+        if let Some(eta) = estimate_efficiency(&l.log, &table, &prep, &opts, model, &rows)
+            .filter(|eta| *eta < 0.95)
+        {
+            opts.lut.efficiency = eta;
+            prep = prepare(model, &table, &opts.lut);
+            let pb = progress::bar(l.log.epcs.len() as u64, opts.method.name(b.use_rssi));
+            rows = localize_bayes(&l.log, &table, &prep, &opts, &|| pb.inc(1));
+            pb.finish_and_clear();
+        }
+    }
+    Ok((rows, t1.elapsed().as_secs_f64(), setup, opts.lut.efficiency))
 }
 
 /// Run `localize`.
@@ -234,7 +276,7 @@ pub fn run(a: Args) -> Result<()> {
         a.max_gap_s,
     )?;
     let model = load_model(a.bayes.model.as_deref(), &l)?;
-    let (rows, secs, setup) = localize(&l, a.method, &a.bayes, model.as_ref())?;
+    let (rows, secs, setup, eta) = localize(&l, a.method, &a.bayes, model.as_ref())?;
     tagtwin_io::write_tags_file(&a.out, &rows)?;
     let ok = rows.iter().filter(|r| r.position.is_some()).count();
     outln!(
@@ -248,7 +290,7 @@ pub fn run(a: Args) -> Result<()> {
         l.alignment.dropped.total()
     );
     if a.method != Method::Centroid {
-        outln!("  model: {}", model.describe());
+        outln!("  model: {}; read efficiency {eta:.2}", model.describe());
     }
     for (why, n) in l.alignment.dropped.nonzero() {
         outln!("  dropped {n} reads: {why}");
