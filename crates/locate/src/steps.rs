@@ -78,6 +78,14 @@ pub struct Step {
 }
 
 impl Step {
+    /// A step of `n` rounds with `k` reads at antenna pose `T_WA`.
+    pub fn with_counts(world_from_antenna: &Isometry3<f64>, level: u16, n: u32, k: u32) -> Self {
+        let mut s = Step::new(world_from_antenna, level);
+        s.n = n;
+        s.k = k.min(n);
+        s
+    }
+
     fn new(world_from_antenna: &Isometry3<f64>, level: u16) -> Self {
         let inv = world_from_antenna.inverse();
         let m = inv.rotation.to_rotation_matrix();
