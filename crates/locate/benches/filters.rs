@@ -38,7 +38,7 @@ fn filters(c: &mut Criterion) {
         ("grid", BayesMethod::Grid(GridConfig::default())),
     ] {
         let opts = BayesOptions::new(method);
-        let prep = prepare(&model, &table, &opts.lut);
+        let prep = prepare(&model, &table, &opts);
         g.bench_function(name, |b| {
             let mut i = 0u32;
             b.iter(|| {

@@ -18,7 +18,7 @@ fn main() {
     );
     let model = AnalyticModel::from_device(&ds.device);
     let o = BayesOptions::new(tagtwin_locate::bayes::BayesMethod::Grid(Default::default()));
-    let prep = prepare(&model, &table, &o.lut);
+    let prep = prepare(&model, &table, &o);
     let (ts, region) = tag_evidence(tagtwin_core::TagId(5), &table, &prep, &o).expect("ev");
     let n = 512;
     let pts: Vec<[f32; 3]> = (0..n)

@@ -6,7 +6,7 @@ use tagtwin_core::{AlignOptions, TagId};
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig};
 use tagtwin_locate::rounds::{RoundSource, round_table};
-use tagtwin_locate::steps::{StepOptions, default_region, tag_steps};
+use tagtwin_locate::steps::{default_region, tag_steps};
 use tagtwin_locate::turner::{BayesOptions, localize_tag, prepare};
 
 fn main() {
@@ -27,13 +27,38 @@ fn main() {
         table.rounds.len(),
         table.rounds.iter().filter(|r| r.seen).count()
     );
-    let model = AnalyticModel::from_device(&ds.device);
+    let model: Box<dyn tagtwin_locate::model::ReadModel> = if std::env::var_os("ANALYTIC").is_some()
+    {
+        Box::new(AnalyticModel::from_device(&ds.device))
+    } else {
+        let cal_sc = tagtwin_sim::preset("rack-calibration", seed).expect("preset");
+        let cal = tagtwin_sim::simulate(&cal_sc, seed, &mut |_| {}).expect("sim");
+        Box::new(
+            tagtwin_locate::empirical::calibrate(
+                &cal.reads,
+                Some(&cal.trajectory_true),
+                &cal.device,
+                &cal.truth,
+                &Default::default(),
+            )
+            .expect("calibrate"),
+        )
+    };
+    let model = model.as_ref();
     let t = Instant::now();
-    let opts0 = BayesOptions::new(BayesMethod::Pf(PfConfig {
+    let mut opts0 = BayesOptions::new(BayesMethod::Pf(PfConfig {
         particles,
         ..PfConfig::default()
     }));
-    let prep = prepare(&model, &table, &opts0.lut);
+    let env0 = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    opts0.steps.merge_position_m = env0("MERGE_M", 0.2);
+    opts0.steps.merge_angle_deg = env0("MERGE_DEG", 20.0);
+    let prep = prepare(model, &table, &opts0);
     println!(
         "prepare {:.3} s, range {:.2} m",
         t.elapsed().as_secs_f64(),
@@ -43,18 +68,9 @@ fn main() {
         println!("lut cells {} extent {:?}", l.len(), l.extent());
     }
     let r0 = default_region(&table, TagId(0), prep.range_m, 0.1, None).expect("region");
-    let lv = |_tx: f64| Some(0u16);
-    let st = tag_steps(
-        &table,
-        TagId(0),
-        &r0,
-        prep.range_m,
-        &StepOptions::default(),
-        &lv,
-    );
+    let st = tag_steps(&prep.bins, &table, TagId(0), &r0, prep.range_m);
     println!(
-        "tag 0: region {:?} size {:?}, steps {}, rounds {}, reads {}",
-        r0.min.as_slice(),
+        "tag 0: region size {:?}, steps {}, rounds {}, reads {}",
         r0.size().as_slice(),
         st.steps.len(),
         st.rounds,

@@ -32,6 +32,30 @@ pub fn step_ll(step: &Step, luts: &[Lut], p: [f32; 3], use_rssi: bool) -> f32 {
     ll * step.weight
 }
 
+/// Add the log-likelihood of `step` at every point to `acc` (the hot loop
+/// of both filters; per-step constants hoisted).
+#[inline]
+pub fn accumulate_step(
+    step: &Step,
+    luts: &[Lut],
+    points: &[[f32; 3]],
+    acc: &mut [f32],
+    use_rssi: bool,
+) {
+    if use_rssi && step.n_rssi > 0 {
+        for (p, a) in points.iter().zip(acc.iter_mut()) {
+            *a += step_ll(step, luts, *p, true);
+        }
+        return;
+    }
+    let lut = &luts[step.level as usize];
+    let (k, m, w) = (step.k as f32, (step.n - step.k) as f32, step.weight);
+    for (p, a) in points.iter().zip(acc.iter_mut()) {
+        let c = lut.bin_at(lut.index(step.to_antenna(*p)));
+        *a += (k * c[0] + m * c[1]) * w;
+    }
+}
+
 /// A posterior summary.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Posterior {
@@ -92,7 +116,7 @@ pub struct PfConfig {
 impl Default for PfConfig {
     fn default() -> Self {
         PfConfig {
-            particles: 512,
+            particles: 256,
             resample_fraction: 0.5,
             jitter_h: 0.6,
             order: StepOrder::Interleaved,
@@ -161,6 +185,15 @@ pub fn fast_exp(x: f32) -> f32 {
     f32::from_bits(((i + 127) as u32) << 23) * p
 }
 
+/// `e^x` to within about 6 % for `-87 < x <= 0` (Schraudolph 1999: the
+/// exponent bits of an IEEE float, with a linear mantissa); enough to test
+/// `N_eff < N/2`, far cheaper than [`fast_exp`].
+#[inline]
+fn rough_exp(x: f32) -> f32 {
+    let x = x.max(-87.0);
+    f32::from_bits((12_102_203.0 * x + 1_065_353_216.0) as u32)
+}
+
 /// Run the particle filter over `steps` in `region`: Algorithm 1 of Turner
 /// et al. Particles start uniform in the region with equal weights; each
 /// step multiplies the weights by its likelihood (in logs); after every
@@ -184,14 +217,11 @@ pub fn particle_filter(
     let mut resamples = 0usize;
     for &si in &order(steps.len(), cfg.order) {
         let s = &steps[si];
-        let mut mx = f32::NEG_INFINITY;
-        for (p, l) in x.iter().zip(lw.iter_mut()) {
-            *l += step_ll(s, luts, *p, use_rssi);
-            mx = mx.max(*l);
-        }
+        accumulate_step(s, luts, &x, &mut lw, use_rssi);
+        let mx = lw.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         let (mut sw, mut sw2) = (0f32, 0f32);
         for l in &lw {
-            let e = fast_exp(*l - mx);
+            let e = rough_exp(*l - mx);
             sw += e;
             sw2 += e * e;
         }
@@ -273,15 +303,13 @@ fn grid_cells(region: &Region, cell: f64) -> Vec<[f32; 3]> {
 }
 
 fn grid_pass(steps: &[Step], luts: &[Lut], cells: &[[f32; 3]], use_rssi: bool) -> Vec<f64> {
-    let mut lw = vec![0f64; cells.len()];
+    let mut lw = vec![0f32; cells.len()];
     // Recursive Bayes with a static state: the posterior after step k is
     // the prior times the product of the first k likelihoods.
     for s in steps {
-        for (c, l) in cells.iter().zip(lw.iter_mut()) {
-            *l += step_ll(s, luts, *c, use_rssi) as f64;
-        }
+        accumulate_step(s, luts, cells, &mut lw, use_rssi);
     }
-    lw
+    lw.iter().map(|l| f64::from(*l)).collect()
 }
 
 /// Run the grid filter: recursive Bayes over the cells of the region at

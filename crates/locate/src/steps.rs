@@ -125,7 +125,12 @@ impl Step {
 /// same key are one step.
 type PoseKey = (i64, i64, i64, i64, i64, i64, u16);
 
-/// How rounds are merged into steps.
+/// How rounds are merged into steps: rounds whose antenna positions fall
+/// in the same cube and whose boresights agree to about the angle are one
+/// step, at their mean pose. The default 20 cm / 20 deg cuts the steps of
+/// the simulated rack walk four-fold against 10 cm / 10 deg with the mean
+/// error unchanged (0.34 m): a tag's read probability changes over tens of
+/// centimetres, not over the 1 cm the reader moves per round.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOptions {
     /// Antenna positions within the same cube of this side are merged, m.
@@ -137,8 +142,8 @@ pub struct StepOptions {
 impl Default for StepOptions {
     fn default() -> Self {
         StepOptions {
-            merge_position_m: 0.1,
-            merge_angle_deg: 10.0,
+            merge_position_m: 0.2,
+            merge_angle_deg: 20.0,
         }
     }
 }
@@ -154,52 +159,38 @@ pub struct TagSteps {
     pub rounds: u32,
 }
 
-/// The evidence of `tag`: every round whose antenna is within `range_m` of
-/// `region` (farther rounds cannot have read it), merged by pose.
-/// `level_of` maps a round's transmit power to a lookup-table level.
-pub fn tag_steps(
+/// Rounds grouped by antenna pose, once for all tags: every tag of a scan
+/// sees the same rounds, only its reads differ.
+#[derive(Clone, Debug, Default)]
+pub struct PoseBins {
+    /// Bin of each round (`u32::MAX`: no pose or no table level).
+    pub round_bin: Vec<u32>,
+    /// One step per bin at the bin's mean antenna pose, with `n` = its
+    /// rounds and no reads.
+    pub bins: Vec<Step>,
+}
+
+/// Group the rounds of `table` into pose bins (`opts`); `level_of` maps a
+/// round's transmit power to a lookup-table level.
+pub fn pose_bins(
     table: &RoundTable,
-    tag: TagId,
-    region: &Region,
-    range_m: f64,
     opts: &StepOptions,
     level_of: &dyn Fn(f64) -> Option<u16>,
-) -> TagSteps {
-    let reads = table
-        .reads_of_tag
-        .get(tag.0 as usize)
-        .map_or(&[][..], |v| &v[..]);
-    let mut read_at = reads.iter().peekable();
-    let mut steps: Vec<Step> = Vec::new();
-    let mut index: HashMap<PoseKey, usize> = HashMap::new();
+) -> PoseBins {
     let qp = opts.merge_position_m.max(1e-6);
     let qa = opts.merge_angle_deg.to_radians().max(1e-6);
-    let mut out = TagSteps::default();
+    let mut index: HashMap<PoseKey, usize> = HashMap::new();
+    // Per bin: position sum, quaternion sum (hemisphere of the first), count, level.
+    let mut acc: Vec<(Vector3<f64>, nalgebra::Vector4<f64>, u32, u16)> = Vec::new();
+    let mut round_bin = vec![u32::MAX; table.rounds.len()];
     for (ri, round) in table.rounds.iter().enumerate() {
-        // Advance the read cursor to this round.
-        let mut read_rssi = None;
-        let mut was_read = false;
-        while let Some((r, rssi)) = read_at.peek() {
-            if (*r as usize) < ri {
-                read_at.next();
-            } else {
-                if *r as usize == ri {
-                    was_read = true;
-                    read_rssi = *rssi;
-                }
-                break;
-            }
-        }
         let Some(wa) = round.world_from_antenna else {
             continue;
         };
-        let pos = wa.translation.vector;
-        if region.distance(&pos) > range_m {
-            continue;
-        }
         let Some(level) = level_of(round.tx_power_dbm) else {
             continue;
         };
+        let pos = wa.translation.vector;
         let b = wa.rotation * Vector3::z();
         let key = (
             (pos.x / qp).round() as i64,
@@ -210,24 +201,78 @@ pub fn tag_steps(
             (b.z / qa).round() as i64,
             level,
         );
-        let i = *index.entry(key).or_insert_with(|| {
-            steps.push(Step::new(&wa, level));
-            steps.len() - 1
+        let bi = *index.entry(key).or_insert_with(|| {
+            acc.push((Vector3::zeros(), nalgebra::Vector4::zeros(), 0, level));
+            acc.len() - 1
         });
-        let s = &mut steps[i];
-        s.n += 1;
-        out.rounds += 1;
-        if was_read {
-            s.k += 1;
-            out.reads += 1;
-            if let Some(r) = read_rssi {
-                s.n_rssi += 1;
-                s.s1 += r;
-                s.s2 += r * r;
-            }
+        let a = &mut acc[bi];
+        let mut q = wa.rotation.into_inner().coords;
+        if a.2 > 0 && q.dot(&a.1) < 0.0 {
+            q = -q;
+        }
+        a.0 += pos;
+        a.1 += q;
+        a.2 += 1;
+        round_bin[ri] = bi as u32;
+    }
+    let bins = acc
+        .iter()
+        .map(|(ps, qs, n, level)| {
+            let q = nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::from(*qs));
+            let t = nalgebra::Translation3::from(ps / f64::from(*n));
+            Step::with_counts(&Isometry3::from_parts(t, q), *level, *n, 0)
+        })
+        .collect();
+    PoseBins { round_bin, bins }
+}
+
+/// The evidence of `tag`: the pose bins whose antenna is within `range_m`
+/// of `region` (farther rounds cannot have read it), with the tag's reads.
+pub fn tag_steps(
+    bins: &PoseBins,
+    table: &RoundTable,
+    tag: TagId,
+    region: &Region,
+    range_m: f64,
+) -> TagSteps {
+    let mut k = vec![0u32; bins.bins.len()];
+    let mut rssi: Vec<(u32, f64, f64)> = vec![(0, 0.0, 0.0); bins.bins.len()];
+    for (ri, r) in table
+        .reads_of_tag
+        .get(tag.0 as usize)
+        .map_or(&[][..], |v| &v[..])
+    {
+        let Some(&b) = bins.round_bin.get(*ri as usize) else {
+            continue;
+        };
+        if b == u32::MAX {
+            continue;
+        }
+        k[b as usize] += 1;
+        if let Some(v) = r {
+            let e = &mut rssi[b as usize];
+            e.0 += 1;
+            e.1 += v;
+            e.2 += v * v;
         }
     }
-    out.steps = steps;
+    let mut out = TagSteps::default();
+    for (i, bin) in bins.bins.iter().enumerate() {
+        let p = Vector3::new(
+            f64::from(bin.pos[0]),
+            f64::from(bin.pos[1]),
+            f64::from(bin.pos[2]),
+        );
+        if region.distance(&p) > range_m {
+            continue;
+        }
+        let mut s = *bin;
+        s.k = k[i];
+        (s.n_rssi, s.s1, s.s2) = rssi[i];
+        out.rounds += s.n;
+        out.reads += s.k;
+        out.steps.push(s);
+    }
     out
 }
 

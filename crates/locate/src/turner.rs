@@ -9,7 +9,9 @@ use crate::bayes::{BayesMethod, Posterior, grid_filter, particle_filter};
 use crate::lut::{Lut, LutOptions};
 use crate::model::ReadModel;
 use crate::rounds::RoundTable;
-use crate::steps::{Region, StepOptions, TagSteps, default_region, shrink_region, tag_steps};
+use crate::steps::{
+    PoseBins, Region, StepOptions, TagSteps, default_region, pose_bins, shrink_region, tag_steps,
+};
 
 /// Settings of a Bayesian localization run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,6 +71,8 @@ pub struct Prepared {
     pub range_m: f64,
     /// Largest boresight distance where the model's probability is 0.1, m.
     pub strong_range_m: f64,
+    /// The rounds grouped by antenna pose.
+    pub bins: PoseBins,
 }
 
 /// Round a power to its level (0.5 dB).
@@ -77,7 +81,8 @@ pub fn power_level(tx_dbm: f64) -> f64 {
 }
 
 /// Build the lookup tables of `model` for the powers in `table`.
-pub fn prepare(model: &dyn ReadModel, table: &RoundTable, opts: &LutOptions) -> Prepared {
+pub fn prepare(model: &dyn ReadModel, table: &RoundTable, bayes: &BayesOptions) -> Prepared {
+    let opts = &bayes.lut;
     let mut levels: Vec<f64> = table
         .rounds
         .iter()
@@ -95,11 +100,17 @@ pub fn prepare(model: &dyn ReadModel, table: &RoundTable, opts: &LutOptions) -> 
         .iter()
         .map(|&tx| boresight_range(model, tx, 0.1 / opts.efficiency.max(1e-3), range_m))
         .fold(0.0, f64::max);
+    let level_of = |tx: f64| {
+        let l = power_level(tx);
+        levels.iter().position(|&x| x == l).map(|i| i as u16)
+    };
+    let bins = pose_bins(table, &bayes.steps, &level_of);
     Prepared {
         levels,
         luts,
         range_m,
         strong_range_m,
+        bins,
     }
 }
 
@@ -148,11 +159,7 @@ pub fn tag_evidence(
     } else {
         "no read has a known antenna pose"
     })?;
-    let level_of = |tx: f64| {
-        let l = power_level(tx);
-        prep.levels.iter().position(|&x| x == l).map(|i| i as u16)
-    };
-    let mut ts = tag_steps(table, tag, &region, prep.range_m, &opts.steps, &level_of);
+    let mut ts = tag_steps(&prep.bins, table, tag, &region, prep.range_m);
     let region = shrink_region(
         &ts.steps,
         &region,

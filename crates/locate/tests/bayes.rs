@@ -196,7 +196,7 @@ fn thin_and_bad_evidence_get_notes_not_nans() {
     );
     let model = AnalyticModel::from_device(&dev);
     let opts = BayesOptions::new(BayesMethod::Grid(GridConfig::default()));
-    let prep = prepare(&model, &table, &opts.lut);
+    let prep = prepare(&model, &table, &opts);
     let often = localize_tag(&log.epcs[0], TagId(0), &table, &prep, &opts);
     let p = often.position.unwrap();
     assert!(p.iter().all(|v| v.is_finite()) && often.note.is_none());
@@ -228,7 +228,7 @@ fn thin_and_bad_evidence_get_notes_not_nans() {
         RoundSource::default(),
         &Default::default(),
     );
-    let prep = prepare(&model, &empty, &opts.lut);
+    let prep = prepare(&model, &empty, &opts);
     let r = localize_tag(&log.epcs[0], TagId(0), &empty, &prep, &opts);
     assert!(r.position.is_none() && r.note.is_some());
 }
@@ -247,7 +247,7 @@ fn same_seed_same_tags_whatever_the_thread_count() {
     );
     let model = AnalyticModel::from_device(&dev);
     let opts = BayesOptions::new(BayesMethod::Pf(PfConfig::default()));
-    let prep = prepare(&model, &table, &opts.lut);
+    let prep = prepare(&model, &table, &opts);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -34,7 +34,7 @@ fn calibrated_particle_filter_meets_the_paper_on_the_simulated_rack() {
     let mean_error = |use_rssi: bool| {
         let mut o = BayesOptions::new(BayesMethod::Pf(PfConfig::default()));
         o.use_rssi = use_rssi;
-        let prep = prepare(&model, &table, &o.lut);
+        let prep = prepare(&model, &table, &o);
         let rows = localize_bayes(&ds.reads, &table, &prep, &o, &|| {});
         let errs: Vec<f64> = rows
             .iter()

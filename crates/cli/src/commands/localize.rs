@@ -56,7 +56,7 @@ pub struct BayesArgs {
     #[arg(long)]
     pub use_rssi: bool,
     /// Particles (pf).
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 256)]
     pub particles: usize,
     /// Seed (pf); the same seed gives the same tags.csv.
     #[arg(long, default_value_t = 1)]
@@ -243,7 +243,7 @@ pub fn localize(
         Efficiency::Fixed(e) => e,
         Efficiency::Auto => 1.0,
     };
-    let mut prep = prepare(model, &table, &opts.lut);
+    let mut prep = prepare(model, &table, &opts);
     let setup = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let pb = progress::bar(l.log.epcs.len() as u64, opts.method.name(b.use_rssi));
@@ -256,7 +256,7 @@ pub fn localize(
             .filter(|eta| *eta < 0.95)
         {
             opts.lut.efficiency = eta;
-            prep = prepare(model, &table, &opts.lut);
+            prep = prepare(model, &table, &opts);
             let pb = progress::bar(l.log.epcs.len() as u64, opts.method.name(b.use_rssi));
             rows = localize_bayes(&l.log, &table, &prep, &opts, &|| pb.inc(1));
             pb.finish_and_clear();
