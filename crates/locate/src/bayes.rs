@@ -274,7 +274,7 @@ impl Default for GridConfig {
     fn default() -> Self {
         GridConfig {
             coarse_m: 0.2,
-            fine_m: 0.05,
+            fine_m: 0.1,
         }
     }
 }

@@ -114,7 +114,10 @@ impl Lut {
             lo = [0.0; 3];
             hi = [opts.cell_m; 3];
         }
-        let cell = opts.cell_m.max(1e-3);
+        // At most about 160 cells along an axis (4 M cells): a long-range
+        // reader gets coarser cells rather than a table of gigabytes.
+        let widest = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+        let cell = opts.cell_m.max(1e-3).max(widest / 160.0);
         let dims = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / cell).ceil() as usize).max(1));
         let total = dims[0] * dims[1] * dims[2];
         let cells: Vec<(u8, [f32; 3])> = (0..total)

@@ -88,7 +88,7 @@ pub fn run(a: Args) -> Result<()> {
         particles: a.particles,
         seed: a.seed,
         grid_cell_m: 0.2,
-        grid_fine_m: 0.05,
+        grid_fine_m: 0.1,
         round_s: None,
         fallback_round_s: 0.1,
         efficiency: Efficiency::Auto,

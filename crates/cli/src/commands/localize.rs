@@ -65,7 +65,7 @@ pub struct BayesArgs {
     #[arg(long, default_value_t = 0.2)]
     pub grid_cell_m: f64,
     /// Refinement cell around a compact posterior (grid), m.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.1)]
     pub grid_fine_m: f64,
     /// Treat fixed time bins of this width (s) as inventory rounds, even
     /// when the reads carry a round column.
