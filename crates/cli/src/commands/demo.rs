@@ -63,13 +63,14 @@ pub fn run(a: Args) -> Result<()> {
     let tc = Instant::now();
     let cal_sc = super::simulate::scenario("rack-calibration", a.seed)?;
     let cal = super::simulate::run_scenario(&cal_sc, a.seed)?;
-    let (model, _) = calibrate_with_stats(
+    let (mut model, _) = calibrate_with_stats(
         &cal.reads,
         Some(&cal.trajectory_true),
         &cal.device,
         &cal.truth,
         &CalibrationOptions::default(),
     )?;
+    model.source = format!("simulated rack-calibration, seed {}", a.seed);
     tagtwin_io::write_atomic(&a.out.join("model.json"), |w| {
         w.write_all(model.to_json_string().as_bytes())
     })?;
