@@ -24,6 +24,7 @@ pub mod empirical;
 pub mod lut;
 pub mod model;
 pub mod rounds;
+pub mod sar;
 pub mod steps;
 pub mod turner;
 

@@ -9,6 +9,7 @@ use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig, StepOrder};
 use tagtwin_locate::model::ReadModel;
 use tagtwin_locate::rounds::{RoundSource, round_table};
+use tagtwin_locate::sar::{PhaseSar, SarConfig};
 use tagtwin_locate::steps::Region;
 use tagtwin_locate::turner::{BayesOptions, estimate_efficiency, localize_bayes, prepare};
 use tagtwin_locate::{Localizer, centroid::RssiCentroid, localize_all};
@@ -116,6 +117,9 @@ pub enum Method {
     Grid,
     /// RSSI-ranging weighted centroid along the antenna boresight (baseline).
     Centroid,
+    /// Phase: coherent hologram search, then Levenberg-Marquardt on the
+    /// wrapped phase with per-channel offsets (needs a phase column).
+    Sar,
 }
 
 impl BayesArgs {
@@ -211,6 +215,16 @@ pub fn localize(
         pb.finish_and_clear();
         return Ok((rows, t0.elapsed().as_secs_f64(), 0.0, 1.0));
     }
+    if method == Method::Sar {
+        let m = PhaseSar::new(SarConfig {
+            region: b.region.map(Region::from_array),
+            ..SarConfig::default()
+        });
+        let pb = progress::bar(l.log.epcs.len() as u64, m.name());
+        let rows = localize_all(&l.log, &l.alignment, &l.device, &m, &|| pb.inc(1));
+        pb.finish_and_clear();
+        return Ok((rows, t0.elapsed().as_secs_f64(), 0.0, 1.0));
+    }
     let source = match b.round_s {
         Some(w) => RoundSource::TimeBins(w),
         None => RoundSource::Column {
@@ -289,7 +303,7 @@ pub fn run(a: Args) -> Result<()> {
         l.alignment.reads.len(),
         l.alignment.dropped.total()
     );
-    if a.method != Method::Centroid {
+    if !matches!(a.method, Method::Centroid | Method::Sar) {
         outln!("  model: {}; read efficiency {eta:.2}", model.describe());
     }
     for (why, n) in l.alignment.dropped.nonzero() {

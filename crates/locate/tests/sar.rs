@@ -1,0 +1,204 @@
+//! The phase localizer (`sar`): noise-free simulated phase is recovered
+//! exactly (hopping, pi ambiguity, either sign, auto sign), and bad input
+//! gives notes, never NaN.
+#![allow(clippy::unwrap_used)]
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use tagtwin_core::{AlignOptions, Device, Epc, PhaseSign, Read, TagEstimate, TagId, align_reads};
+use tagtwin_locate::sar::PhaseSar;
+use tagtwin_locate::{Localizer, TagObservations, localize_all};
+
+/// Noise-free `shelf-markers` with the given sign; errors per tag (m).
+fn shelf_errors(sim_sign: i8, device_sign: PhaseSign) -> (Vec<f64>, Vec<TagEstimate>) {
+    let mut sc = tagtwin_sim::preset("shelf-markers", 1).unwrap();
+    sc.config.multipath = false;
+    sc.config.phase_noise_rad = 0.0;
+    sc.config.phase_bits = 24;
+    sc.config.fading_sigma_db = 0.0;
+    sc.config.phase_sign = sim_sign;
+    let mut ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
+    assert!((ds.device.reader.phase_period_rad - std::f64::consts::PI).abs() < 1e-12);
+    ds.device.reader.phase_sign = device_sign;
+    let al = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_true),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    // The shelf and a margin: the search region a user would give, which
+    // keeps the coarse hologram small.
+    let m = PhaseSar::new(tagtwin_locate::sar::SarConfig {
+        region: Some(tagtwin_locate::steps::Region::from_array([
+            -0.8, -0.1, 0.2, 0.8, 0.5, 1.9,
+        ])),
+        ..Default::default()
+    });
+    let rows = localize_all(&ds.reads, &al, &ds.device, &m, &|| {});
+    let errs = ds
+        .truth
+        .iter()
+        .map(|t| {
+            let r = rows.iter().find(|r| r.epc == t.epc).unwrap();
+            assert_eq!(r.method, "sar");
+            let p = r
+                .position
+                .unwrap_or_else(|| panic!("{:?} unlocalized: {:?}", t.epc, r.note));
+            (p - t.position).norm()
+        })
+        .collect();
+    (errs, rows)
+}
+
+fn check(errs: &[f64], what: &str) {
+    let mut s = errs.to_vec();
+    s.sort_by(f64::total_cmp);
+    let median = s[s.len() / 2];
+    let max = s[s.len() - 1];
+    eprintln!(
+        "{what}: {} tags, median {:.3e} m, max {:.3e} m",
+        s.len(),
+        median,
+        max
+    );
+    assert!(max < 1e-3, "{what}: max error {max} m (median {median} m)");
+}
+
+#[test]
+fn noise_free_pi_ambiguous_hopping_phase_is_recovered_positive_sign() {
+    let (errs, rows) = shelf_errors(1, PhaseSign::Positive);
+    check(&errs, "positive");
+    for r in &rows {
+        let s = r.sigma.unwrap();
+        assert!(s.iter().all(|v| v.is_finite() && *v < 1e-3), "{s:?}");
+    }
+}
+
+#[test]
+fn noise_free_pi_ambiguous_hopping_phase_is_recovered_negative_sign() {
+    let (errs, _) = shelf_errors(-1, PhaseSign::Negative);
+    check(&errs, "negative");
+}
+
+#[test]
+fn auto_sign_picks_the_sign_of_the_data() {
+    let (errs, rows) = shelf_errors(-1, PhaseSign::Auto);
+    check(&errs, "auto");
+    for r in &rows {
+        let note = r.note.as_deref().unwrap_or("");
+        assert!(note.contains("chose negative"), "{note}");
+    }
+}
+
+/// A synthetic tag: reads at `positions` with exact phase (2π period, one
+/// channel), antenna looking along +y.
+fn synthetic(positions: &[Vector3<f64>], tag: Vector3<f64>) -> Vec<Read> {
+    let lambda = tagtwin_core::wavelength_m(915e6);
+    positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut r = Read::new(i as f64, TagId(0));
+            let d = (tag - p).norm();
+            r.phase_rad = Some(
+                (4.0 * std::f64::consts::PI * d / lambda + 0.3).rem_euclid(std::f64::consts::TAU),
+            );
+            r.frequency_hz = Some(915e6);
+            r
+        })
+        .collect()
+}
+
+fn run(reads: &[Read], positions: &[Vector3<f64>], device: &Device, m: &PhaseSar) -> TagEstimate {
+    let epc: Epc = "3034000000000000000000aa".parse().unwrap();
+    let rot = UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2, 0.0, 0.0);
+    let obs = TagObservations {
+        epc: &epc,
+        reads: reads
+            .iter()
+            .zip(positions)
+            .map(|(r, p)| (r, Isometry3::from_parts(Translation3::from(*p), rot)))
+            .collect(),
+    };
+    let est = m.localize(&obs, device);
+    if let Some(p) = est.position {
+        assert!(p.iter().all(|v| v.is_finite()));
+    }
+    if let Some(s) = est.sigma {
+        assert!(s.iter().all(|v| v.is_finite()));
+    }
+    est
+}
+
+fn rail(n: usize) -> Vec<Vector3<f64>> {
+    (0..n)
+        .map(|i| Vector3::new(i as f64 / (n - 1) as f64, 0.0, 0.0))
+        .collect()
+}
+
+#[test]
+fn no_phase_gives_a_note() {
+    let pos = rail(50);
+    let mut reads = synthetic(&pos, Vector3::new(0.5, 0.7, 0.0));
+    reads.iter_mut().for_each(|r| r.phase_rad = None);
+    let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
+    assert!(e.position.is_none());
+    assert_eq!(e.note.as_deref(), Some("no phase"));
+}
+
+#[test]
+fn three_reads_give_a_note() {
+    let pos = rail(3);
+    let reads = synthetic(&pos, Vector3::new(0.5, 0.7, 0.0));
+    let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
+    assert!(e.position.is_none());
+    assert!(e.note.unwrap().contains("only 3 reads with phase"));
+}
+
+#[test]
+fn phases_outside_the_period_give_a_note() {
+    let pos = rail(50);
+    let reads = synthetic(&pos, Vector3::new(0.5, 0.7, 0.0));
+    let mut device = Device::default();
+    device.reader.phase_period_rad = std::f64::consts::PI;
+    // Half of these phases exceed pi.
+    let e = run(&reads, &pos, &device, &PhaseSar::default());
+    assert!(e.position.is_none());
+    let note = e.note.unwrap();
+    assert!(
+        note.contains("outside the declared period") && note.contains("3.1416"),
+        "{note}"
+    );
+}
+
+#[test]
+fn one_spot_gives_a_note() {
+    let pos: Vec<Vector3<f64>> = (0..50)
+        .map(|i| Vector3::new(0.001 * (i % 5) as f64, 0.0, 0.0))
+        .collect();
+    let reads = synthetic(&pos, Vector3::new(0.5, 0.7, 0.0));
+    let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
+    assert!(e.position.is_none());
+    assert!(e.note.unwrap().contains("one spot"));
+}
+
+#[test]
+fn straight_rail_with_a_fixed_axis_recovers_the_tag_and_without_says_so() {
+    let pos = rail(60);
+    let tag = Vector3::new(0.4, 0.7, 0.0);
+    let reads = synthetic(&pos, tag);
+    let mut m = PhaseSar::default();
+    m.config.region = Some(tagtwin_locate::steps::Region::from_array([
+        0.0, 0.3, 0.0, 1.0, 1.2, 0.0,
+    ]));
+    let e = run(&reads, &pos, &Device::default(), &m);
+    let p = e.position.unwrap();
+    assert!((p - tag).norm() < 1e-4, "{p:?}");
+    assert!(e.note.is_none(), "{:?}", e.note);
+
+    let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
+    assert!(e.note.unwrap().contains("straight-line aperture"));
+    let p = e.position.unwrap();
+    // Right distance from the rail and right place along it.
+    assert!((p.x - tag.x).abs() < 1e-3, "{p:?}");
+    assert!(((p.y * p.y + p.z * p.z).sqrt() - 0.7).abs() < 1e-3, "{p:?}");
+}
