@@ -182,8 +182,9 @@ fn synthetic_log() -> (ReadLog, Trajectory) {
     (log, traj)
 }
 
-#[test]
-fn thin_and_bad_evidence_get_notes_not_nans() {
+/// The synthetic walk with its device (antenna at the device origin) and
+/// its round table.
+fn synthetic_scan() -> (ReadLog, Device, tagtwin_locate::rounds::RoundTable) {
     let (log, traj) = synthetic_log();
     let mut dev = device();
     dev.antennas[0].device_from_antenna = Isometry3::identity();
@@ -194,6 +195,12 @@ fn thin_and_bad_evidence_get_notes_not_nans() {
         RoundSource::default(),
         &Default::default(),
     );
+    (log, dev, table)
+}
+
+#[test]
+fn thin_and_bad_evidence_get_notes_not_nans() {
+    let (log, dev, table) = synthetic_scan();
     let model = AnalyticModel::from_device(&dev);
     let opts = BayesOptions::new(BayesMethod::Grid(GridConfig::default()));
     let prep = prepare(&model, &table, &opts);
@@ -235,16 +242,7 @@ fn thin_and_bad_evidence_get_notes_not_nans() {
 
 #[test]
 fn same_seed_same_tags_whatever_the_thread_count() {
-    let (log, traj) = synthetic_log();
-    let mut dev = device();
-    dev.antennas[0].device_from_antenna = Isometry3::identity();
-    let table = round_table(
-        &log,
-        Some(&traj),
-        &dev,
-        RoundSource::default(),
-        &Default::default(),
-    );
+    let (log, dev, table) = synthetic_scan();
     let model = AnalyticModel::from_device(&dev);
     let opts = BayesOptions::new(BayesMethod::Pf(PfConfig::default()));
     let prep = prepare(&model, &table, &opts);
