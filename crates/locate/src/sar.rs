@@ -20,27 +20,55 @@
 //! `k_f = (2π/P) · 4π / λ_f` (for `P = π` this is doubling the phase,
 //! `s · 8π d / λ + 2 c_f`); everything below works on the scaled phase.
 //!
-//! 1. **Hologram** (offsets cancel within a channel):
-//!    `H(x) = Σ_f |Σ_{i∈f} exp(j(phi'_i − s k_f d_i(x)))| / N`, in `[0, 1]`
-//!    (1: every read explained up to a per-channel offset). It is searched
-//!    coarse to fine over the region: a grid at [`SarConfig::coarse_cell_m`]
-//!    with at most [`SarConfig::coarse_reads_per_channel`] reads per channel
-//!    (evenly spread in log order), its best local maxima refined on grids a
-//!    quarter of the cell with the same reads, and the best of those on grids
-//!    a sixteenth of the cell with all reads. Among candidates of nearly the
-//!    best score (at least 80 %) the one in front of the antennas (mean
-//!    cosine to the boresight positive) wins: a planar aperture cannot tell a
-//!    tag from its mirror image.
-//! 2. **Refinement**: Levenberg-Marquardt over the free axes of `x` and every
-//!    `c_f`, minimising `Σ ρ(wrap(phi'_i − s k_f d_i(x) − c_f))` with residuals
-//!    wrapped into `[−π, π)` (no explicit unwrapping: the hologram start is
-//!    well inside the basin) and a Huber loss `ρ` with threshold
-//!    [`SarConfig::huber_rad`], solved by iteratively reweighted least
-//!    squares. `c_f` starts at the hologram's per-channel phase at the start.
-//!    The position sigma is the position block of `(JᵀWJ)⁻¹ σ̂²`,
-//!    `σ̂² = Σ w r² / (N − p)`.
-//! 3. **Sign**: with `phase_sign = "auto"` both signs are searched and the
-//!    one with the larger hologram peak is kept (said in the note).
+//! A channel is an (antenna port, carrier) pair: every port has its own
+//! cable, so its own offsets. Within a channel, reads are taken in time
+//! order, and consecutive reads from one antenna position (within
+//! [`SarConfig::merge_m`]: stop-and-go scans) are merged into their circular
+//! mean, weighing its resultant length.
+//!
+//! 0. **Hologram** (offsets cancel within a channel):
+//!    `H(x) = Σ_f |Σ_{i∈f} w_i exp(j(phi'_i − s k_f d_i(x)))| / Σ w`, in
+//!    `[0, 1]` (1: every read explained up to a per-channel offset). With
+//!    von Mises phase noise, `H` is the likelihood with the offsets
+//!    maximised out, so it is the score that compares candidates.
+//! 1. **Unwrapping**: each channel is split into runs along which the
+//!    antenna moves less than `π/2` of scaled phase between reads
+//!    (`k_f |Δp| < π/2`); a run is usable with 3 reads and an antenna path
+//!    of an eighth of a wavelength. Unwrapped, a run gives range changes
+//!    `u_i = d_i − d_first` with the offset gone. When under
+//!    [`SarConfig::min_unwrapped`] of the reads lie in usable runs (too few
+//!    reads per wavelength of motion, gaps) the row says so and step 2 is
+//!    skipped.
+//! 2. **Closed-form start** from the runs: `|x − p_i|² = (r_run + u_i)²` is
+//!    linear in the position within the aperture's span and two unknowns
+//!    per run, which are eliminated (Schur complement), so the cost is
+//!    linear in the reads; the offset out of the span (the depth in front
+//!    of a planar sweep, the distance from a rail) comes from the run
+//!    ranges, its direction from the hologram (mirror image, or a circle of
+//!    16 candidates around a rail).
+//! 3. **Refinement**: Levenberg-Marquardt over the free axes of `x` and every
+//!    `c_f`, minimising `Σ w ρ(wrap(phi'_i − s k_f d_i(x) − c_f))` with
+//!    residuals wrapped into `[−π, π)` and a robust loss `ρ`
+//!    ([`PhaseLoss`], von Mises by default: its optimum is the hologram's
+//!    maximum), by iteratively reweighted least squares. Every read touches
+//!    the position and one offset, so the offsets are eliminated by a Schur
+//!    complement and an iteration is linear in the reads. `c_f` starts at
+//!    the hologram's per-channel phase. The position sigma is the position
+//!    block of `(JᵀWJ)⁻¹ σ̂²`, `σ̂² = Σ w r² / (N − p) · (1 + ρ₁)/(1 − ρ₁)`,
+//!    with `ρ₁` the lag-1 autocorrelation of the residuals along each
+//!    channel (correlated residuals, from multipath or a tracking error,
+//!    carry less information than their count).
+//! 4. **Other lobes**: hologram peaks on a grid at
+//!    [`SarConfig::coarse_cell_m`] (with at most
+//!    [`SarConfig::coarse_reads_total`] reads, evenly spread) in a box of
+//!    [`SarConfig::local_search_m`] around the refined start and, with
+//!    [`SarConfig::global_search`] or when the start is missing or not
+//!    coherent ([`SarConfig::verify_coherence`]), over the whole region;
+//!    the best [`SarConfig::refine_candidates`] of each are refined as in
+//!    step 3, and the refined candidate of the highest hologram among those
+//!    in front of the antennas ([`SarConfig::min_frontness`]) wins.
+//! 5. **Sign**: with `phase_sign = "auto"` both signs are solved and the
+//!    one with the higher hologram is kept (said in the note).
 //!
 //! The region is the box of antenna positions grown by
 //! [`SarConfig::default_margin_m`], intersected with [`SarConfig::region`]
@@ -55,10 +83,10 @@
 //! ```
 
 use std::collections::BTreeMap;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::ops::Range;
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use tagtwin_core::{Device, TagEstimate, wavelength_m};
 
 use crate::steps::Region;
@@ -75,10 +103,13 @@ pub struct SarConfig {
     pub max_coarse_points: usize,
     /// Reads per channel used by the coarse stages (evenly spread).
     pub coarse_reads_per_channel: usize,
+    /// Reads used by the coarse stages over all channels (at least 4 per
+    /// channel).
+    pub coarse_reads_total: usize,
     /// Local maxima of the coarse grid refined further.
     pub coarse_candidates: usize,
-    /// Huber threshold on the wrapped residual, rad (of the scaled phase).
-    pub huber_rad: f64,
+    /// Robust loss on the wrapped residual of the refinement.
+    pub loss: PhaseLoss,
     /// User search region (`--region`), world frame; zero extent fixes an
     /// axis.
     pub region: Option<Region>,
@@ -88,20 +119,57 @@ pub struct SarConfig {
     pub min_reads: usize,
     /// Maximum Levenberg-Marquardt iterations.
     pub max_iterations: usize,
+    /// Spread (RMS) of the antenna positions along an axis for that axis
+    /// to count as spanned by the aperture, m. A rail spans one axis, a
+    /// sweep over a shelf face two.
+    pub min_aperture_m: f64,
+    /// Fewest reads, as a fraction, inside runs that unwrap for the closed
+    /// form start to be tried; below it, the global hologram search.
+    pub min_unwrapped: f64,
+    /// Hologram coherence (0..1) under which the closed-form result is
+    /// checked against the global hologram search.
+    pub verify_coherence: f64,
+    /// Coherence under which the row gets a "low phase coherence" note.
+    pub low_coherence: f64,
+    /// Half size of the box searched around a coherent closed-form result
+    /// for a better hologram lobe, m.
+    pub local_search_m: f64,
+    /// Hologram peaks refined by Levenberg-Marquardt, best first, per
+    /// search (local and global).
+    pub refine_candidates: usize,
+    /// Fewest mean cosine between the antenna boresight and the direction
+    /// to a candidate for it to count as in front (read in the beam).
+    pub min_frontness: f64,
+    /// Consecutive reads on a channel whose antenna positions lie within
+    /// this distance of the first are merged into one entry, m.
+    pub merge_m: f64,
+    /// Search the whole region's hologram even when the closed-form result
+    /// is coherent (safer, slower).
+    pub global_search: bool,
 }
 
 impl Default for SarConfig {
     fn default() -> Self {
         SarConfig {
             coarse_cell_m: None,
-            max_coarse_points: 400_000,
+            max_coarse_points: 60_000,
             coarse_reads_per_channel: 64,
             coarse_candidates: 8,
-            huber_rad: 0.5,
+            loss: PhaseLoss::VonMises,
             region: None,
             default_margin_m: 1.5,
             min_reads: 8,
             max_iterations: 100,
+            coarse_reads_total: 512,
+            min_aperture_m: 0.01,
+            min_unwrapped: 0.5,
+            verify_coherence: 0.6,
+            low_coherence: 0.3,
+            local_search_m: 0.25,
+            refine_candidates: 3,
+            global_search: true,
+            min_frontness: 0.25,
+            merge_m: 1e-3,
         }
     }
 }
@@ -129,6 +197,11 @@ struct ReadSet {
     bore: Vec<Vector3<f64>>,
     /// Phase scaled to a 2π period, rad.
     phase: Vec<f64>,
+    /// Weight: consecutive reads from the same antenna position are merged
+    /// into one entry (their circular mean) weighing their resultant length.
+    w: Vec<f64>,
+    /// Total weight.
+    total_w: f64,
     /// Per channel: its reads.
     ranges: Vec<Range<usize>>,
     /// Per channel: wavenumber of the scaled phase, rad/m.
@@ -155,6 +228,8 @@ impl ReadSet {
                 out.pos.push(self.pos[i]);
                 out.bore.push(self.bore[i]);
                 out.phase.push(self.phase[i]);
+                out.w.push(self.w[i]);
+                out.total_w += self.w[i];
             }
             out.ranges.push(start..out.len());
         }
@@ -170,12 +245,12 @@ impl ReadSet {
             for i in r.clone() {
                 let d = (x - self.pos[i]).norm();
                 let (sn, cs) = (self.phase[i] - sk * d).sin_cos();
-                re += cs;
-                im += sn;
+                re += self.w[i] * cs;
+                im += self.w[i] * sn;
             }
             total += re.hypot(im);
         }
-        total / self.len().max(1) as f64
+        total / self.total_w.max(1e-300)
     }
 
     /// [`ReadSet::hologram`] with a polynomial `sin_cos` (error ~5e-5), for
@@ -188,12 +263,12 @@ impl ReadSet {
             for i in r.clone() {
                 let d = (x - self.pos[i]).norm();
                 let (sn, cs) = fast_sin_cos(self.phase[i] - sk * d);
-                re += cs;
-                im += sn;
+                re += self.w[i] * cs;
+                im += self.w[i] * sn;
             }
             total += re.hypot(im);
         }
-        total / self.len().max(1) as f64
+        total / self.total_w.max(1e-300)
     }
 
     /// Per-channel phase of the coherent sum at `x` (the offsets `c_f`).
@@ -206,8 +281,8 @@ impl ReadSet {
                 for i in r.clone() {
                     let d = (x - self.pos[i]).norm();
                     let (sn, cs) = (self.phase[i] - s * k * d).sin_cos();
-                    re += cs;
-                    im += sn;
+                    re += self.w[i] * cs;
+                    im += self.w[i] * sn;
                 }
                 im.atan2(re)
             })
@@ -242,6 +317,31 @@ fn fast_sin_cos(a: f64) -> (f64, f64) {
 /// Wrap into `[−π, π)`.
 fn wrap(a: f64) -> f64 {
     (a + PI).rem_euclid(TAU) - PI
+}
+
+/// The loss on a wrapped phase residual `r` (scaled phase, rad).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PhaseLoss {
+    /// `2 (1 − cos r)`: the negative log-likelihood of von Mises phase
+    /// noise, so the optimum is the hologram's maximum; bounded (a read
+    /// half a cycle off costs 4, like a 2 rad Gaussian residual) and smooth
+    /// across the wrap. IRLS weight `sin r / r`.
+    VonMises,
+    /// Huber with this threshold, rad: quadratic, then linear.
+    Huber(f64),
+}
+
+impl PhaseLoss {
+    /// IRLS weight and loss at `r`.
+    fn eval(self, r: f64) -> (f64, f64) {
+        match self {
+            PhaseLoss::VonMises => {
+                let w = if r.abs() < 1e-6 { 1.0 } else { r.sin() / r };
+                (w.max(0.0), 2.0 * (1.0 - r.cos()))
+            }
+            PhaseLoss::Huber(delta) => huber(r, delta),
+        }
+    }
 }
 
 /// Huber weight (IRLS) and loss.
@@ -348,7 +448,6 @@ fn local_best(
     step: f64,
     half: i64,
     region: &Region,
-    fast: bool,
 ) -> (f64, Vector3<f64>) {
     let size = region.size();
     let free = [size.x > 1e-9, size.y > 1e-9, size.z > 1e-9];
@@ -358,11 +457,7 @@ fn local_best(
         for dy in r(1) {
             for dx in r(0) {
                 let p = region.clamp(&(c + Vector3::new(dx as f64, dy as f64, dz as f64) * step));
-                let v = if fast {
-                    set.hologram_fast(s, &p)
-                } else {
-                    set.hologram(s, &p)
-                };
+                let v = set.hologram_fast(s, &p);
                 if v > best.0 {
                     best = (v, p);
                 }
@@ -372,49 +467,24 @@ fn local_best(
     best
 }
 
-/// Result of the hologram search for one sign.
-struct Search {
-    score: f64,
-    start: Vector3<f64>,
-}
-
-/// Coarse-to-fine hologram search (module doc, step 1).
-fn search(
-    full: &ReadSet,
+/// Hologram peaks over `region` (module doc, step 4): local maxima of a
+/// grid at `cell`, each refined on a local grid a quarter of the cell, best
+/// first, at most `keep`.
+fn hologram_peaks(
     coarse: &ReadSet,
     s: f64,
     region: &Region,
     cell: f64,
     keep: usize,
-) -> Search {
+) -> Vec<(f64, Vector3<f64>)> {
     let grid = Grid::new(region, cell);
     let peaks = grid_peaks(coarse, s, &grid, keep.max(1));
-    // Quarter-cell refinement with the coarse reads.
     let mut mid: Vec<(f64, Vector3<f64>)> = peaks
         .iter()
-        .map(|(_, p)| local_best(coarse, s, p, cell / 4.0, 4, region, true))
+        .map(|(_, p)| local_best(coarse, s, p, cell / 4.0, 2, region))
         .collect();
     mid.sort_by(|a, b| b.0.total_cmp(&a.0));
-    mid.truncate(3);
-    // Sixteenth-cell refinement with every read.
-    let fine: Vec<(f64, Vector3<f64>)> = mid
-        .iter()
-        .map(|(_, p)| local_best(full, s, p, cell / 16.0, 3, region, false))
-        .collect();
-    let best = fine.iter().map(|c| c.0).fold(f64::NEG_INFINITY, f64::max);
-    // Mirror images of a planar aperture score alike: prefer the front.
-    let pick = fine
-        .iter()
-        .filter(|c| c.0 >= 0.8 * best && full.frontness(&c.1) > 0.0)
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .or_else(|| fine.iter().max_by(|a, b| a.0.total_cmp(&b.0)));
-    match pick {
-        Some(&(score, start)) => Search { score, start },
-        None => Search {
-            score: 0.0,
-            start: region.clamp(&((region.min + region.max) / 2.0)),
-        },
-    }
+    mid
 }
 
 /// Outcome of the refinement.
@@ -423,7 +493,88 @@ struct Fit {
     sigma: Option<Vector3<f64>>,
 }
 
-/// Levenberg-Marquardt with Huber IRLS (module doc, step 2).
+/// Normal equations of the refinement at `(x, c)`, with the per-channel
+/// offsets kept apart for a Schur complement: every read touches the free
+/// position axes and one offset.
+struct Normal {
+    axx: Matrix3<f64>,
+    gx: Vector3<f64>,
+    axc: Vec<Vector3<f64>>,
+    acc: Vec<f64>,
+    gc: Vec<f64>,
+    wr2: f64,
+}
+
+impl Normal {
+    fn build(
+        set: &ReadSet,
+        s: f64,
+        x: &Vector3<f64>,
+        c: &[f64],
+        mask: &Vector3<f64>,
+        loss: PhaseLoss,
+    ) -> Normal {
+        let nc = set.ranges.len();
+        let mut n = Normal {
+            axx: Matrix3::zeros(),
+            gx: Vector3::zeros(),
+            axc: vec![Vector3::zeros(); nc],
+            acc: vec![0.0; nc],
+            gc: vec![0.0; nc],
+            wr2: 0.0,
+        };
+        for (f, r) in set.ranges.iter().enumerate() {
+            let sk = s * set.k[f];
+            let (mut axc, mut acc, mut gc) = (Vector3::zeros(), 0.0, 0.0);
+            for i in r.clone() {
+                let v = x - set.pos[i];
+                let d = v.norm().max(1e-9);
+                let res = wrap(set.phase[i] - sk * d - c[f]);
+                let (w, _) = loss.eval(res);
+                let w = w * set.w[i];
+                let jx = (v * (-sk / d)).component_mul(mask);
+                n.axx += (w * jx) * jx.transpose();
+                n.gx += (w * res) * jx;
+                axc -= w * jx;
+                acc += w;
+                gc -= w * res;
+                n.wr2 += w * res * res;
+            }
+            n.axc[f] = axc;
+            n.acc[f] = acc;
+            n.gc[f] = gc;
+        }
+        n
+    }
+
+    /// Position block of the Schur complement, damped by `mu`; fixed axes
+    /// get an identity row so their step is zero.
+    fn reduced(&self, mu: f64, mask: &Vector3<f64>) -> (Matrix3<f64>, Vector3<f64>, Vec<f64>) {
+        let mut m = self.axx;
+        for a in 0..3 {
+            m[(a, a)] += mu * self.axx[(a, a)] + 1e-12;
+        }
+        let acc: Vec<f64> = self.acc.iter().map(|v| v * (1.0 + mu) + 1e-12).collect();
+        let mut rhs = -self.gx;
+        for ((axc, gc), a) in self.axc.iter().zip(&self.gc).zip(&acc) {
+            m -= axc * axc.transpose() / *a;
+            rhs += axc * (gc / a);
+        }
+        for a in 0..3 {
+            if mask[a] == 0.0 {
+                for b in 0..3 {
+                    m[(a, b)] = 0.0;
+                    m[(b, a)] = 0.0;
+                }
+                m[(a, a)] = 1.0;
+                rhs[a] = 0.0;
+            }
+        }
+        (m, rhs, acc)
+    }
+}
+
+/// Levenberg-Marquardt with Huber IRLS (module doc, step 3).
 fn refine(
     set: &ReadSet,
     s: f64,
@@ -432,87 +583,51 @@ fn refine(
     region: &Region,
     cfg: &SarConfig,
 ) -> Fit {
-    let axes: Vec<usize> = (0..3).filter(|a| free[*a]).collect();
-    let na = axes.len();
+    let mask = Vector3::new(
+        f64::from(u8::from(free[0])),
+        f64::from(u8::from(free[1])),
+        f64::from(u8::from(free[2])),
+    );
     let nc = set.ranges.len();
-    let np = na + nc;
     let mut x = start;
     let mut c = set.offsets(s, &x);
-    let delta = cfg.huber_rad;
-
+    let loss = cfg.loss;
     let cost = |x: &Vector3<f64>, c: &[f64]| -> f64 {
         let mut sum = 0.0;
         for (f, r) in set.ranges.iter().enumerate() {
+            let sk = s * set.k[f];
             for i in r.clone() {
                 let d = (x - set.pos[i]).norm();
-                sum += huber(wrap(set.phase[i] - s * set.k[f] * d - c[f]), delta).1;
+                sum += set.w[i] * loss.eval(wrap(set.phase[i] - sk * d - c[f])).1;
             }
         }
         sum
-    };
-    // Normal equations at (x, c): JᵀWJ, JᵀWr, Σ w r².
-    let normal = |x: &Vector3<f64>, c: &[f64]| -> (DMatrix<f64>, DVector<f64>, f64) {
-        let mut a = DMatrix::zeros(np, np);
-        let mut g = DVector::zeros(np);
-        let mut wr2 = 0.0;
-        let mut j = vec![0.0; np];
-        for (f, r) in set.ranges.iter().enumerate() {
-            for i in r.clone() {
-                let v = x - set.pos[i];
-                let d = v.norm().max(1e-9);
-                let res = wrap(set.phase[i] - s * set.k[f] * d - c[f]);
-                let (w, _) = huber(res, delta);
-                j.iter_mut().for_each(|e| *e = 0.0);
-                for (q, &ax) in axes.iter().enumerate() {
-                    j[q] = -s * set.k[f] * v[ax] / d;
-                }
-                j[na + f] = -1.0;
-                let nz: Vec<usize> = (0..na).chain(std::iter::once(na + f)).collect();
-                for &p in &nz {
-                    g[p] += w * j[p] * res;
-                    for &q in &nz {
-                        a[(p, q)] += w * j[p] * j[q];
-                    }
-                }
-                wr2 += w * res * res;
-            }
-        }
-        (a, g, wr2)
     };
 
     let mut mu = 1e-3;
     let mut current = cost(&x, &c);
     for _ in 0..cfg.max_iterations {
-        let (a, g, _) = normal(&x, &c);
+        let n = Normal::build(set, s, &x, &c, &mask, loss);
         let mut improved = false;
         for _ in 0..12 {
-            let mut damped = a.clone();
-            for p in 0..np {
-                damped[(p, p)] += mu * (a[(p, p)] + 1e-9);
-            }
-            let Some(step) = damped.lu().solve(&(-&g)) else {
+            let (m, rhs, acc) = n.reduced(mu, &mask);
+            let Some(dx) = m.lu().solve(&rhs) else {
                 mu *= 10.0;
                 continue;
             };
-            let mut xn = x;
-            for (q, &ax) in axes.iter().enumerate() {
-                xn[ax] += step[q];
-            }
-            let xn = region.clamp(&xn);
-            let cn: Vec<f64> = c
-                .iter()
-                .enumerate()
-                .map(|(f, cf)| wrap(cf + step[na + f]))
+            let xn = region.clamp(&(x + dx));
+            let cn: Vec<f64> = (0..nc)
+                .map(|f| wrap(c[f] + (-n.gc[f] - n.axc[f].dot(&dx)) / acc[f]))
                 .collect();
             let new = cost(&xn, &cn);
             if new.is_finite() && new <= current {
                 let moved = (xn - x).norm();
+                let gain = current - new;
                 x = xn;
                 c = cn;
-                let gain = current - new;
                 current = new;
                 mu = (mu / 3.0).max(1e-12);
-                improved = moved > 1e-10 || gain > 1e-15 * current.max(1e-300);
+                improved = moved > 1e-10 || gain > 1e-12 * current.max(1e-300);
                 break;
             }
             mu *= 4.0;
@@ -521,42 +636,264 @@ fn refine(
             break;
         }
     }
-    let (a, _, wr2) = normal(&x, &c);
+    let n = Normal::build(set, s, &x, &c, &mask, loss);
+    let np = free.iter().filter(|f| **f).count() + nc;
     let dof = set.len().saturating_sub(np).max(1) as f64;
-    let s2 = wr2 / dof;
-    let sigma = a.try_inverse().and_then(|inv| {
+    let rho = residual_correlation(set, s, &x, &c);
+    // Correlated residuals carry less information than their count says:
+    // the AR(1) variance inflation (1 + rho) / (1 - rho).
+    let s2 = n.wr2 / dof * (1.0 + rho) / (1.0 - rho);
+    let (m, _, _) = n.reduced(0.0, &mask);
+    let sigma = m.try_inverse().and_then(|inv| {
         let mut sig = Vector3::zeros();
-        for (q, &ax) in axes.iter().enumerate() {
-            let v = inv[(q, q)] * s2;
+        for a in (0..3).filter(|a| free[*a]) {
+            let v = inv[(a, a)] * s2;
             if !(v.is_finite() && v >= 0.0) {
                 return None;
             }
-            sig[ax] = v.sqrt();
+            sig[a] = v.sqrt();
         }
         Some(sig)
     });
     Fit { position: x, sigma }
 }
 
-/// Square roots of the eigenvalues of the covariance of the antenna
-/// positions, largest first (singular values / sqrt(N)), m.
-fn aperture_spread(pos: &[Vector3<f64>]) -> [f64; 3] {
-    let n = pos.len().max(1) as f64;
-    let mean = pos.iter().fold(Vector3::zeros(), |a, p| a + p) / n;
-    let mut cov = Matrix3::zeros();
-    for p in pos {
-        let v = p - mean;
-        cov += v * v.transpose();
+/// Pooled lag-1 autocorrelation of the wrapped residuals along each
+/// channel (reads in time order), clamped to `[0, 0.98]`.
+fn residual_correlation(set: &ReadSet, s: f64, x: &Vector3<f64>, c: &[f64]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (f, r) in set.ranges.iter().enumerate() {
+        let sk = s * set.k[f];
+        let mut prev: Option<f64> = None;
+        for i in r.clone() {
+            let res = wrap(set.phase[i] - sk * (x - set.pos[i]).norm() - c[f]);
+            den += res * res;
+            if let Some(p) = prev {
+                num += p * res;
+            }
+            prev = Some(res);
+        }
     }
-    cov /= n;
-    let mut ev: Vec<f64> = cov
-        .symmetric_eigen()
-        .eigenvalues
+    if den > 0.0 {
+        (num / den).clamp(0.0, 0.98)
+    } else {
+        0.0
+    }
+}
+
+/// A run of reads on one channel along which the phase unwraps safely:
+/// between consecutive reads the antenna moves less than a quarter of a
+/// phase cycle's worth of range (`k |Δp| < π/2`).
+struct Segment {
+    /// Reads of the run (indices into the read set).
+    range: Range<usize>,
+    /// Range change since the run's first read, m, from the unwrapped phase.
+    du: Vec<f64>,
+}
+
+/// How much of a tag's phase unwraps.
+#[derive(Clone, Copy, Debug, Default)]
+struct UnwrapStats {
+    /// Reads inside usable runs.
+    unwrapped: usize,
+    /// Usable runs.
+    runs: usize,
+}
+
+/// Split every channel into unwrappable runs (module doc, step 1). A run is
+/// usable with at least 3 reads and an antenna path of at least an eighth
+/// of a wavelength.
+fn unwrap_runs(set: &ReadSet, s: f64) -> (Vec<Segment>, UnwrapStats) {
+    let mut out = Vec::new();
+    let mut stats = UnwrapStats::default();
+    for (f, r) in set.ranges.iter().enumerate() {
+        let k = set.k[f];
+        // Wavenumber of the range (not the scaled phase) for the length test.
+        let min_path = PI / (4.0 * k);
+        let mut flush = |run: Range<usize>, psi: &[f64], out: &mut Vec<Segment>| {
+            if run.len() < 3 {
+                return;
+            }
+            let p0 = set.pos[run.start];
+            let path = run
+                .clone()
+                .map(|i| (set.pos[i] - p0).norm())
+                .fold(0.0, f64::max);
+            if path < min_path {
+                return;
+            }
+            stats.unwrapped += run.len();
+            stats.runs += 1;
+            out.push(Segment {
+                range: run,
+                du: psi.iter().map(|v| (v - psi[0]) / (s * k)).collect(),
+            });
+        };
+        let mut run_start = r.start;
+        let mut psi: Vec<f64> = Vec::new();
+        for i in r.clone() {
+            if i > run_start {
+                let step = k * (set.pos[i] - set.pos[i - 1]).norm();
+                if step >= FRAC_PI_2 {
+                    flush(run_start..i, &psi, &mut out);
+                    run_start = i;
+                    psi.clear();
+                }
+            }
+            match psi.last() {
+                None => psi.push(set.phase[i]),
+                Some(&prev) => {
+                    let last = set.phase[i - 1];
+                    psi.push(prev + wrap(set.phase[i] - last));
+                }
+            }
+        }
+        flush(run_start..r.end, &psi, &mut out);
+    }
+    (out, stats)
+}
+
+/// Principal frame of the antenna positions.
+struct Aperture {
+    centre: Vector3<f64>,
+    /// Columns: principal axes, largest spread first.
+    axes: Matrix3<f64>,
+    /// Spread along each axis (RMS), m.
+    spread: [f64; 3],
+}
+
+impl Aperture {
+    fn of(pos: &[Vector3<f64>]) -> Aperture {
+        let n = pos.len().max(1) as f64;
+        let centre = pos.iter().fold(Vector3::zeros(), |a, p| a + p) / n;
+        let mut cov = Matrix3::zeros();
+        for p in pos {
+            let v = p - centre;
+            cov += v * v.transpose();
+        }
+        cov /= n;
+        let eig = cov.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|a, b| eig.eigenvalues[*b].total_cmp(&eig.eigenvalues[*a]));
+        let mut axes = Matrix3::zeros();
+        let mut spread = [0.0; 3];
+        for (j, &o) in order.iter().enumerate() {
+            axes.set_column(j, &eig.eigenvectors.column(o));
+            spread[j] = eig.eigenvalues[o].max(0.0).sqrt();
+        }
+        Aperture {
+            centre,
+            axes,
+            spread,
+        }
+    }
+
+    /// Axes with a spread of at least `min_m`.
+    fn rank(&self, min_m: f64) -> usize {
+        self.spread.iter().filter(|s| **s >= min_m).count()
+    }
+}
+
+/// Closed-form start from the unwrapped runs (module doc, step 2).
+///
+/// Within run `s`, `d_i = r_s + u_i` with `u_i` known, so
+/// `|x − p_i|² = (r_s + u_i)²`, which is linear in the aperture
+/// coordinates `a` of `x`, `r_s` and `q_s = r_s² − |x − c|²`:
+/// `−2 a·p̂_i − 2 r_s u_i − q_s = u_i² − |p̂_i|²` (`p̂` the antenna position in
+/// the aperture frame). The per-run unknowns are eliminated (Schur
+/// complement), so the cost is linear in the reads. The offset from the
+/// aperture's span, `|x_⊥|² = r_s² − q_s − |a|²`, is the median over runs;
+/// its direction is not observed (mirror image, or a circle around a
+/// rail), so candidates are returned for the hologram to choose from.
+fn linear_candidates(
+    set: &ReadSet,
+    runs: &[Segment],
+    ap: &Aperture,
+    rank: usize,
+) -> Vec<Vector3<f64>> {
+    let mask = Vector3::from_fn(|j, _| if j < rank { 1.0 } else { 0.0 });
+    let local = |p: &Vector3<f64>| (ap.axes.transpose() * (p - ap.centre)).component_mul(&mask);
+    let mut m = Matrix3::zeros();
+    let mut v = Vector3::zeros();
+    struct RunSums {
+        b: nalgebra::Matrix2<f64>,
+        c: nalgebra::Matrix3x2<f64>,
+        yb: nalgebra::Vector2<f64>,
+    }
+    let mut sums = Vec::with_capacity(runs.len());
+    for run in runs {
+        let mut s = RunSums {
+            b: nalgebra::Matrix2::zeros(),
+            c: nalgebra::Matrix3x2::zeros(),
+            yb: nalgebra::Vector2::zeros(),
+        };
+        let mut a_sum = Matrix3::zeros();
+        let mut ya = Vector3::zeros();
+        for (j, i) in run.range.clone().enumerate() {
+            let p = local(&set.pos[i]);
+            let u = run.du[j];
+            let ai = -2.0 * p;
+            let bi = nalgebra::Vector2::new(-2.0 * u, -1.0);
+            let y = u * u - p.norm_squared();
+            let w = set.w[i];
+            a_sum += w * ai * ai.transpose();
+            ya += w * y * ai;
+            s.b += w * bi * bi.transpose();
+            s.c += w * ai * bi.transpose();
+            s.yb += w * y * bi;
+        }
+        let Some(binv) = s.b.try_inverse() else {
+            continue;
+        };
+        if !binv.iter().all(|e| e.is_finite()) {
+            continue;
+        }
+        m += a_sum - s.c * binv * s.c.transpose();
+        v += ya - s.c * binv * s.yb;
+        s.b = binv;
+        sums.push(s);
+    }
+    if sums.is_empty() {
+        return Vec::new();
+    }
+    for j in rank..3 {
+        for i in 0..3 {
+            m[(i, j)] = 0.0;
+            m[(j, i)] = 0.0;
+        }
+        m[(j, j)] = 1.0;
+        v[j] = 0.0;
+    }
+    let Some(a) = m.lu().solve(&v) else {
+        return Vec::new();
+    };
+    if !a.iter().all(|e| e.is_finite()) {
+        return Vec::new();
+    }
+    let mut perp2: Vec<f64> = sums
         .iter()
-        .map(|v| v.max(0.0).sqrt())
+        .map(|s| {
+            let z = s.b * (s.yb - s.c.transpose() * a);
+            z[0] * z[0] - z[1] - a.norm_squared()
+        })
+        .filter(|v| v.is_finite())
         .collect();
-    ev.sort_by(|a, b| b.total_cmp(a));
-    [ev[0], ev[1], ev[2]]
+    perp2.sort_by(f64::total_cmp);
+    let rho = perp2
+        .get(perp2.len() / 2)
+        .map_or(0.0, |v| v.max(0.0).sqrt());
+    let base = ap.centre + ap.axes * a;
+    let e = |j: usize| ap.axes.column(j).into_owned();
+    match rank {
+        3 => vec![base],
+        2 => vec![base + e(2) * rho, base - e(2) * rho],
+        _ => (0..16)
+            .map(|q| {
+                let t = f64::from(q) * TAU / 16.0;
+                base + (e(1) * t.cos() + e(2) * t.sin()) * rho
+            })
+            .collect(),
+    }
 }
 
 impl Localizer for PhaseSar {
@@ -576,8 +913,9 @@ impl Localizer for PhaseSar {
             );
         }
         let scale = TAU / period;
-        // Channels by carrier rounded to 1 kHz.
-        let mut channels: BTreeMap<i64, Vec<usize>> = BTreeMap::new();
+        // Channels: antenna port and carrier rounded to 1 kHz (every port
+        // has its own cable, so its own offsets).
+        let mut channels: BTreeMap<(u32, i64), Vec<usize>> = BTreeMap::new();
         let mut n_phase = 0;
         for (i, (r, _)) in obs.reads.iter().enumerate() {
             let Some(ph) = r.phase_rad else { continue };
@@ -595,7 +933,7 @@ impl Localizer for PhaseSar {
                 return fail(n_phase, format!("carrier frequency {f} Hz is not positive"));
             }
             channels
-                .entry((f / 1e3).round() as i64)
+                .entry((r.antenna, (f / 1e3).round() as i64))
                 .or_default()
                 .push(i);
         }
@@ -614,17 +952,37 @@ impl Localizer for PhaseSar {
         let mut set = ReadSet::default();
         let mut lambda_min = f64::INFINITY;
         let mut lambda_max: f64 = 0.0;
-        for (khz, idx) in &channels {
+        for ((_, khz), idx) in &mut channels {
+            idx.sort_by(|a, b| obs.reads[*a].0.time_s.total_cmp(&obs.reads[*b].0.time_s));
             let lambda = wavelength_m(*khz as f64 * 1e3);
             lambda_min = lambda_min.min(lambda);
             lambda_max = lambda_max.max(lambda);
             let start = set.len();
-            for &i in idx {
-                let (r, wa) = &obs.reads[i];
-                let ph = r.phase_rad.unwrap_or(0.0);
-                set.pos.push(wa.translation.vector);
+            // Merge runs of reads from one antenna position (stop-and-go
+            // scans): their circular mean, weighing its resultant length.
+            let mut j = 0;
+            while j < idx.len() {
+                let wa = &obs.reads[idx[j]].1;
+                let p0 = wa.translation.vector;
+                let (mut re, mut im) = (0.0, 0.0);
+                let mut m = j;
+                while m < idx.len() {
+                    let (r, wm) = &obs.reads[idx[m]];
+                    if m > j && (wm.translation.vector - p0).norm() > cfg.merge_m {
+                        break;
+                    }
+                    let (sn, cs) = (r.phase_rad.unwrap_or(0.0) * scale).sin_cos();
+                    re += cs;
+                    im += sn;
+                    m += 1;
+                }
+                let weight = re.hypot(im);
+                set.pos.push(p0);
                 set.bore.push(wa.rotation * Vector3::z());
-                set.phase.push((ph * scale).rem_euclid(TAU));
+                set.phase.push(im.atan2(re).rem_euclid(TAU));
+                set.w.push(weight.max(1e-9));
+                set.total_w += weight.max(1e-9);
+                j = m;
             }
             set.ranges.push(start..set.len());
             set.k.push(scale * 4.0 * PI / lambda);
@@ -652,7 +1010,8 @@ impl Localizer for PhaseSar {
                 ),
             );
         }
-        let spread = aperture_spread(&set.pos);
+        let ap = Aperture::of(&set.pos);
+        let rank = ap.rank(cfg.min_aperture_m).max(1);
 
         // Region.
         let grown = Region {
@@ -666,62 +1025,203 @@ impl Localizer for PhaseSar {
         let size = region.size();
         let free = [size.x > 1e-9, size.y > 1e-9, size.z > 1e-9];
         let mut notes = Vec::new();
-        if spread[1] < 0.01 && free.iter().all(|f| *f) {
+        if rank == 1 && free.iter().all(|f| *f) {
             notes.push(
                 "straight-line aperture: position is ambiguous about the rail; give --region with zero extent"
                     .to_string(),
             );
         }
+        let coarse = set.subsample(
+            cfg.coarse_reads_per_channel
+                .min((cfg.coarse_reads_total / set.ranges.len().max(1)).max(4)),
+        );
 
-        // Coarse cell, grown until the grid fits the point budget.
-        let mut cell = cfg
-            .coarse_cell_m
-            .filter(|c| c.is_finite() && *c > 0.0)
-            .unwrap_or(lambda_min / 8.0);
-        while Grid::new(&region, cell).count() > cfg.max_coarse_points.max(1) {
-            cell *= 1.25;
-        }
-        let coarse = set.subsample(cfg.coarse_reads_per_channel);
-        let run = |s: f64| search(&set, &coarse, s, &region, cell, cfg.coarse_candidates);
-        let (s, found) = match device.reader.phase_sign.factor() {
-            Some(s) => (s, run(s)),
-            None => {
-                let pos = run(1.0);
-                let neg = run(-1.0);
-                let (s, best, other) = if neg.score > pos.score {
-                    (-1.0, neg, pos.score)
-                } else {
-                    (1.0, pos, neg.score)
-                };
-                notes.push(format!(
-                    "phase_sign auto: chose {} (hologram {:.2} vs {:.2})",
-                    if s > 0.0 { "positive" } else { "negative" },
-                    best.score,
-                    other
-                ));
-                (s, best)
-            }
+        let signs: Vec<f64> = match device.reader.phase_sign.factor() {
+            Some(s) => vec![s],
+            None => vec![1.0, -1.0],
         };
-        let fit = refine(&set, s, found.start, free, &region, cfg);
-        let position = fit.position;
+        let mut tried = Vec::new();
+        for &s in &signs {
+            tried.push(self.solve(&set, &coarse, s, &region, free, rank, &ap, lambda_min));
+        }
+        let best = tried
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.coherence.total_cmp(&b.1.coherence))
+            .map(|(i, _)| i)
+            .unwrap_or(0);
+        let s = signs[best];
+        if signs.len() == 2 {
+            notes.push(format!(
+                "phase_sign auto: chose {} (coherence {:.2} vs {:.2})",
+                if s > 0.0 { "positive" } else { "negative" },
+                tried[best].coherence,
+                tried[1 - best].coherence
+            ));
+        }
+        let sol = tried.swap_remove(best);
+        notes.extend(sol.notes);
+        let position = sol.fit.position;
         if !position.iter().all(|v| v.is_finite()) {
             return fail(n_phase, "refinement diverged".into());
         }
-        let coherence = set.hologram(s, &position);
-        if coherence < 0.3 {
+        if sol.coherence < cfg.low_coherence {
             notes.push(format!(
-                "low phase coherence {coherence:.2}: multipath, a wrong trajectory or a wrong phase_sign"
+                "low phase coherence {:.2}: multipath, a wrong trajectory or a wrong phase_sign",
+                sol.coherence
             ));
         }
         TagEstimate {
             epc: obs.epc.clone(),
             position: Some(position),
-            sigma: fit.sigma,
+            sigma: sol.fit.sigma,
             n_reads: n_phase,
             method: self.name().to_string(),
             note: (!notes.is_empty()).then(|| notes.join("; ")),
         }
     }
+}
+
+/// One sign's solution.
+struct Solution {
+    fit: Fit,
+    coherence: f64,
+    notes: Vec<String>,
+}
+
+impl PhaseSar {
+    /// Unwrap, closed-form start, refine; the global hologram search when
+    /// the phase does not unwrap or the result is not coherent.
+    #[allow(clippy::too_many_arguments)]
+    fn solve(
+        &self,
+        set: &ReadSet,
+        coarse: &ReadSet,
+        s: f64,
+        region: &Region,
+        free: [bool; 3],
+        rank: usize,
+        ap: &Aperture,
+        lambda_min: f64,
+    ) -> Solution {
+        let cfg = &self.config;
+        let mut notes = Vec::new();
+        let (runs, stats) = unwrap_runs(set, s);
+        let unwrapped = stats.unwrapped as f64 / set.len().max(1) as f64;
+        let mut direct: Option<(Fit, f64)> = None;
+        if unwrapped >= cfg.min_unwrapped {
+            let cands = linear_candidates(set, &runs, ap, rank);
+            let start = cands
+                .iter()
+                .map(|p| {
+                    let p = region.clamp(p);
+                    (coarse.hologram_fast(s, &p), p)
+                })
+                .filter(|(h, _)| h.is_finite())
+                .collect::<Vec<_>>();
+            if let Some(start) = pick_front(&start, set, cfg.min_frontness) {
+                let fit = refine(set, s, start, free, region, cfg);
+                let h = set.hologram(s, &fit.position);
+                direct = Some((fit, h));
+            }
+        } else {
+            notes.push(format!(
+                "unwrapping unreliable: {:.0}% of reads in runs that unwrap (the antenna moves more than lambda/8 between reads on a channel); used the global hologram search",
+                100.0 * unwrapped
+            ));
+        }
+        let cell = cfg
+            .coarse_cell_m
+            .filter(|c| c.is_finite() && *c > 0.0)
+            .unwrap_or(lambda_min / 8.0);
+        // Hologram peaks close to the closed-form result (a better lobe),
+        // and over the whole region unless the closed-form result is
+        // coherent and `global_search` is off.
+        let mut peaks = Vec::new();
+        if let Some((fit, _)) = &direct {
+            let r = Vector3::repeat(cfg.local_search_m);
+            let area = Region {
+                min: fit.position - r,
+                max: fit.position + r,
+            }
+            .intersect(region)
+            .unwrap_or(*region);
+            peaks.extend(
+                hologram_peaks(coarse, s, &area, cell, cfg.coarse_candidates)
+                    .into_iter()
+                    .take(cfg.refine_candidates),
+            );
+        }
+        let need_global = cfg.global_search
+            || direct
+                .as_ref()
+                .is_none_or(|(_, h)| *h < cfg.verify_coherence);
+        if need_global {
+            let mut gcell = cell;
+            while Grid::new(region, gcell).count() > cfg.max_coarse_points.max(1) {
+                gcell *= 1.25;
+            }
+            peaks.extend(
+                hologram_peaks(coarse, s, region, gcell, cfg.coarse_candidates)
+                    .into_iter()
+                    .take(cfg.refine_candidates),
+            );
+        }
+        let mut refined: Vec<(f64, Fit)> = Vec::new();
+        if let Some((fit, h)) = direct.take() {
+            refined.push((h, fit));
+        }
+        for (_, p) in &peaks {
+            if refined
+                .iter()
+                .any(|(_, f)| (f.position - p).norm() < cell / 2.0)
+            {
+                continue;
+            }
+            let fit = refine(set, s, *p, free, region, cfg);
+            refined.push((set.hologram(s, &fit.position), fit));
+        }
+        let scored: Vec<(f64, Vector3<f64>)> =
+            refined.iter().map(|(h, f)| (*h, f.position)).collect();
+        if let Some(best) = pick_front(&scored, set, cfg.min_frontness)
+            && let Some(i) = refined.iter().position(|(_, f)| f.position == best)
+        {
+            let (h, fit) = refined.swap_remove(i);
+            direct = Some((fit, h));
+        }
+        let (fit, coherence) = direct.unwrap_or_else(|| {
+            (
+                Fit {
+                    position: region.clamp(&ap.centre),
+                    sigma: None,
+                },
+                0.0,
+            )
+        });
+        Solution {
+            fit,
+            coherence,
+            notes,
+        }
+    }
+}
+
+/// Among candidates `(score, point)`, the best of those in front of the
+/// antennas (mean cosine between the boresight and the direction to the
+/// point at least `min_front`): tags are read in the beam, and a planar
+/// aperture cannot tell a tag from its mirror image behind it. The best
+/// overall when none is in front.
+fn pick_front(
+    cands: &[(f64, Vector3<f64>)],
+    set: &ReadSet,
+    min_front: f64,
+) -> Option<Vector3<f64>> {
+    cands
+        .iter()
+        .filter(|c| set.frontness(&c.1) >= min_front)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .or_else(|| cands.iter().max_by(|a, b| a.0.total_cmp(&b.0)))
+        .map(|c| c.1)
 }
 
 #[cfg(test)]

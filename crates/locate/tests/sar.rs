@@ -202,3 +202,43 @@ fn straight_rail_with_a_fixed_axis_recovers_the_tag_and_without_says_so() {
     assert!((p.x - tag.x).abs() < 1e-3, "{p:?}");
     assert!(((p.y * p.y + p.z * p.z).sqrt() - 0.7).abs() < 1e-3, "{p:?}");
 }
+
+#[test]
+fn sparse_reads_say_unwrapping_is_unreliable_and_still_localize() {
+    // 6 cm between reads: k |Δp| = 2.3 rad > π/2, so nothing unwraps.
+    let pos: Vec<Vector3<f64>> = (0..40)
+        .map(|i| Vector3::new(0.06 * f64::from(i) - 1.2, 0.0, 0.02 * f64::from(i % 7)))
+        .collect();
+    let tag = Vector3::new(0.1, 0.8, 0.05);
+    let reads = synthetic(&pos, tag);
+    let mut m = PhaseSar::default();
+    m.config.region = Some(tagtwin_locate::steps::Region::from_array([
+        -1.0, 0.3, -0.3, 1.0, 1.3, 0.4,
+    ]));
+    let e = run(&reads, &pos, &Device::default(), &m);
+    let note = e.note.unwrap_or_default();
+    assert!(note.contains("unwrapping unreliable"), "{note}");
+    let p = e.position.unwrap();
+    assert!((p - tag).norm() < 1e-3, "{p:?}");
+}
+
+#[test]
+fn stop_and_go_reads_are_merged_and_recovered() {
+    // 30 stops 3 cm apart on a bent path, 20 identical reads at each.
+    let stops: Vec<Vector3<f64>> = (0..30)
+        .map(|i| {
+            let t = f64::from(i) * 0.03;
+            Vector3::new(t, 0.0, 0.2 * (t * 3.0).sin())
+        })
+        .collect();
+    let pos: Vec<Vector3<f64>> = stops
+        .iter()
+        .flat_map(|p| std::iter::repeat_n(*p, 20))
+        .collect();
+    let tag = Vector3::new(0.45, 0.6, 0.1);
+    let reads = synthetic(&pos, tag);
+    let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
+    assert_eq!(e.n_reads, 600);
+    let p = e.position.unwrap();
+    assert!((p - tag).norm() < 1e-3, "{p:?} note {:?}", e.note);
+}
