@@ -73,7 +73,8 @@ enum Command {
     Eval(commands::eval::Args),
     /// Run the whole pipeline on the built-in retail-rack scene: simulate,
     /// localize with every method, evaluate, and print accuracy and time
-    /// per tag per method. No input files needed.
+    /// per tag per method; then the phase localizer (sar) on retail-rack and
+    /// shelf-markers against issue 4's targets. No input files needed.
     ///
     /// Example: tagtwin demo --out tagtwin-demo
     Demo(commands::demo::Args),

@@ -1,4 +1,6 @@
-//! `tagtwin demo`: the whole pipeline on the built-in retail-rack scene.
+//! `tagtwin demo`: the whole pipeline on the built-in retail-rack scene,
+//! plus the phase localizer (`sar`) on retail-rack and shelf-markers against
+//! the targets of issue 4.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -81,6 +83,35 @@ pub fn run(a: Args) -> Result<()> {
         tc.elapsed().as_secs_f64(),
         a.out.join("model.json").display()
     );
+    // The phase scene (issue 4): a handheld with optical markers in front of
+    // shelves, phase modulo pi, 4 ETSI channels.
+    let ts = Instant::now();
+    let shelf_data = a.out.join("data-shelf-markers");
+    super::prepare_out_dir(&shelf_data)?;
+    let shelf_sc = super::simulate::scenario("shelf-markers", a.seed)?;
+    let shelf_ds = super::simulate::run_scenario(&shelf_sc, a.seed)?;
+    super::simulate::write_dataset(&shelf_ds, &shelf_sc, a.seed, &shelf_data)?;
+    outln!(
+        "simulated shelf-markers (seed {}): {} tags, {} reads, {:.0} s sweep ({:.2} s) -> {}",
+        a.seed,
+        shelf_ds.stats.tags,
+        shelf_ds.stats.reads,
+        shelf_ds.stats.duration_s,
+        ts.elapsed().as_secs_f64(),
+        shelf_data.display()
+    );
+    let shelf_truth = shelf_ds.truth.clone();
+    let shelf = Loaded {
+        alignment: align_reads(
+            &shelf_ds.reads,
+            Some(&shelf_ds.trajectory_est),
+            &shelf_ds.device,
+            &AlignOptions::default(),
+        ),
+        log: shelf_ds.reads,
+        trajectory: Some(shelf_ds.trajectory_est),
+        device: shelf_ds.device,
+    };
     let analytic = AnalyticModel::from_device(&loaded.device);
     let mut bayes = BayesArgs {
         model: None,
@@ -125,10 +156,49 @@ pub fn run(a: Args) -> Result<()> {
         timing.push((name, secs / rows.len().max(1) as f64, eta));
         rows_all.extend(rows);
     }
+    // Phase: sar on both scenes' estimated trajectories. The retail-rack
+    // rows join tags.csv, eval.json and the error CDF; shelf-markers (another
+    // scene, another truth) gets files of its own.
+    bayes.use_rssi = false;
+    let (rack_sar, rack_secs, _, _) = localize(&loaded, Method::Sar, &bayes, &analytic)?;
+    tagtwin_io::write_tags_file(a.out.join("tags_sar.csv"), &rack_sar)?;
+    let (shelf_sar, shelf_secs, _, _) = localize(&shelf, Method::Sar, &bayes, &analytic)?;
+    tagtwin_io::write_tags_file(a.out.join("tags_sar_shelf-markers.csv"), &shelf_sar)?;
+    let shelf_ev = tagtwin_report::evaluate(&shelf_truth, &shelf_sar);
+    tagtwin_io::write_json_file(a.out.join("eval_shelf-markers.json"), &shelf_ev)?;
+    let mut plots = Vec::new();
+    if !shelf_ev.tags.is_empty() {
+        plots.extend(tagtwin_report::plot_error_cdf(
+            &shelf_ev,
+            &a.out.join("error_cdf_shelf-markers.png"),
+        )?);
+    }
+    let phase_runs = [
+        PhaseRun {
+            scene: "retail-rack",
+            rows: rack_sar.len(),
+            localized: rack_sar.iter().filter(|r| r.position.is_some()).count(),
+            noted: rack_sar.iter().filter(|r| r.note.is_some()).count(),
+            secs: rack_secs,
+            target_m: 0.03,
+        },
+        PhaseRun {
+            scene: "shelf-markers",
+            rows: shelf_sar.len(),
+            localized: shelf_sar.iter().filter(|r| r.position.is_some()).count(),
+            noted: shelf_sar.iter().filter(|r| r.note.is_some()).count(),
+            secs: shelf_secs,
+            target_m: 0.10,
+        },
+    ];
+    rows_all.extend(rack_sar);
+
     tagtwin_io::write_tags_file(a.out.join("tags.csv"), &rows_all)?;
     let ev = tagtwin_report::evaluate(&truth, &rows_all);
     tagtwin_io::write_json_file(a.out.join("eval.json"), &ev)?;
-    let plots = tagtwin_report::plot_error_cdf(&ev, &a.out.join("error_cdf.png"))?;
+    let mut main_plots = tagtwin_report::plot_error_cdf(&ev, &a.out.join("error_cdf.png"))?;
+    main_plots.append(&mut plots);
+    let plots = main_plots;
 
     outln!("");
     outln!(
@@ -180,9 +250,10 @@ pub fn run(a: Args) -> Result<()> {
             grid / pf
         );
     }
+    print_phase(&phase_runs, [&ev, &shelf_ev]);
     outln!("");
     outln!(
-        "outputs in {}: tags.csv, eval.json, {}",
+        "outputs in {}: tags.csv (every method, sar included), eval.json, tags_sar_shelf-markers.csv, eval_shelf-markers.json, {}",
         a.out.display(),
         plots
             .iter()
@@ -193,4 +264,71 @@ pub fn run(a: Args) -> Result<()> {
     );
     outln!("total {:.2} s", t0.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// One scene of the demo's phase section.
+struct PhaseRun {
+    /// Scenario name.
+    scene: &'static str,
+    /// Rows (tags in the log).
+    rows: usize,
+    /// Rows with a position.
+    localized: usize,
+    /// Rows with a note.
+    noted: usize,
+    /// Wall time of the per-tag work, s.
+    secs: f64,
+    /// Issue 4's target for the mean 3D error, m.
+    target_m: f64,
+}
+
+/// The phase section: sar per scene, against issue 4's targets. `evals`
+/// are the scenes' evaluations, in the order of `runs` (the sar rows are
+/// looked up by method name).
+fn print_phase(runs: &[PhaseRun; 2], evals: [&tagtwin_report::Evaluation; 2]) {
+    outln!("");
+    outln!("phase (sar, on the estimated trajectory) against the targets of issue 4:");
+    outln!(
+        "{:<13} {:>5} {:>9} {:>9} {:>9} {:>10}  {}",
+        "scene",
+        "tags",
+        "localized",
+        "mean3D",
+        "median3D",
+        "ms/tag",
+        "target (mean3D)"
+    );
+    for (run, ev) in runs.iter().zip(evals) {
+        let e3 = ev.method("sar").and_then(|s| s.error_3d.as_ref());
+        let (mean, median) = (e3.map(|e| e.mean_m), e3.map(|e| e.median_m));
+        let verdict = match mean {
+            Some(m) if m <= run.target_m => "PASS",
+            _ => "MISS",
+        };
+        let m = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}m"));
+        outln!(
+            "{:<13} {:>5} {:>9} {:>9} {:>9} {:>10.3}  <= {:.2} m: {verdict}",
+            run.scene,
+            run.rows,
+            run.localized,
+            m(mean),
+            m(median),
+            1e3 * run.secs / run.rows.max(1) as f64,
+            run.target_m
+        );
+    }
+    let noted: Vec<String> = runs
+        .iter()
+        .filter(|r| r.noted > 0)
+        .map(|r| format!("{} {}", r.scene, r.noted))
+        .collect();
+    if !noted.is_empty() {
+        outln!(
+            "(tags with a note, see the note column of the tags_sar files: {})",
+            noted.join(", ")
+        );
+    }
+    outln!(
+        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep; ms/tag: wall time on all cores)"
+    );
 }
