@@ -45,7 +45,10 @@
 //!    linear in the reads; the offset out of the span (the depth in front
 //!    of a planar sweep, the distance from a rail) comes from the run
 //!    ranges, its direction from the hologram (mirror image, or a circle of
-//!    16 candidates around a rail).
+//!    16 candidates around a rail). The start is then refined by
+//!    Gauss-Newton on the range differences within runs (`u_i` against
+//!    `d_i(x) − d_first(x)`, Cauchy weights): no offsets and no 2π
+//!    ambiguity, so a wide basin that leads into the right lobe.
 //! 3. **Refinement**: Levenberg-Marquardt over the free axes of `x` and every
 //!    `c_f`, minimising `Σ w ρ(wrap(phi'_i − s k_f d_i(x) − c_f))` with
 //!    residuals wrapped into `[−π, π)` and a robust loss `ρ`
@@ -53,20 +56,27 @@
 //!    maximum), by iteratively reweighted least squares. Every read touches
 //!    the position and one offset, so the offsets are eliminated by a Schur
 //!    complement and an iteration is linear in the reads. `c_f` starts at
-//!    the hologram's per-channel phase. The position sigma is the position
-//!    block of `(JᵀWJ)⁻¹ σ̂²`, `σ̂² = Σ w r² / (N − p) · (1 + ρ₁)/(1 − ρ₁)`,
-//!    with `ρ₁` the lag-1 autocorrelation of the residuals along each
-//!    channel (correlated residuals, from multipath or a tracking error,
-//!    carry less information than their count).
-//! 4. **Other lobes**: hologram peaks on a grid at
-//!    [`SarConfig::coarse_cell_m`] (with at most
+//!    the hologram's per-channel phase.
+//! 4. **Other lobes**: unless the result of step 3 is coherent
+//!    ([`SarConfig::verify_coherence`]; always with
+//!    [`SarConfig::global_search`]), hologram peaks are looked for on a grid
+//!    at [`SarConfig::coarse_cell_m`] (with at most
 //!    [`SarConfig::coarse_reads_total`] reads, evenly spread) in a box of
-//!    [`SarConfig::local_search_m`] around the refined start and, with
-//!    [`SarConfig::global_search`] or when the start is missing or not
-//!    coherent ([`SarConfig::verify_coherence`]), over the whole region;
-//!    the best [`SarConfig::refine_candidates`] of each are refined as in
-//!    step 3, and the refined candidate of the highest hologram among those
-//!    in front of the antennas ([`SarConfig::min_frontness`]) wins.
+//!    [`SarConfig::local_search_m`] around it and over the whole region
+//!    (the only search when the phase does not unwrap); the best
+//!    [`SarConfig::refine_candidates`] of each are refined as in step 3,
+//!    and the refined candidate of the highest hologram among those in
+//!    front of the antennas ([`SarConfig::min_frontness`]) wins.
+//!
+//! **Sigma**: the position block of `(JᵀWJ)⁻¹ σ̂²`,
+//! `σ̂² = Σ w r² / (N − p) · (1 + ρ₁)/(1 − ρ₁)`, with `ρ₁` the lag-1
+//! autocorrelation of the residuals along each channel, or the
+//! cluster-robust sandwich over voxels of antenna positions
+//! ([`SarConfig::cluster_m`]) when larger: residuals from multipath or a
+//! tracking error are correlated and carry less information than their
+//! count. Both see noise and unmodelled structure in the residuals, not a
+//! bias that the model absorbs, so on multipath-rich scenes they are
+//! optimistic (see the README).
 //! 5. **Sign**: with `phase_sign = "auto"` both signs are solved and the
 //!    one with the higher hologram is kept (said in the note).
 //!
@@ -126,13 +136,14 @@ pub struct SarConfig {
     /// Fewest reads, as a fraction, inside runs that unwrap for the closed
     /// form start to be tried; below it, the global hologram search.
     pub min_unwrapped: f64,
-    /// Hologram coherence (0..1) under which the closed-form result is
-    /// checked against the global hologram search.
+    /// Hologram coherence (0..1) of the closed-form result from which it is
+    /// trusted as is; under it, other lobes are searched near it and over
+    /// the whole region (step 4 of the module doc).
     pub verify_coherence: f64,
     /// Coherence under which the row gets a "low phase coherence" note.
     pub low_coherence: f64,
-    /// Half size of the box searched around a coherent closed-form result
-    /// for a better hologram lobe, m.
+    /// Half size of the box searched around the closed-form result for a
+    /// better hologram lobe, m.
     pub local_search_m: f64,
     /// Hologram peaks refined by Levenberg-Marquardt, best first, per
     /// search (local and global).
@@ -143,8 +154,12 @@ pub struct SarConfig {
     /// Consecutive reads on a channel whose antenna positions lie within
     /// this distance of the first are merged into one entry, m.
     pub merge_m: f64,
-    /// Search the whole region's hologram even when the closed-form result
-    /// is coherent (safer, slower).
+    /// Cluster size of the robust sigma, m; `None`: the larger of half the
+    /// shortest wavelength and half the aperture's RMS spread.
+    pub cluster_m: Option<f64>,
+    /// Search for other lobes (near the closed-form result and over the
+    /// whole region) even when the closed-form result is coherent (safer,
+    /// slower).
     pub global_search: bool,
 }
 
@@ -163,13 +178,14 @@ impl Default for SarConfig {
             coarse_reads_total: 512,
             min_aperture_m: 0.01,
             min_unwrapped: 0.5,
-            verify_coherence: 0.6,
+            verify_coherence: 0.9,
             low_coherence: 0.3,
             local_search_m: 0.25,
             refine_candidates: 3,
-            global_search: true,
+            global_search: false,
             min_frontness: 0.25,
             merge_m: 1e-3,
+            cluster_m: None,
         }
     }
 }
@@ -490,6 +506,8 @@ fn hologram_peaks(
 /// Outcome of the refinement.
 struct Fit {
     position: Vector3<f64>,
+    /// Per-channel offsets `c_f`, rad.
+    offsets: Vec<f64>,
     sigma: Option<Vector3<f64>>,
 }
 
@@ -636,26 +654,81 @@ fn refine(
             break;
         }
     }
-    let n = Normal::build(set, s, &x, &c, &mask, loss);
-    let np = free.iter().filter(|f| **f).count() + nc;
+    Fit {
+        position: x,
+        offsets: c,
+        sigma: None,
+    }
+}
+
+/// Position sigma of a refined fit (module doc, step 3): the larger, per
+/// axis, of the AR(1)-inflated model covariance and the cluster-robust
+/// sandwich `M⁻¹ (Σ_c g_c g_cᵀ) M⁻¹ · C/(C − 1)`, with `M` the position
+/// block of the Schur complement and `g_c` the score of the reads whose
+/// antenna lies in cluster `c` (voxels of `cluster_m`): multipath and
+/// tracking errors are alike for reads taken at nearly the same place,
+/// whatever the channel.
+fn fit_sigma(
+    set: &ReadSet,
+    s: f64,
+    fit: &Fit,
+    free: [bool; 3],
+    cfg: &SarConfig,
+    cluster_m: f64,
+) -> Option<Vector3<f64>> {
+    let mask = Vector3::new(
+        f64::from(u8::from(free[0])),
+        f64::from(u8::from(free[1])),
+        f64::from(u8::from(free[2])),
+    );
+    let (x, c) = (fit.position, &fit.offsets);
+    let n = Normal::build(set, s, &x, c, &mask, cfg.loss);
+    let np = free.iter().filter(|f| **f).count() + c.len();
     let dof = set.len().saturating_sub(np).max(1) as f64;
-    let rho = residual_correlation(set, s, &x, &c);
+    let rho = residual_correlation(set, s, &x, c);
     // Correlated residuals carry less information than their count says:
     // the AR(1) variance inflation (1 + rho) / (1 - rho).
     let s2 = n.wr2 / dof * (1.0 + rho) / (1.0 - rho);
     let (m, _, _) = n.reduced(0.0, &mask);
-    let sigma = m.try_inverse().and_then(|inv| {
-        let mut sig = Vector3::zeros();
-        for a in (0..3).filter(|a| free[*a]) {
-            let v = inv[(a, a)] * s2;
-            if !(v.is_finite() && v >= 0.0) {
-                return None;
-            }
-            sig[a] = v.sqrt();
+    let inv = m.try_inverse()?;
+    // Scores per cluster, with the offsets profiled out: the position
+    // Jacobian minus its weighted mean over the channel.
+    let mut clusters: BTreeMap<[i64; 3], Vector3<f64>> = BTreeMap::new();
+    for (f, r) in set.ranges.iter().enumerate() {
+        let sk = s * set.k[f];
+        let mean_j = if n.acc[f] > 0.0 {
+            -n.axc[f] / n.acc[f]
+        } else {
+            Vector3::zeros()
+        };
+        for i in r.clone() {
+            let v = x - set.pos[i];
+            let d = v.norm().max(1e-9);
+            let res = wrap(set.phase[i] - sk * d - c[f]);
+            let w = cfg.loss.eval(res).0 * set.w[i];
+            let j = (v * (-sk / d)).component_mul(&mask) - mean_j;
+            let key = set.pos[i].map(|e| (e / cluster_m).floor() as i64);
+            *clusters
+                .entry([key.x, key.y, key.z])
+                .or_insert_with(Vector3::zeros) += (w * res) * j;
         }
-        Some(sig)
-    });
-    Fit { position: x, sigma }
+    }
+    let nclu = clusters.len() as f64;
+    let mut meat = Matrix3::zeros();
+    for g in clusters.values() {
+        meat += g * g.transpose();
+    }
+    let robust = (nclu > 1.0).then(|| inv * meat * inv.transpose() * (nclu / (nclu - 1.0)));
+    let mut sig = Vector3::zeros();
+    for a in (0..3).filter(|a| free[*a]) {
+        let model = inv[(a, a)] * s2;
+        let v = robust.map_or(model, |r| model.max(r[(a, a)]));
+        if !(v.is_finite() && v >= 0.0) {
+            return None;
+        }
+        sig[a] = v.sqrt();
+    }
+    Some(sig)
 }
 
 /// Pooled lag-1 autocorrelation of the wrapped residuals along each
@@ -751,6 +824,94 @@ fn unwrap_runs(set: &ReadSet, s: f64) -> (Vec<Segment>, UnwrapStats) {
         flush(run_start..r.end, &psi, &mut out);
     }
     (out, stats)
+}
+
+/// Gauss-Newton on the unwrapped runs (module doc, step 2): minimise
+/// `Σ ρ(u_i − (d_i(x) − d_first(x)))` over the free axes of `x`, with a
+/// Cauchy weight at a tenth of a wavelength (an unwrapping slip costs
+/// little). Range differences within a run carry no offset and no 2π
+/// ambiguity, so the basin is wide: this takes a rough closed-form start
+/// into the right lobe of the wrapped problem.
+fn refine_runs(
+    set: &ReadSet,
+    runs: &[Segment],
+    start: Vector3<f64>,
+    free: [bool; 3],
+    region: &Region,
+) -> Vector3<f64> {
+    let mask = Vector3::new(
+        f64::from(u8::from(free[0])),
+        f64::from(u8::from(free[1])),
+        f64::from(u8::from(free[2])),
+    );
+    let mut x = start;
+    let mut mu = 1e-3;
+    let cost = |x: &Vector3<f64>, delta: f64| -> f64 {
+        let mut sum = 0.0;
+        for run in runs {
+            let d0 = (x - set.pos[run.range.start]).norm();
+            for (j, i) in run.range.clone().enumerate().skip(1) {
+                let r = run.du[j] - ((x - set.pos[i]).norm() - d0);
+                sum += set.w[i] * (r / delta).powi(2).ln_1p();
+            }
+        }
+        sum
+    };
+    // A tenth of the longest wavelength of the range (k is of the scaled
+    // phase, 4π/λ · 2π/P ≥ 4π/λ).
+    let delta = set
+        .k
+        .iter()
+        .map(|k| 0.1 * 4.0 * PI / k)
+        .fold(0.0, f64::max)
+        .max(1e-4);
+    let mut current = cost(&x, delta);
+    for _ in 0..50 {
+        let mut a = Matrix3::zeros();
+        let mut g = Vector3::zeros();
+        for run in runs {
+            let v0 = x - set.pos[run.range.start];
+            let d0 = v0.norm().max(1e-9);
+            let u0 = v0 / d0;
+            for (j, i) in run.range.clone().enumerate().skip(1) {
+                let v = x - set.pos[i];
+                let d = v.norm().max(1e-9);
+                let r = run.du[j] - (d - d0);
+                let w = set.w[i] / (1.0 + (r / delta).powi(2));
+                let jac = (-(v / d - u0)).component_mul(&mask);
+                a += (w * jac) * jac.transpose();
+                g += (w * r) * jac;
+            }
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut m = a;
+            for q in 0..3 {
+                m[(q, q)] += mu * a[(q, q)] + 1e-12;
+                if mask[q] == 0.0 {
+                    m[(q, q)] = 1.0;
+                }
+            }
+            let Some(dx) = m.lu().solve(&(-g)) else {
+                mu *= 10.0;
+                continue;
+            };
+            let xn = region.clamp(&(x + dx.component_mul(&mask)));
+            let new = cost(&xn, delta);
+            if new.is_finite() && new <= current {
+                improved = (xn - x).norm() > 1e-7;
+                x = xn;
+                current = new;
+                mu = (mu / 3.0).max(1e-12);
+                break;
+            }
+            mu *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    x
 }
 
 /// Principal frame of the antenna positions.
@@ -1120,6 +1281,7 @@ impl PhaseSar {
                 .filter(|(h, _)| h.is_finite())
                 .collect::<Vec<_>>();
             if let Some(start) = pick_front(&start, set, cfg.min_frontness) {
+                let start = refine_runs(set, &runs, start, free, region);
                 let fit = refine(set, s, start, free, region, cfg);
                 let h = set.hologram(s, &fit.position);
                 direct = Some((fit, h));
@@ -1138,7 +1300,11 @@ impl PhaseSar {
         // and over the whole region unless the closed-form result is
         // coherent and `global_search` is off.
         let mut peaks = Vec::new();
-        if let Some((fit, _)) = &direct {
+        let trusted = !cfg.global_search
+            && direct
+                .as_ref()
+                .is_some_and(|(_, h)| *h >= cfg.verify_coherence);
+        if let Some((fit, _)) = direct.as_ref().filter(|_| !trusted) {
             let r = Vector3::repeat(cfg.local_search_m);
             let area = Region {
                 min: fit.position - r,
@@ -1152,10 +1318,7 @@ impl PhaseSar {
                     .take(cfg.refine_candidates),
             );
         }
-        let need_global = cfg.global_search
-            || direct
-                .as_ref()
-                .is_none_or(|(_, h)| *h < cfg.verify_coherence);
+        let need_global = !trusted;
         if need_global {
             let mut gcell = cell;
             while Grid::new(region, gcell).count() > cfg.max_coarse_points.max(1) {
@@ -1193,11 +1356,20 @@ impl PhaseSar {
             (
                 Fit {
                     position: region.clamp(&ap.centre),
+                    offsets: Vec::new(),
                     sigma: None,
                 },
                 0.0,
             )
         });
+        let mut fit = fit;
+        if !fit.offsets.is_empty() {
+            let cluster_m = cfg
+                .cluster_m
+                .filter(|c| c.is_finite() && *c > 0.0)
+                .unwrap_or((lambda_min / 2.0).max(ap.spread[0] / 2.0));
+            fit.sigma = fit_sigma(set, s, &fit, free, cfg, cluster_m);
+        }
         Solution {
             fit,
             coherence,
