@@ -47,6 +47,7 @@ pub fn run(a: Args) -> Result<()> {
         data.display()
     );
     let truth = ds.truth.clone();
+    let rack_true_poses = ds.trajectory_true.clone();
     // Localize on the *estimated* trajectory, as a user would.
     let alignment = align_reads(
         &ds.reads,
@@ -101,6 +102,7 @@ pub fn run(a: Args) -> Result<()> {
         shelf_data.display()
     );
     let shelf_truth = shelf_ds.truth.clone();
+    let shelf_true_poses = shelf_ds.trajectory_true.clone();
     let shelf = Loaded {
         alignment: align_reads(
             &shelf_ds.reads,
@@ -156,14 +158,22 @@ pub fn run(a: Args) -> Result<()> {
         timing.push((name, secs / rows.len().max(1) as f64, eta));
         rows_all.extend(rows);
     }
-    // Phase: sar on both scenes' estimated trajectories. The retail-rack
-    // rows join tags.csv, eval.json and the error CDF; shelf-markers (another
-    // scene, another truth) gets files of its own.
+    // Phase: sar on both scenes, on the estimated trajectory (as a user
+    // would) and on the true one (the estimator's own floor). The
+    // retail-rack rows on the estimated trajectory join tags.csv, eval.json
+    // and the error CDF; shelf-markers (another scene, another truth) gets
+    // files of its own.
     bayes.use_rssi = false;
     let (rack_sar, rack_secs, _, _) = localize(&loaded, Method::Sar, &bayes, &analytic)?;
     tagtwin_io::write_tags_file(a.out.join("tags_sar.csv"), &rack_sar)?;
+    let rack_true = with_poses(&loaded, rack_true_poses);
+    let (rack_sar_true, rack_true_secs, _, _) =
+        localize(&rack_true, Method::Sar, &bayes, &analytic)?;
     let (shelf_sar, shelf_secs, _, _) = localize(&shelf, Method::Sar, &bayes, &analytic)?;
     tagtwin_io::write_tags_file(a.out.join("tags_sar_shelf-markers.csv"), &shelf_sar)?;
+    let shelf_true = with_poses(&shelf, shelf_true_poses);
+    let (shelf_sar_true, shelf_true_secs, _, _) =
+        localize(&shelf_true, Method::Sar, &bayes, &analytic)?;
     let shelf_ev = tagtwin_report::evaluate(&shelf_truth, &shelf_sar);
     tagtwin_io::write_json_file(a.out.join("eval_shelf-markers.json"), &shelf_ev)?;
     let mut plots = Vec::new();
@@ -174,22 +184,38 @@ pub fn run(a: Args) -> Result<()> {
         )?);
     }
     let phase_runs = [
-        PhaseRun {
-            scene: "retail-rack",
-            rows: rack_sar.len(),
-            localized: rack_sar.iter().filter(|r| r.position.is_some()).count(),
-            noted: rack_sar.iter().filter(|r| r.note.is_some()).count(),
-            secs: rack_secs,
-            target_m: 0.03,
-        },
-        PhaseRun {
-            scene: "shelf-markers",
-            rows: shelf_sar.len(),
-            localized: shelf_sar.iter().filter(|r| r.position.is_some()).count(),
-            noted: shelf_sar.iter().filter(|r| r.note.is_some()).count(),
-            secs: shelf_secs,
-            target_m: 0.10,
-        },
+        PhaseRun::new(
+            "retail-rack",
+            "estimated",
+            &rack_sar,
+            rack_secs,
+            &truth,
+            0.03,
+        ),
+        PhaseRun::new(
+            "retail-rack",
+            "true",
+            &rack_sar_true,
+            rack_true_secs,
+            &truth,
+            0.03,
+        ),
+        PhaseRun::new(
+            "shelf-markers",
+            "estimated",
+            &shelf_sar,
+            shelf_secs,
+            &shelf_truth,
+            0.10,
+        ),
+        PhaseRun::new(
+            "shelf-markers",
+            "true",
+            &shelf_sar_true,
+            shelf_true_secs,
+            &shelf_truth,
+            0.10,
+        ),
     ];
     rows_all.extend(rack_sar);
 
@@ -250,7 +276,7 @@ pub fn run(a: Args) -> Result<()> {
             grid / pf
         );
     }
-    print_phase(&phase_runs, [&ev, &shelf_ev]);
+    print_phase(&phase_runs);
     outln!("");
     outln!(
         "outputs in {}: tags.csv (every method, sar included), eval.json, tags_sar_shelf-markers.csv, eval_shelf-markers.json, {}",
@@ -266,31 +292,70 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// One scene of the demo's phase section.
+/// The same log and device with the reads placed along other poses.
+fn with_poses(l: &Loaded, poses: tagtwin_core::Trajectory) -> Loaded {
+    Loaded {
+        alignment: align_reads(&l.log, Some(&poses), &l.device, &AlignOptions::default()),
+        log: l.log.clone(),
+        trajectory: Some(poses),
+        device: l.device.clone(),
+    }
+}
+
+/// One row of the demo's phase section: a scene on one set of poses.
 struct PhaseRun {
     /// Scenario name.
     scene: &'static str,
+    /// Which poses placed the reads: "estimated" or "true".
+    poses: &'static str,
     /// Rows (tags in the log).
     rows: usize,
     /// Rows with a position.
     localized: usize,
     /// Rows with a note.
     noted: usize,
+    /// Mean and median 3D error, m.
+    mean_m: Option<f64>,
+    median_m: Option<f64>,
     /// Wall time of the per-tag work, s.
     secs: f64,
     /// Issue 4's target for the mean 3D error, m.
     target_m: f64,
 }
 
-/// The phase section: sar per scene, against issue 4's targets. `evals`
-/// are the scenes' evaluations, in the order of `runs` (the sar rows are
-/// looked up by method name).
-fn print_phase(runs: &[PhaseRun; 2], evals: [&tagtwin_report::Evaluation; 2]) {
+impl PhaseRun {
+    fn new(
+        scene: &'static str,
+        poses: &'static str,
+        rows: &[tagtwin_core::TagEstimate],
+        secs: f64,
+        truth: &[tagtwin_core::TruthTag],
+        target_m: f64,
+    ) -> Self {
+        let ev = tagtwin_report::evaluate(truth, rows);
+        let e3 = ev.method("sar").and_then(|s| s.error_3d.as_ref());
+        PhaseRun {
+            scene,
+            poses,
+            rows: rows.len(),
+            localized: rows.iter().filter(|r| r.position.is_some()).count(),
+            noted: rows.iter().filter(|r| r.note.is_some()).count(),
+            mean_m: e3.map(|e| e.mean_m),
+            median_m: e3.map(|e| e.median_m),
+            secs,
+            target_m,
+        }
+    }
+}
+
+/// The phase section: sar per scene and poses, against issue 4's targets.
+fn print_phase(runs: &[PhaseRun]) {
     outln!("");
-    outln!("phase (sar, on the estimated trajectory) against the targets of issue 4:");
+    outln!("phase (sar) against the targets of issue 4:");
     outln!(
-        "{:<13} {:>5} {:>9} {:>9} {:>9} {:>10}  {}",
+        "{:<13} {:<9} {:>5} {:>9} {:>9} {:>9} {:>10}  {}",
         "scene",
+        "poses",
         "tags",
         "localized",
         "mean3D",
@@ -298,21 +363,20 @@ fn print_phase(runs: &[PhaseRun; 2], evals: [&tagtwin_report::Evaluation; 2]) {
         "ms/tag",
         "target (mean3D)"
     );
-    for (run, ev) in runs.iter().zip(evals) {
-        let e3 = ev.method("sar").and_then(|s| s.error_3d.as_ref());
-        let (mean, median) = (e3.map(|e| e.mean_m), e3.map(|e| e.median_m));
-        let verdict = match mean {
+    for run in runs {
+        let verdict = match run.mean_m {
             Some(m) if m <= run.target_m => "PASS",
             _ => "MISS",
         };
         let m = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}m"));
         outln!(
-            "{:<13} {:>5} {:>9} {:>9} {:>9} {:>10.3}  <= {:.2} m: {verdict}",
+            "{:<13} {:<9} {:>5} {:>9} {:>9} {:>9} {:>10.3}  <= {:.2} m: {verdict}",
             run.scene,
+            run.poses,
             run.rows,
             run.localized,
-            m(mean),
-            m(median),
+            m(run.mean_m),
+            m(run.median_m),
             1e3 * run.secs / run.rows.max(1) as f64,
             run.target_m
         );
@@ -320,7 +384,7 @@ fn print_phase(runs: &[PhaseRun; 2], evals: [&tagtwin_report::Evaluation; 2]) {
     let noted: Vec<String> = runs
         .iter()
         .filter(|r| r.noted > 0)
-        .map(|r| format!("{} {}", r.scene, r.noted))
+        .map(|r| format!("{} ({} poses) {}", r.scene, r.poses, r.noted))
         .collect();
     if !noted.is_empty() {
         outln!(
@@ -329,6 +393,6 @@ fn print_phase(runs: &[PhaseRun; 2], evals: [&tagtwin_report::Evaluation; 2]) {
         );
     }
     outln!(
-        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep; ms/tag: wall time on all cores)"
+        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath; ms/tag: wall time on all cores)"
     );
 }
