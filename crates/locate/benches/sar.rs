@@ -20,6 +20,15 @@
 //! - `region_1m`: [`SarConfig::region`] a 1 m box around the tag.
 //! - `pi_free_3d`, `pi_region_1m`: the same with phase reported modulo π.
 //!
+//! - `retail_rack_multipath`: the retail-rack tag with the most reads from
+//!   the simulator (FCC hopping over 50 channels, multipath from the floor,
+//!   shelves and walls, true poses), with the default settings (the lobe
+//!   search runs only when the closed-form result is not coherent).
+//! - `retail_rack_global`: the same tag with [`SarConfig::global_search`]:
+//!   the cost of the lobe search near the start and over the whole default
+//!   region, which a tag with an incoherent fit (strong multipath, or phase
+//!   too sparse to unwrap) pays.
+//!
 //! Each case prints its read and channel counts and the error of the
 //! estimate once in its setup, so the time is that of a correct answer.
 #![allow(missing_docs)]
@@ -198,6 +207,55 @@ fn sar(c: &mut Criterion) {
             b.iter(|| pool.install(|| m.localize(&obs, &device)));
         });
     }
+    // A multipath-rich tag from the simulator.
+    let sc = tagtwin_sim::preset("retail-rack", 1).expect("the retail-rack preset");
+    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).expect("retail-rack simulates");
+    let al = tagtwin_core::align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_true),
+        &ds.device,
+        &tagtwin_core::AlignOptions::default(),
+    );
+    let groups = tagtwin_locate::group_by_tag(&ds.reads, &al);
+    let (obs, truth) = groups
+        .into_iter()
+        .max_by_key(|g| g.reads.len())
+        .and_then(|g| {
+            let t = ds.truth.iter().find(|t| &t.epc == g.epc)?.position;
+            Some((g, t))
+        })
+        .expect("a tag with reads and truth");
+    let m = PhaseSar::default();
+    let t0 = Instant::now();
+    let est = pool.install(|| m.localize(&obs, &ds.device));
+    eprintln!(
+        "sar/retail_rack_multipath: {} reads, error {}, note {:?}; first run {:.1} ms",
+        obs.reads.len(),
+        est.position.map_or_else(
+            || "unlocalized".into(),
+            |p| format!("{:.1} mm", (p - truth).norm() * 1e3)
+        ),
+        est.note,
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+    g.bench_function("retail_rack_multipath", |b| {
+        b.iter(|| pool.install(|| m.localize(&obs, &ds.device)));
+    });
+    let m = PhaseSar::new(SarConfig {
+        global_search: true,
+        ..SarConfig::default()
+    });
+    let est = pool.install(|| m.localize(&obs, &ds.device));
+    eprintln!(
+        "sar/retail_rack_global: error {}",
+        est.position.map_or_else(
+            || "unlocalized".into(),
+            |p| format!("{:.1} mm", (p - truth).norm() * 1e3)
+        ),
+    );
+    g.bench_function("retail_rack_global", |b| {
+        b.iter(|| pool.install(|| m.localize(&obs, &ds.device)));
+    });
     g.finish();
 }
 

@@ -322,7 +322,12 @@ impl ReadSet {
 /// `(sin a, cos a)` to about 5e-5: reduce to `[−π, π]`, Taylor series at
 /// `a / 2`, double angle.
 fn fast_sin_cos(a: f64) -> (f64, f64) {
-    let t = a - TAU * (a * (1.0 / TAU)).round();
+    // Round to nearest by the 1.5·2^52 trick (plain adds, which vectorize
+    // on baseline x86-64, where `f64::round` is a libm call); exact for
+    // |a| < 2^50 rad.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let turns = (a * (1.0 / TAU) + MAGIC) - MAGIC;
+    let t = a - TAU * turns;
     let h = 0.5 * t;
     let h2 = h * h;
     let sh = h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0 * (1.0 - h2 / 72.0))));
