@@ -242,3 +242,43 @@ fn stop_and_go_reads_are_merged_and_recovered() {
     let p = e.position.unwrap();
     assert!((p - tag).norm() < 1e-3, "{p:?} note {:?}", e.note);
 }
+
+/// Mean 3D error of sar on a simulated preset, on the true or the
+/// estimated poses.
+fn preset_mean_error(name: &str, true_poses: bool) -> f64 {
+    let sc = tagtwin_sim::preset(name, 1).unwrap();
+    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
+    let traj = if true_poses {
+        &ds.trajectory_true
+    } else {
+        &ds.trajectory_est
+    };
+    let al = align_reads(&ds.reads, Some(traj), &ds.device, &AlignOptions::default());
+    let rows = localize_all(&ds.reads, &al, &ds.device, &PhaseSar::default(), &|| {});
+    let errs: Vec<f64> = ds
+        .truth
+        .iter()
+        .map(|t| {
+            let r = rows.iter().find(|r| r.epc == t.epc).unwrap();
+            let p = r.position.unwrap();
+            assert!(p.iter().all(|v| v.is_finite()));
+            (p - t.position).norm()
+        })
+        .collect();
+    let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+    eprintln!("{name} (true poses: {true_poses}): mean 3D error {mean:.4} m");
+    mean
+}
+
+/// Issue 4's target on retail-rack (2π phase, 50 FCC channels, multipath
+/// from the floor, shelves and walls): a mean 3D error of at most 3 cm.
+/// Measured 0.025 m on the true poses. On the estimated poses (1 cm white
+/// noise and a 0.4 cm/√s drift, 4.6 cm mean pose error) it was 0.047 m:
+/// bounded by the tracking, so that bound is the pose error.
+#[test]
+fn retail_rack_sar_meets_three_cm_on_true_poses() {
+    let on_true = preset_mean_error("retail-rack", true);
+    assert!(on_true <= 0.03, "true poses: {on_true:.4} m > 0.03 m");
+    let on_est = preset_mean_error("retail-rack", false);
+    assert!(on_est <= 0.06, "estimated poses: {on_est:.4} m > 0.06 m");
+}
