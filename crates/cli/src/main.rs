@@ -71,6 +71,12 @@ enum Command {
     ///
     /// Example: tagtwin eval --truth data/rack/truth.csv --tags data/rack/tags.csv --plot data/rack/err.png
     Eval(commands::eval::Args),
+    /// Compare an estimated trajectory with a reference as evo does:
+    /// timestamp association, optional Umeyama alignment (SE(3) or Sim(3)),
+    /// absolute (APE) and relative (RPE) pose error, translation part.
+    ///
+    /// Example: tagtwin traj-eval --truth ../shared/data/tum-fr1-xyz/freiburg1_xyz-groundtruth.txt --est ../shared/data/tum-fr1-xyz/freiburg1_xyz-rgbdslam.txt --align se3 --rpe-delta 1m --plot traj.png
+    TrajEval(commands::traj_eval::Args),
     /// Run the whole pipeline on the built-in retail-rack scene: simulate,
     /// localize with every method, evaluate, and print accuracy and time
     /// per tag per method; then the phase localizer (sar) on retail-rack and
@@ -89,6 +95,7 @@ fn main() -> ExitCode {
         Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Localize(a) => commands::localize::run(a),
         Command::Eval(a) => commands::eval::run(a),
+        Command::TrajEval(a) => commands::traj_eval::run(a),
         Command::Demo(a) => commands::demo::run(a),
     };
     match result {

@@ -12,8 +12,13 @@
 //!   span and read rate, antenna ports, channels, the phase period, RSSI,
 //!   power, rounds, how the reads fall on the trajectory and what the
 //!   alignment dropped, with warnings. [`Inspection::table`] renders it.
-//! - [`plot_error_cdf`], [`plot_read_rate`] and [`plot_heatmap`] write a PNG
-//!   and an SVG twin, with an embedded font (no system fonts needed).
+//! - [`evaluate_trajectories`] compares an estimated trajectory with a
+//!   reference the way the `evo` tool does: timestamp association, Umeyama
+//!   alignment (SE(3) or Sim(3)), APE and RPE (translation part) with evo's
+//!   statistics. [`TrajEvaluation::table`] renders it.
+//! - [`plot_error_cdf`], [`plot_read_rate`], [`plot_heatmap`] and
+//!   [`plot_trajectories`] write a PNG and an SVG twin, with an embedded
+//!   font (no system fonts needed).
 //!
 //! Apart from the plot functions, which write the files they are given,
 //! nothing here touches files.
@@ -52,6 +57,7 @@ pub mod eval;
 pub mod inspect;
 pub mod plot;
 mod text;
+pub mod traj;
 
 pub use eval::{
     ALL_METHODS, EXPECTED_COVERAGE_3D, ErrorStats, Evaluation, MethodSummary, SigmaCoverage,
@@ -61,4 +67,13 @@ pub use inspect::{
     AlignmentSummary, ChannelShare, DropReason, GAP_THRESHOLD_S, Gap, Inspection, PhasePeriod,
     PhaseSummary, PortShare, ReadRate, RoundsSummary, Spread, TrajectorySummary, inspect,
 };
-pub use plot::{Extent, HeatmapLabels, PlotError, plot_error_cdf, plot_heatmap, plot_read_rate};
+pub use plot::{
+    Extent, HeatmapLabels, PlotError, plot_error_cdf, plot_heatmap, plot_read_rate,
+    plot_trajectories,
+};
+pub use traj::{
+    AlignMode, Alignment, Association, AssociationSummary, DEFAULT_MAX_DIFF_S,
+    DEFAULT_REL_DELTA_TOL, MIN_POSES_FOR_ALIGNMENT, PairsFrom, PoseErrorStats, RpeConfig, RpeDelta,
+    RpePairs, RpeResult, TrajEvalConfig, TrajEvalError, TrajEvaluation, ape_translation, associate,
+    evaluate_trajectories, rpe_pairs, rpe_translation, umeyama,
+};

@@ -1,0 +1,128 @@
+//! `tagtwin traj-eval`: APE and RPE of an estimated trajectory against a
+//! reference, as `evo_ape` / `evo_rpe` compute them.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use tagtwin_report::{AlignMode, PairsFrom, RpeConfig, RpeDelta, RpePairs, TrajEvalConfig};
+
+/// `--align` values.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AlignArg {
+    /// Compare the poses as they are (evo's default).
+    None,
+    /// Umeyama rotation + translation (`evo_ape -a`).
+    Se3,
+    /// Umeyama rotation + translation + scale (`evo_ape -as`).
+    Sim3,
+}
+
+/// `--rpe-pairs` values.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PairsArg {
+    /// Non-overlapping consecutive pairs (evo's default).
+    Consecutive,
+    /// Every pose with a partner at the delta (`evo_rpe --all_pairs`).
+    All,
+}
+
+/// `--rpe-pairs-from` values.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PairsFromArg {
+    /// The aligned estimate's path chooses the pairs (evo's default).
+    Estimate,
+    /// The reference's path (`evo_rpe --pairs_from_reference`).
+    Reference,
+}
+
+/// Flags of `traj-eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Reference (ground-truth) trajectory, TUM format.
+    #[arg(long)]
+    pub truth: PathBuf,
+    /// Estimated trajectory, TUM format.
+    #[arg(long)]
+    pub est: PathBuf,
+    /// Alignment of the estimate onto the reference before the errors.
+    #[arg(long, value_enum, default_value = "none")]
+    pub align: AlignArg,
+    /// RPE pair spacing: metres of path (`1m`) or frames (`10f`); evo's
+    /// default is one frame.
+    #[arg(long, default_value = "1f", value_parser = parse_delta)]
+    pub rpe_delta: RpeDelta,
+    /// Consecutive pairs or all pairs for the RPE.
+    #[arg(long, value_enum, default_value = "consecutive")]
+    pub rpe_pairs: PairsArg,
+    /// Relative tolerance of a delta in metres with `--rpe-pairs all`.
+    #[arg(long, default_value_t = tagtwin_report::DEFAULT_REL_DELTA_TOL)]
+    pub rpe_delta_tol: f64,
+    /// The trajectory whose path chooses the RPE pairs.
+    #[arg(long, value_enum, default_value = "estimate")]
+    pub rpe_pairs_from: PairsFromArg,
+    /// Largest time difference of associated poses, seconds.
+    #[arg(long, default_value_t = tagtwin_report::DEFAULT_MAX_DIFF_S, allow_negative_numbers = true)]
+    pub max_diff_s: f64,
+    /// Added to the estimate's timestamps before associating, seconds.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub t_offset_s: f64,
+    /// Print JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+    /// Write a plot of both trajectories (top view) and the APE over time
+    /// (PNG, plus an SVG beside it).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+}
+
+fn parse_delta(s: &str) -> Result<RpeDelta, String> {
+    s.parse()
+}
+
+/// Run `traj-eval`.
+pub fn run(a: Args) -> Result<()> {
+    if let Some(p) = &a.plot {
+        super::prepare_out_file(p)?;
+    }
+    let truth = tagtwin_io::read_tum_file(&a.truth)?;
+    let est = tagtwin_io::read_tum_file(&a.est)?;
+    let cfg = TrajEvalConfig {
+        max_diff_s: a.max_diff_s,
+        offset_s: a.t_offset_s,
+        align: match a.align {
+            AlignArg::None => AlignMode::None,
+            AlignArg::Se3 => AlignMode::Se3,
+            AlignArg::Sim3 => AlignMode::Sim3,
+        },
+        rpe: Some(RpeConfig {
+            delta: a.rpe_delta,
+            pairs: match a.rpe_pairs {
+                PairsArg::Consecutive => RpePairs::Consecutive,
+                PairsArg::All => RpePairs::All,
+            },
+            rel_delta_tol: a.rpe_delta_tol,
+            pairs_from: match a.rpe_pairs_from {
+                PairsFromArg::Estimate => PairsFrom::Estimate,
+                PairsFromArg::Reference => PairsFrom::Reference,
+            },
+        }),
+    };
+    let ev = tagtwin_report::evaluate_trajectories(&truth, &est, &cfg).with_context(|| {
+        format!(
+            "evaluating {} against {}",
+            a.est.display(),
+            a.truth.display()
+        )
+    })?;
+    if a.json {
+        outln!("{}", serde_json::to_string_pretty(&ev)?);
+    } else {
+        super::print_block(&ev.table());
+    }
+    if let Some(p) = &a.plot {
+        for f in tagtwin_report::plot_trajectories(&ev, p)? {
+            eprintln!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}
