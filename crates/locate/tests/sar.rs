@@ -244,8 +244,9 @@ fn stop_and_go_reads_are_merged_and_recovered() {
 }
 
 /// Mean 3D error of sar on a simulated preset, on the true or the
-/// estimated poses.
-fn preset_mean_error(name: &str, true_poses: bool) -> f64 {
+/// estimated poses, and the share of tags within 2 sigma (3-D Mahalanobis
+/// distance with the per-axis sigmas; a Gaussian gives 74 %).
+fn preset_errors(name: &str, true_poses: bool) -> (f64, f64) {
     let sc = tagtwin_sim::preset(name, 1).unwrap();
     let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
     let traj = if true_poses {
@@ -255,6 +256,7 @@ fn preset_mean_error(name: &str, true_poses: bool) -> f64 {
     };
     let al = align_reads(&ds.reads, Some(traj), &ds.device, &AlignOptions::default());
     let rows = localize_all(&ds.reads, &al, &ds.device, &PhaseSar::default(), &|| {});
+    let mut within = 0;
     let errs: Vec<f64> = ds
         .truth
         .iter()
@@ -262,23 +264,39 @@ fn preset_mean_error(name: &str, true_poses: bool) -> f64 {
             let r = rows.iter().find(|r| r.epc == t.epc).unwrap();
             let p = r.position.unwrap();
             assert!(p.iter().all(|v| v.is_finite()));
-            (p - t.position).norm()
+            let s = r.sigma.unwrap();
+            let d = p - t.position;
+            let m2: f64 = (0..3).map(|a| (d[a] / s[a].max(1e-12)).powi(2)).sum();
+            if m2.sqrt() <= 2.0 {
+                within += 1;
+            }
+            d.norm()
         })
         .collect();
     let mean = errs.iter().sum::<f64>() / errs.len() as f64;
-    eprintln!("{name} (true poses: {true_poses}): mean 3D error {mean:.4} m");
-    mean
+    let coverage = f64::from(within) / errs.len() as f64;
+    eprintln!(
+        "{name} (true poses: {true_poses}): mean 3D error {mean:.4} m, {:.0} % within 2 sigma",
+        100.0 * coverage
+    );
+    (mean, coverage)
 }
 
 /// Issue 4's target on retail-rack (2π phase, 50 FCC channels, multipath
 /// from the floor, shelves and walls): a mean 3D error of at most 3 cm.
-/// Measured 0.025 m on the true poses. On the estimated poses (1 cm white
-/// noise and a 0.4 cm/√s drift, 4.6 cm mean pose error) it was 0.047 m:
-/// bounded by the tracking, so that bound is the pose error.
+/// Measured 0.025 m on the true poses, 82 % of tags within 2 sigma. On
+/// the estimated poses (1 cm white noise and a 0.4 cm/√s drift, 4.6 cm
+/// mean pose error) it was 0.047 m: bounded by the tracking, so that bound
+/// is the pose error.
 #[test]
 fn retail_rack_sar_meets_three_cm_on_true_poses() {
-    let on_true = preset_mean_error("retail-rack", true);
+    let (on_true, coverage) = preset_errors("retail-rack", true);
     assert!(on_true <= 0.03, "true poses: {on_true:.4} m > 0.03 m");
-    let on_est = preset_mean_error("retail-rack", false);
+    assert!(
+        coverage >= 0.6,
+        "true poses: only {:.0} % of tags within 2 sigma (a Gaussian gives 74 %)",
+        100.0 * coverage
+    );
+    let (on_est, _) = preset_errors("retail-rack", false);
     assert!(on_est <= 0.06, "estimated poses: {on_est:.4} m > 0.06 m");
 }
