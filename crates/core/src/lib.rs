@@ -40,7 +40,7 @@ pub use camera::Camera;
 pub use cloud::PointCloud;
 pub use device::{Antenna, Device, PhaseSign, ReaderConfig};
 pub use epc::{Epc, EpcError};
-pub use marker::Marker;
+pub use marker::{FrameObservations, Marker, MarkerObservation};
 pub use read::{Frame, Read, ReadLog, TagId};
 pub use tags::{TagEstimate, TruthTag};
 pub use trajectory::{Pose, Trajectory, TrajectoryError};

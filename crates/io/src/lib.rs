@@ -13,6 +13,7 @@
 //! | tags.csv | [`read_tags`], [`read_tags_file`] | [`write_tags`], [`write_tags_file`] |
 //! | bearings.csv | [`read_bearings`], [`read_bearings_file`] | [`write_bearings`], [`write_bearings_file`] |
 //! | markers.csv | [`read_markers`], [`read_markers_file`] | [`write_markers`], [`write_markers_file`] |
+//! | observations.csv | [`read_observations`], [`read_observations_file`] | [`write_observations`], [`write_observations_file`] |
 //! | camera.toml | [`read_camera`], [`read_camera_file`] | [`write_camera`], [`write_camera_file`] |
 //! | frames folder | [`read_frames_dir`], [`read_frames`] | [`write_frames`], [`write_frames_dir`] |
 //! | PLY | [`read_ply`], [`read_ply_file`] | [`write_ply`], [`write_ply_file`] |
@@ -65,6 +66,7 @@ mod geom;
 mod input;
 pub mod json;
 pub mod markers;
+pub mod observations;
 pub mod ply;
 pub mod reads;
 pub mod tags;
@@ -83,6 +85,9 @@ pub use frames::{read_frames, read_frames_dir, write_frames, write_frames_dir, w
 pub use geom::QUAT_NORM_TOLERANCE;
 pub use json::{write_json, write_json_file};
 pub use markers::{read_markers, read_markers_file, write_markers, write_markers_file};
+pub use observations::{
+    read_observations, read_observations_file, write_observations, write_observations_file,
+};
 pub use ply::{PlyEncoding, read_ply, read_ply_file, write_ply, write_ply_file};
 pub use reads::{read_reads, read_reads_file, write_reads, write_reads_file};
 pub use tags::{read_tags, read_tags_file, write_tags, write_tags_file};

@@ -10,27 +10,9 @@ use tagtwin_core::{Marker, Pose};
 
 use crate::error::TrackError;
 
-/// One detected marker in one frame: what marker detection and planar PnP
-/// give.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MarkerObservation {
-    /// Marker id in its dictionary (the `id` of markers.csv).
-    pub marker_id: u32,
-    /// `T_CM`: the marker's pose in the camera's optical frame.
-    pub camera_from_marker: Pose,
-    /// RMS reprojection error of the marker's corners under that pose,
-    /// pixels, when the detector reports it.
-    pub reprojection_error_px: Option<f64>,
-}
-
-/// Everything seen in one camera frame.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FrameObservations {
-    /// Capture time, seconds, on the trajectory's clock.
-    pub time_s: f64,
-    /// The markers detected in the frame (possibly none).
-    pub markers: Vec<MarkerObservation>,
-}
+// The observation types are the vocabulary of observations.csv and live in
+// tagtwin-core, so that tagtwin-io can read them; re-exported here.
+pub use tagtwin_core::{FrameObservations, MarkerObservation};
 
 /// `T_WD = T_WM · T_CM⁻¹ · T_DC⁻¹`: the device pose in the world implied by
 /// one marker observation, from the marker's known pose `T_WM`, the observed
