@@ -87,6 +87,69 @@ impl Default for TrajectoryNoise {
     }
 }
 
+/// The per-frame marker observations a detector + planar PnP would report
+/// (observations.csv), made from the true poses for every camera frame:
+/// each marker whose four corners project inside the image, in front of the
+/// camera, with the camera in front of its printed face, and at least
+/// `min_side_px` across, gets an observed `T_CM` with PnP-like errors.
+/// Written for scenarios with a camera and markers (`shelf-markers`).
+///
+/// The error model: a small rotation (`rotation_noise_deg` per axis of the
+/// camera frame) about the marker's centre, a translation error
+/// proportional to the range (`lateral_noise_fraction` across the optical
+/// axis, `axial_noise_fraction` along it: depth is what a small marker
+/// measures worst), and two gross errors: the planar-PnP flip (the second
+/// IPPE solution: the marker's normal mirrored about the line of sight, so
+/// the tilt is right in size and wrong in sign, harmless head-on and large
+/// at oblique views) with `flip_prob`, and missed detections with
+/// `miss_prob`. Every draw is keyed by (seed, frame, marker id).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MarkerObservationConfig {
+    /// Write observations.csv at all. Default true.
+    pub enabled: bool,
+    /// Camera frame rate, Hz; frames at `k / camera_rate_hz` from 0 to the
+    /// end of the scan. Default 30 (the pose rate of the presets, so that
+    /// every frame has a true pose in trajectory_true.tum).
+    pub camera_rate_hz: f64,
+    /// Rotation error per axis, degrees, one sigma. Default 1.
+    pub rotation_noise_deg: f64,
+    /// Translation error across the optical axis (x, y of `C`) per axis, as
+    /// a fraction of the range, one sigma. Default 0.005 (0.5 %).
+    pub lateral_noise_fraction: f64,
+    /// Translation error along the optical axis, fraction of the range, one
+    /// sigma. Default 0.015 (1.5 %).
+    pub axial_noise_fraction: f64,
+    /// Probability that an observation is the flipped planar-PnP solution.
+    /// Default 0.02.
+    pub flip_prob: f64,
+    /// Probability that a marker in view is not detected. Default 0.02.
+    pub miss_prob: f64,
+    /// Markers whose projected side (mean of the four edges) is shorter are
+    /// not detected, pixels. Default 20.
+    pub min_side_px: f64,
+    /// The reported RMS reprojection error, pixels: `|N(0, 1)|` times this
+    /// plus this (so about 1.8x on average); 0 writes no
+    /// reprojection_error_px column. Default 0.25.
+    pub reprojection_error_px: f64,
+}
+
+impl Default for MarkerObservationConfig {
+    fn default() -> Self {
+        MarkerObservationConfig {
+            enabled: true,
+            camera_rate_hz: 30.0,
+            rotation_noise_deg: 1.0,
+            lateral_noise_fraction: 0.005,
+            axial_noise_fraction: 0.015,
+            flip_prob: 0.02,
+            miss_prob: 0.02,
+            min_side_px: 20.0,
+            reprojection_error_px: 0.25,
+        }
+    }
+}
+
 /// Every knob of the simulator.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -124,6 +187,8 @@ pub struct SimConfig {
     pub trajectory_noise: TrajectoryNoise,
     /// Pose rate of the written trajectories, Hz.
     pub pose_rate_hz: f64,
+    /// Simulated marker observations (observations.csv).
+    pub marker_observations: MarkerObservationConfig,
 }
 
 impl Default for SimConfig {
@@ -144,6 +209,7 @@ impl Default for SimConfig {
             gen2: Gen2Config::default(),
             trajectory_noise: TrajectoryNoise::default(),
             pose_rate_hz: 30.0,
+            marker_observations: MarkerObservationConfig::default(),
         }
     }
 }
@@ -220,6 +286,33 @@ impl SimConfig {
             "trajectory_noise.drift_rotation_deg_per_sqrt_s",
             n.drift_rotation_deg_per_sqrt_s,
         )?;
+        let m = &self.marker_observations;
+        pos("marker_observations.camera_rate_hz", m.camera_rate_hz)?;
+        nonneg(
+            "marker_observations.rotation_noise_deg",
+            m.rotation_noise_deg,
+        )?;
+        nonneg(
+            "marker_observations.lateral_noise_fraction",
+            m.lateral_noise_fraction,
+        )?;
+        nonneg(
+            "marker_observations.axial_noise_fraction",
+            m.axial_noise_fraction,
+        )?;
+        nonneg("marker_observations.min_side_px", m.min_side_px)?;
+        nonneg(
+            "marker_observations.reprojection_error_px",
+            m.reprojection_error_px,
+        )?;
+        for (name, p) in [
+            ("marker_observations.flip_prob", m.flip_prob),
+            ("marker_observations.miss_prob", m.miss_prob),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(format!("{name} must be within 0..1, got {p}"));
+            }
+        }
         Ok(())
     }
 }

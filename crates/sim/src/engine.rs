@@ -9,8 +9,8 @@ use rand::seq::SliceRandom;
 use rayon::prelude::*;
 use serde::Serialize;
 use tagtwin_core::{
-    Antenna, Camera, Device, Epc, Marker, PhaseSign, Read, ReadLog, ReaderConfig, TagId,
-    Trajectory, TruthTag,
+    Antenna, Camera, Device, Epc, FrameObservations, Marker, PhaseSign, Read, ReadLog,
+    ReaderConfig, TagId, Trajectory, TruthTag,
 };
 use tagtwin_rf::{Reflector, multipath, phase, propagation, rays_into};
 
@@ -70,6 +70,10 @@ pub struct Dataset {
     pub markers: Vec<Marker>,
     /// The camera, when the scenario has one.
     pub camera: Option<Camera>,
+    /// Per-frame marker observations (`T_CM`, with PnP-like errors) from the
+    /// true poses, when the scenario has a camera and markers and
+    /// `marker_observations.enabled`; empty otherwise.
+    pub observations: Vec<FrameObservations>,
     /// The world.
     pub scene: Scene,
     /// Counters.
@@ -492,7 +496,20 @@ pub fn simulate(
             ),
             size_m: m.size_m,
         })
-        .collect();
+        .collect::<Vec<Marker>>();
+    let observations = match &sc.camera {
+        Some(cam) if cfg.marker_observations.enabled && !markers.is_empty() => {
+            crate::observe::observe_markers(
+                &sc.motion,
+                cam,
+                &markers,
+                t,
+                &cfg.marker_observations,
+                seed,
+            )
+        }
+        _ => Vec::new(),
+    };
     Ok(Dataset {
         reads: log,
         truth,
@@ -501,6 +518,7 @@ pub fn simulate(
         device,
         markers,
         camera: sc.camera.clone(),
+        observations,
         scene: sc.scene.clone(),
         stats,
     })

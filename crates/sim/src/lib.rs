@@ -5,7 +5,8 @@
 //! [`SimConfig`] with a knob per physical effect) goes in; a [`Dataset`] in
 //! the project's canonical types comes out: reads with RSSI, phase, channel
 //! and inventory round, the true and the estimated trajectory, tag truth,
-//! device description, markers and the scene.
+//! device description, markers, the per-frame marker observations a
+//! detector would give ([`observe_markers`]) and the scene.
 //!
 //! Physics: the monostatic backscatter link budget with patch and dipole
 //! patterns and polarization loss (`tagtwin-rf`), first-order image-source
@@ -26,11 +27,13 @@
 pub mod config;
 pub mod engine;
 pub mod noise;
+pub mod observe;
 pub mod presets;
 pub mod scene;
 
-pub use config::{Gen2Config, HopOrder, SimConfig, TrajectoryNoise};
+pub use config::{Gen2Config, HopOrder, MarkerObservationConfig, SimConfig, TrajectoryNoise};
 pub use engine::{Dataset, SimError, SimStats, simulate};
+pub use observe::observe_markers;
 pub use presets::{PRESETS, PresetInfo, preset};
 pub use scene::{
     Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet, look_at,
