@@ -43,8 +43,9 @@ enum Command {
     ///
     /// Writes reads.csv, trajectory.tum (the estimated trajectory a tracker
     /// would give), trajectory_true.tum, truth.csv, device.toml,
-    /// markers.csv, scene.json (and camera.toml where the scenario has a
-    /// camera) into --out. `tagtwin simulate --list` lists the scenarios.
+    /// markers.csv, scene.json (and camera.toml and observations.csv, the
+    /// per-frame marker detections, where the scenario has a camera and
+    /// markers) into --out. `tagtwin simulate --list` lists the scenarios.
     ///
     /// Example: tagtwin simulate retail-rack --out data/rack --seed 7
     Simulate(commands::simulate::Args),
@@ -71,6 +72,12 @@ enum Command {
     ///
     /// Example: tagtwin eval --truth data/rack/truth.csv --tags data/rack/tags.csv --plot data/rack/err.png
     Eval(commands::eval::Args),
+    /// Estimate the device trajectory from per-frame marker detections
+    /// (observations.csv): quality filters, windowed k-means, Kalman filter
+    /// and RTS smoother; writes a TUM trajectory and per-frame diagnostics.
+    ///
+    /// Example: tagtwin track --observations data/shelf/observations.csv --camera data/shelf/camera.toml --markers data/shelf/markers.csv --out data/shelf/trajectory_tracked.tum --truth data/shelf/trajectory_true.tum
+    Track(commands::track::Args),
     /// Compare an estimated trajectory with a reference as evo does:
     /// timestamp association, optional Umeyama alignment (SE(3) or Sim(3)),
     /// absolute (APE) and relative (RPE) pose error, translation part.
@@ -95,6 +102,7 @@ fn main() -> ExitCode {
         Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Localize(a) => commands::localize::run(a),
         Command::Eval(a) => commands::eval::run(a),
+        Command::Track(a) => commands::track::run(a),
         Command::TrajEval(a) => commands::traj_eval::run(a),
         Command::Demo(a) => commands::demo::run(a),
     };

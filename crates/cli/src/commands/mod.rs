@@ -7,6 +7,7 @@ pub mod import;
 pub mod inspect;
 pub mod localize;
 pub mod simulate;
+pub mod track;
 pub mod traj_eval;
 
 use std::path::{Path, PathBuf};

@@ -151,6 +151,9 @@ pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Resu
     if ds.camera.is_some() {
         names.push("camera.toml");
     }
+    if !ds.observations.is_empty() {
+        names.push("observations.csv");
+    }
     for n in &names {
         let target = out.join(n);
         if target.is_dir() {
@@ -185,6 +188,9 @@ fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> 
     tagtwin_io::write_markers_file(j("markers.csv"), &ds.markers)?;
     if let Some(cam) = &ds.camera {
         tagtwin_io::write_camera_file(j("camera.toml"), cam)?;
+    }
+    if !ds.observations.is_empty() {
+        tagtwin_io::write_observations_file(j("observations.csv"), &ds.observations)?;
     }
     let scene = serde_json::json!({
         "scenario": sc.name,

@@ -1,0 +1,267 @@
+//! `tagtwin track`: the device trajectory from per-frame marker detections
+//! (observations.csv), with per-frame diagnostics and, against a reference,
+//! the ATE of every stage of the pipeline.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow};
+use tagtwin_core::{Pose, Trajectory};
+use tagtwin_report::{AlignMode, PoseErrorStats, TrajEvalConfig};
+use tagtwin_track::{FrameDiagnostics, MarkerMap, Rejection, Track, TrackConfig};
+
+/// Flags of `track`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Per-frame marker detections, `T_CM` per row (observations.csv, see
+    /// docs/FORMATS.md).
+    #[arg(long)]
+    pub observations: PathBuf,
+    /// The camera (camera.toml); its translation/rotation are `T_DC`.
+    #[arg(long)]
+    pub camera: PathBuf,
+    /// The marker map (markers.csv): `T_WM` of every marker.
+    #[arg(long)]
+    pub markers: PathBuf,
+    /// Output device trajectory `T_WD` (TUM), over the spans with
+    /// estimates only.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write a per-frame diagnostics CSV: time_s, seen, accepted, and
+    /// rejected_<reason> per quality filter (written even when no
+    /// trajectory can be estimated).
+    #[arg(long)]
+    pub diagnostics: Option<PathBuf>,
+    /// TOML file with tracker settings (`[quality]`, `[windows]`,
+    /// `[kalman]`, `max_gap_s`, `output`); unknown keys are errors.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Longer stretches without estimates are gaps, not bridged (s);
+    /// overrides the config file; default 1. Use the same value for
+    /// `localize --max-gap-s`.
+    #[arg(long)]
+    pub max_gap_s: Option<f64>,
+    /// Reference trajectory (TUM) to report the ATE of the raw,
+    /// windowed, filtered and smoothed poses against.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+}
+
+/// Read the tracker settings, naming the file in every error.
+fn load_config(path: &Path) -> Result<TrackConfig> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the config file", path.display()))?;
+    toml::from_str(&text).map_err(|e| {
+        anyhow!(
+            "{}: {e}Fix: use the settings of TrackConfig (quality, windows, kalman, max_gap_s, output; see `tagtwin track --help`)",
+            path.display()
+        )
+    })
+}
+
+/// Run `track`.
+pub fn run(a: Args) -> Result<()> {
+    super::prepare_out_file(&a.out)?;
+    if let Some(d) = &a.diagnostics {
+        super::prepare_out_file(d)?;
+    }
+    let frames = tagtwin_io::read_observations_file(&a.observations)?;
+    let camera = tagtwin_io::read_camera_file(&a.camera)?;
+    let markers = tagtwin_io::read_markers_file(&a.markers)?;
+    let truth = a
+        .truth
+        .as_deref()
+        .map(tagtwin_io::read_tum_file)
+        .transpose()?;
+    let mut cfg = match &a.config {
+        Some(p) => load_config(p)?,
+        None => TrackConfig::default(),
+    };
+    if let Some(g) = a.max_gap_s {
+        cfg.max_gap_s = g;
+    }
+    let what = |p: &Path| match &a.config {
+        Some(c) => format!("{} (settings {})", p.display(), c.display()),
+        None => p.display().to_string(),
+    };
+    cfg.validate()
+        .with_context(|| format!("{}: bad tracker settings", what(&a.observations)))?;
+    let map = MarkerMap::new(&markers).with_context(|| a.markers.display().to_string())?;
+    let t_dc = camera.device_from_camera;
+    let screened = tagtwin_track::screen_frames(&frames, &map, &t_dc, &cfg.quality)
+        .with_context(|| a.observations.display().to_string())?;
+    if let Some(d) = &a.diagnostics {
+        tagtwin_io::write_atomic(d, |w| write_diagnostics(w, &screened.diagnostics))?;
+    }
+    let out = tagtwin_track::track(&frames, &map, &t_dc, &cfg).with_context(|| {
+        format!(
+            "{}: no trajectory (markers {}, camera {})",
+            what(&a.observations),
+            a.markers.display(),
+            a.camera.display()
+        )
+    })?;
+    tagtwin_io::write_tum_file(&a.out, &out.trajectory)?;
+    print_summary(&a, &out, cfg.max_gap_s);
+    if let (Some(t), Some(path)) = (&truth, &a.truth) {
+        super::print_block(&ate_table(&out, t, path)?);
+    }
+    outln!("  wrote {}", a.out.display());
+    if let Some(d) = &a.diagnostics {
+        outln!("  wrote {}", d.display());
+    }
+    Ok(())
+}
+
+/// The diagnostics CSV: one row per frame in time order.
+fn write_diagnostics(w: &mut dyn std::io::Write, rows: &[FrameDiagnostics]) -> std::io::Result<()> {
+    let mut header = String::from("time_s,seen,accepted");
+    for r in Rejection::ALL {
+        header.push_str(",rejected_");
+        header.push_str(r.name());
+    }
+    writeln!(w, "{header}")?;
+    for d in rows {
+        write!(w, "{},{},{}", d.time_s, d.seen, d.accepted)?;
+        for (_, n) in d.rejected.iter() {
+            write!(w, ",{n}")?;
+        }
+        writeln!(w)?;
+    }
+    w.flush()
+}
+
+fn print_summary(a: &Args, out: &Track, max_gap_s: f64) {
+    let (seen, accepted, counts) = out.screened.totals();
+    let frames = out.screened.diagnostics.len();
+    let blind = out
+        .screened
+        .diagnostics
+        .iter()
+        .filter(|d| d.seen == 0)
+        .count();
+    outln!(
+        "tracked {}: {frames} frames ({blind} with no marker), {seen} observations: {accepted} accepted, {} rejected ({counts})",
+        a.observations.display(),
+        seen - accepted,
+    );
+    let (t0, t1) = out.trajectory.span_s().unwrap_or((0.0, 0.0));
+    outln!(
+        "  {} window estimates; trajectory: {} poses over {t0:.3}..{t1:.3} s ({:.3} s)",
+        out.windows.len(),
+        out.trajectory.len(),
+        t1 - t0
+    );
+    if out.gaps.is_empty() {
+        outln!("  gaps longer than {max_gap_s} s: none");
+    } else {
+        let list: Vec<String> = out
+            .gaps
+            .iter()
+            .map(|g| format!("{:.3}..{:.3} s", g.start_s, g.end_s))
+            .collect();
+        outln!(
+            "  gaps longer than {max_gap_s} s (not bridged): {}: {}",
+            out.gaps.len(),
+            list.join(", ")
+        );
+    }
+}
+
+/// One row of the ATE table.
+struct AteRow {
+    name: &'static str,
+    translation: PoseErrorStats,
+    rotation_rmse_deg: f64,
+}
+
+fn rotation_rmse_deg(reference: &[Pose], estimate: &[Pose]) -> f64 {
+    let n = reference.len().max(1) as f64;
+    let sse: f64 = reference
+        .iter()
+        .zip(estimate)
+        .map(|(r, e)| r.rotation.angle_to(&e.rotation).to_degrees().powi(2))
+        .sum();
+    (sse / n).sqrt()
+}
+
+/// Poses at scattered times (per observation, per window) against the
+/// reference interpolated at those times.
+fn ate_scattered(
+    name: &'static str,
+    poses: impl Iterator<Item = (f64, Pose)>,
+    truth: &Trajectory,
+) -> Option<AteRow> {
+    let (reference, estimate): (Vec<Pose>, Vec<Pose>) = poses
+        .filter_map(|(t, p)| truth.interpolate(t).map(|r| (r, p)))
+        .unzip();
+    let errors = tagtwin_report::ape_translation(&reference, &estimate);
+    Some(AteRow {
+        name,
+        translation: PoseErrorStats::of(&errors)?,
+        rotation_rmse_deg: rotation_rmse_deg(&reference, &estimate),
+    })
+}
+
+/// The filter's or smoother's states, associated with the reference by
+/// timestamp as evo does (no alignment).
+fn ate_states(
+    name: &'static str,
+    states: &[tagtwin_track::StateSample],
+    truth: &Trajectory,
+    truth_path: &Path,
+) -> Result<AteRow> {
+    let est = Trajectory::new(
+        states.iter().map(|s| s.time_s).collect(),
+        states.iter().map(|s| s.world_from_device).collect(),
+    )?;
+    let cfg = TrajEvalConfig {
+        align: AlignMode::None,
+        rpe: None,
+        ..TrajEvalConfig::default()
+    };
+    let ev = tagtwin_report::evaluate_trajectories(truth, &est, &cfg).with_context(|| {
+        format!(
+            "evaluating the {name} trajectory against {}",
+            truth_path.display()
+        )
+    })?;
+    Ok(AteRow {
+        name,
+        translation: ev.ape_translation_m,
+        rotation_rmse_deg: rotation_rmse_deg(&ev.reference, &ev.estimate),
+    })
+}
+
+/// The ATE (translation part, no alignment) of every stage against the
+/// reference, as a table.
+fn ate_table(out: &Track, truth: &Trajectory, truth_path: &Path) -> Result<String> {
+    let mut rows = Vec::new();
+    rows.extend(ate_scattered(
+        "raw",
+        out.accepted().map(|r| (r.time_s, r.world_from_device)),
+        truth,
+    ));
+    rows.extend(ate_scattered(
+        "windows",
+        out.windows.iter().map(|w| (w.time_s, w.world_from_device)),
+        truth,
+    ));
+    rows.push(ate_states("filtered", &out.filtered, truth, truth_path)?);
+    rows.push(ate_states("smoothed", &out.smoothed, truth, truth_path)?);
+    let mut s = format!(
+        "ATE against {} (translation, no alignment; raw = accepted per-observation poses):\n",
+        truth_path.display()
+    );
+    s.push_str(&format!(
+        "{:<10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>12}\n",
+        "stage", "poses", "rmse", "mean", "median", "max", "rot_rmse"
+    ));
+    for r in rows {
+        let t = r.translation;
+        s.push_str(&format!(
+            "{:<10} {:>6} {:>8.4}m {:>8.4}m {:>8.4}m {:>8.4}m {:>9.3}deg\n",
+            r.name, t.n, t.rmse, t.mean, t.median, t.max, r.rotation_rmse_deg
+        ));
+    }
+    Ok(s)
+}
