@@ -103,6 +103,21 @@ pub fn run(a: Args) -> Result<()> {
     );
     let shelf_truth = shelf_ds.truth.clone();
     let shelf_true_poses = shelf_ds.trajectory_true.clone();
+    // The handheld's trajectory from its (simulated) marker detections, as
+    // `tagtwin track` computes it.
+    let shelf_tracked = match &shelf_ds.camera {
+        Some(camera) if !shelf_ds.observations.is_empty() => {
+            let map = tagtwin_track::MarkerMap::new(&shelf_ds.markers)?;
+            let tr = tagtwin_track::track(
+                &shelf_ds.observations,
+                &map,
+                &camera.device_from_camera,
+                &tagtwin_track::TrackConfig::default(),
+            )?;
+            Some(tr.trajectory)
+        }
+        _ => None,
+    };
     let shelf = Loaded {
         alignment: align_reads(
             &shelf_ds.reads,
@@ -174,6 +189,14 @@ pub fn run(a: Args) -> Result<()> {
     let shelf_true = with_poses(&shelf, shelf_true_poses);
     let (shelf_sar_true, shelf_true_secs, _, _) =
         localize(&shelf_true, Method::Sar, &bayes, &analytic)?;
+    let tracked = match shelf_tracked {
+        Some(t) => {
+            let l = with_poses(&shelf, t);
+            let (rows, secs, _, _) = localize(&l, Method::Sar, &bayes, &analytic)?;
+            Some((rows, secs))
+        }
+        None => None,
+    };
     let shelf_ev = tagtwin_report::evaluate(&shelf_truth, &shelf_sar);
     tagtwin_io::write_json_file(a.out.join("eval_shelf-markers.json"), &shelf_ev)?;
     let mut plots = Vec::new();
@@ -183,7 +206,7 @@ pub fn run(a: Args) -> Result<()> {
             &a.out.join("error_cdf_shelf-markers.png"),
         )?);
     }
-    let phase_runs = [
+    let mut phase_runs = vec![
         PhaseRun::new(
             "retail-rack",
             "estimated",
@@ -217,6 +240,16 @@ pub fn run(a: Args) -> Result<()> {
             0.10,
         ),
     ];
+    if let Some((rows, secs)) = &tracked {
+        phase_runs.push(PhaseRun::new(
+            "shelf-markers",
+            "tracked",
+            rows,
+            *secs,
+            &shelf_truth,
+            0.10,
+        ));
+    }
     rows_all.extend(rack_sar);
 
     tagtwin_io::write_tags_file(a.out.join("tags.csv"), &rows_all)?;
@@ -306,7 +339,9 @@ fn with_poses(l: &Loaded, poses: tagtwin_core::Trajectory) -> Loaded {
 struct PhaseRun {
     /// Scenario name.
     scene: &'static str,
-    /// Which poses placed the reads: "estimated" or "true".
+    /// Which poses placed the reads: "estimated" (the simulator's noisy
+    /// trajectory), "true", or "tracked" (from the marker detections by
+    /// the tracker).
     poses: &'static str,
     /// Rows (tags in the log).
     rows: usize,
@@ -393,6 +428,6 @@ fn print_phase(runs: &[PhaseRun]) {
         );
     }
     outln!(
-        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath; ms/tag: wall time on all cores)"
+        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath, tracked = the trajectory `tagtwin track` gets from the simulated marker detections; paper: 0.38 m; ms/tag: wall time on all cores)"
     );
 }
