@@ -597,7 +597,12 @@ impl Normal {
     }
 }
 
-/// Levenberg-Marquardt with Huber IRLS (module doc, step 3).
+/// 1 on the free axes, 0 on the fixed ones (a Jacobian mask).
+fn axis_mask(free: [bool; 3]) -> Vector3<f64> {
+    Vector3::from_fn(|a, _| if free[a] { 1.0 } else { 0.0 })
+}
+
+/// Levenberg-Marquardt with IRLS on the robust loss (module doc, step 3).
 fn refine(
     set: &ReadSet,
     s: f64,
@@ -606,11 +611,7 @@ fn refine(
     region: &Region,
     cfg: &SarConfig,
 ) -> Fit {
-    let mask = Vector3::new(
-        f64::from(u8::from(free[0])),
-        f64::from(u8::from(free[1])),
-        f64::from(u8::from(free[2])),
-    );
+    let mask = axis_mask(free);
     let nc = set.ranges.len();
     let mut x = start;
     let mut c = set.offsets(s, &x);
@@ -691,11 +692,7 @@ fn fit_sigma(
     cfg: &SarConfig,
     cluster_m: f64,
 ) -> Option<Vector3<f64>> {
-    let mask = Vector3::new(
-        f64::from(u8::from(free[0])),
-        f64::from(u8::from(free[1])),
-        f64::from(u8::from(free[2])),
-    );
+    let mask = axis_mask(free);
     let (x, c) = (fit.position, &fit.offsets);
     let n = Normal::build(set, s, &x, c, &mask, cfg.loss);
     let np = free.iter().filter(|f| **f).count() + c.len();
@@ -858,11 +855,7 @@ fn refine_runs(
     free: [bool; 3],
     region: &Region,
 ) -> Vector3<f64> {
-    let mask = Vector3::new(
-        f64::from(u8::from(free[0])),
-        f64::from(u8::from(free[1])),
-        f64::from(u8::from(free[2])),
-    );
+    let mask = axis_mask(free);
     let mut x = start;
     let mut mu = 1e-3;
     let cost = |x: &Vector3<f64>, delta: f64| -> f64 {
