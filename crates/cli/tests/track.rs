@@ -159,9 +159,18 @@ fn track_shelf_markers_observations_then_localize_with_sar() {
         s(&diag),
         "--truth",
         s(&d.join("trajectory_true.tum")),
+        "--plot",
+        s(&d.join("stages.png")),
     ]);
     println!("{}", r.stdout);
     assert!(r.stdout.contains("1490 frames"), "{}", r.describe());
+    // The stages plot (Fig. 3): a PNG and its SVG twin naming every stage.
+    let png = fs::read(d.join("stages.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let svg = fs::read_to_string(d.join("stages.svg")).unwrap();
+    for stage in ["raw", "windows", "filtered", "smoothed", "truth"] {
+        assert!(svg.contains(stage), "stages.svg lacks {stage}");
+    }
     assert!(
         r.stdout.contains("gaps longer than 1 s: none"),
         "{}",

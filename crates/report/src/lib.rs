@@ -68,8 +68,8 @@ pub use inspect::{
     PhaseSummary, PortShare, ReadRate, RoundsSummary, Spread, TrajectorySummary, inspect,
 };
 pub use plot::{
-    Extent, HeatmapLabels, PlotError, plot_error_cdf, plot_heatmap, plot_read_rate,
-    plot_trajectories,
+    Extent, HeatmapLabels, PlotError, PositionSeries, plot_error_cdf, plot_heatmap,
+    plot_position_stages, plot_read_rate, plot_trajectories,
 };
 pub use traj::{
     AlignMode, Alignment, Association, AssociationSummary, DEFAULT_MAX_DIFF_S,

@@ -44,6 +44,11 @@ pub struct Args {
     /// windowed, filtered and smoothed poses against.
     #[arg(long)]
     pub truth: Option<PathBuf>,
+    /// Plot x, y, z over time for every stage (raw per-observation poses,
+    /// window estimates, filtered, smoothed, and the truth when given; the
+    /// paper's Fig. 3) to this PNG and its .svg twin.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 /// Read the tracker settings, naming the file in every error.
@@ -109,7 +114,74 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(d) = &a.diagnostics {
         outln!("  wrote {}", d.display());
     }
+    if let Some(p) = &a.plot {
+        for f in plot_stages(&out, truth.as_ref(), p)? {
+            outln!("  wrote {}", f.display());
+        }
+    }
     Ok(())
+}
+
+/// The Fig. 3 plot: every stage's positions over time.
+fn plot_stages(out: &Track, truth: Option<&Trajectory>, path: &Path) -> Result<Vec<PathBuf>> {
+    use tagtwin_report::PositionSeries;
+    let series = |name: &str, dots: bool, pts: Vec<(f64, nalgebra::Vector3<f64>)>| PositionSeries {
+        name: name.to_string(),
+        points: pts,
+        dots,
+    };
+    let mut all = vec![
+        series(
+            "raw (accepted observations)",
+            true,
+            out.accepted()
+                .map(|r| (r.time_s, r.world_from_device.translation.vector))
+                .collect(),
+        ),
+        series(
+            "windows (k-means)",
+            false,
+            out.windows
+                .iter()
+                .map(|w| (w.time_s, w.world_from_device.translation.vector))
+                .collect(),
+        ),
+        series(
+            "filtered (Kalman)",
+            false,
+            out.filtered
+                .iter()
+                .map(|s| (s.time_s, s.world_from_device.translation.vector))
+                .collect(),
+        ),
+        series(
+            "smoothed (RTS)",
+            false,
+            out.smoothed
+                .iter()
+                .map(|s| (s.time_s, s.world_from_device.translation.vector))
+                .collect(),
+        ),
+    ];
+    if let (Some(t), Some((t0, t1))) = (truth, out.trajectory.span_s()) {
+        all.push(series(
+            "truth",
+            false,
+            t.times_s()
+                .iter()
+                .zip(t.poses())
+                .filter(|(ts, _)| **ts >= t0 && **ts <= t1)
+                .map(|(ts, p)| (*ts, p.translation.vector))
+                .collect(),
+        ));
+    }
+    let title = format!(
+        "Tracking stages: {} observations, {} windows, {} smoothed poses",
+        out.accepted().count(),
+        out.windows.len(),
+        out.smoothed.len()
+    );
+    Ok(tagtwin_report::plot_position_stages(&title, &all, path)?)
 }
 
 /// The diagnostics CSV: one row per frame in time order.
