@@ -178,6 +178,21 @@ fn parse_json(r: &Run) -> Value {
         .unwrap_or_else(|e| panic!("stdout is not JSON: {e}\n{}", r.describe()))
 }
 
+/// `tagtwin eval --truth truth --tags tags --json`, which must succeed,
+/// and its parsed output.
+fn eval_json(truth: &Path, tags: &Path) -> (Run, Value) {
+    let r = ok([
+        OsStr::new("eval"),
+        OsStr::new("--truth"),
+        truth.as_os_str(),
+        OsStr::new("--tags"),
+        tags.as_os_str(),
+        OsStr::new("--json"),
+    ]);
+    let ev = parse_json(&r);
+    (r, ev)
+}
+
 /// The pooled ("all") summary's mean 3D error of an `eval --json` output.
 fn overall_mean_3d(ev: &Value) -> f64 {
     let summary = ev["summary"].as_array().expect("summary array");
@@ -383,15 +398,7 @@ fn simulate_inspect_localize_eval_end_to_end() {
     assert_no_tmp(&a);
 
     // eval --json
-    let r = ok([
-        OsStr::new("eval"),
-        OsStr::new("--truth"),
-        a.join("truth.csv").as_os_str(),
-        OsStr::new("--tags"),
-        tags.as_os_str(),
-        OsStr::new("--json"),
-    ]);
-    let ev = parse_json(&r);
+    let (_, ev) = eval_json(&a.join("truth.csv"), &tags);
     assert_eq!(ev["tags"].as_array().map(Vec::len), Some(40));
     assert_eq!(ev["missing"].as_array().map(Vec::len), Some(0));
     let mean = overall_mean_3d(&ev);
@@ -838,15 +845,7 @@ fn import_adarf_then_localize_and_eval_without_trajectory() {
     r.stdout_has(&["localized", "wrote"]);
     assert!(data_lines(&tags) >= 3, "tags.csv should have a row per tag");
 
-    let r = ok([
-        OsStr::new("eval"),
-        OsStr::new("--truth"),
-        d.join("truth.csv").as_os_str(),
-        OsStr::new("--tags"),
-        tags.as_os_str(),
-        OsStr::new("--json"),
-    ]);
-    let ev = parse_json(&r);
+    let (r, ev) = eval_json(&d.join("truth.csv"), &tags);
     assert!(
         ev["summary"].as_array().is_some_and(|s| !s.is_empty()),
         "{}",
@@ -895,15 +894,7 @@ fn adarf_sar_errors_stay_at_the_measured_level() {
             OsStr::new("--out"),
             tags.as_os_str(),
         ]);
-        let r = ok([
-            OsStr::new("eval"),
-            OsStr::new("--truth"),
-            d.join("truth.csv").as_os_str(),
-            OsStr::new("--tags"),
-            tags.as_os_str(),
-            OsStr::new("--json"),
-        ]);
-        let ev = parse_json(&r);
+        let (r, ev) = eval_json(&d.join("truth.csv"), &tags);
         let rows = ev["tags"].as_array().unwrap();
         let truth_n = data_lines(&d.join("truth.csv"));
         assert_eq!(rows.len(), truth_n, "{exp}: every truth tag compared");
