@@ -30,10 +30,12 @@ pub mod camera;
 pub mod cloud;
 pub mod device;
 pub mod epc;
+pub mod frames;
 pub mod marker;
 pub mod read;
 pub mod tags;
 pub mod trajectory;
+pub mod zone;
 
 pub use align::{AlignOptions, AlignedRead, Alignment, DropCounts, align_reads};
 pub use camera::Camera;
@@ -44,6 +46,7 @@ pub use marker::{FrameObservations, Marker, MarkerObservation};
 pub use read::{Frame, Read, ReadLog, TagId};
 pub use tags::{TagEstimate, TruthTag};
 pub use trajectory::{Pose, Trajectory, TrajectoryError};
+pub use zone::{InventoryItem, Zone};
 
 /// Speed of light in vacuum, m/s.
 pub const SPEED_OF_LIGHT_M_S: f64 = 299_792_458.0;

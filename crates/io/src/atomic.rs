@@ -75,3 +75,60 @@ pub fn create_dir_all(path: &Path) -> Result<(), IoError> {
     fs::create_dir_all(path)
         .map_err(|e| IoError::io(path.display().to_string(), "create directory", e))
 }
+
+/// Write a set of files into the folder `out` (created if needed), all or
+/// nothing: every file is written and synced into a staging folder inside
+/// `out` first, and only when all are complete are they renamed into place.
+/// On failure no target file is touched and the staging folder is removed.
+pub fn write_files(out: &Path, files: &[(&str, &[u8])]) -> Result<(), IoError> {
+    create_dir_all(out)?;
+    for (name, _) in files {
+        let target = out.join(name);
+        if target.is_dir() {
+            return Err(IoError::IsDirectory {
+                file: target.display().to_string(),
+            });
+        }
+    }
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let stage = out.join(format!(".tagtwin-stage-{}-{n}", std::process::id()));
+    create_dir_all(&stage)?;
+    let result = (|| -> Result<(), IoError> {
+        for (name, bytes) in files {
+            write_atomic(&stage.join(name), |w| w.write_all(bytes))?;
+        }
+        for (name, _) in files {
+            let target = out.join(name);
+            fs::rename(stage.join(name), &target)
+                .map_err(|e| IoError::io(target.display().to_string(), "rename", e))?;
+        }
+        Ok(())
+    })();
+    let _ = fs::remove_dir_all(&stage);
+    result
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_files_places_all_or_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("twin");
+        write_files(&out, &[("a.txt", b"one"), ("b.txt", b"two")]).unwrap();
+        assert_eq!(fs::read(out.join("b.txt")).unwrap(), b"two");
+        // A folder in the way of the second file: the first keeps its old
+        // content and no staging folder is left.
+        fs::create_dir(out.join("c.txt")).unwrap();
+        let e = write_files(&out, &[("a.txt", b"new"), ("c.txt", b"x")]).unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+        assert_eq!(fs::read(out.join("a.txt")).unwrap(), b"one");
+        let left: Vec<_> = fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(left.len(), 3, "{left:?}");
+    }
+}

@@ -17,6 +17,9 @@
 //! | camera.toml | [`read_camera`], [`read_camera_file`] | [`write_camera`], [`write_camera_file`] |
 //! | frames folder | [`read_frames_dir`], [`read_frames`] | [`write_frames`], [`write_frames_dir`] |
 //! | PLY | [`read_ply`], [`read_ply_file`] | [`write_ply`], [`write_ply_file`] |
+//! | zones.csv / scene.json fixtures | [`read_zones_file`], [`parse_zones`], [`parse_scene_zones`] | [`write_zones`], [`write_zones_file`] |
+//! | inventory.csv / .json | [`parse_inventory`] | [`write_inventory`], [`write_inventory_file`], [`inventory_bytes`] |
+//! | transform.toml | [`read_transform_file`], [`parse_transform`] | |
 //! | JSON | | [`write_json`], [`write_json_file`] |
 //!
 //! Importers: [`adapters::impinj`] (sllurp CSV logs of Impinj readers) and
@@ -64,6 +67,7 @@ pub mod error;
 pub mod frames;
 mod geom;
 mod input;
+pub mod inventory;
 pub mod json;
 pub mod markers;
 pub mod observations;
@@ -71,10 +75,12 @@ pub mod ply;
 pub mod reads;
 pub mod tags;
 mod tomlx;
+pub mod transform;
 pub mod truth;
 pub mod tum;
+pub mod zones;
 
-pub use atomic::{create_dir_all, write_atomic};
+pub use atomic::{create_dir_all, write_atomic, write_files};
 pub use bearings::{
     Bearing, read_bearings, read_bearings_file, write_bearings, write_bearings_file,
 };
@@ -83,13 +89,22 @@ pub use device::{read_device, read_device_file, write_device, write_device_file}
 pub use error::IoError;
 pub use frames::{read_frames, read_frames_dir, write_frames, write_frames_dir, write_frames_file};
 pub use geom::QUAT_NORM_TOLERANCE;
+pub use inventory::{
+    INVENTORY_HEADER, inventory_bytes, inventory_json, parse_inventory, write_inventory,
+    write_inventory_file,
+};
 pub use json::{write_json, write_json_file};
 pub use markers::{read_markers, read_markers_file, write_markers, write_markers_file};
 pub use observations::{
     read_observations, read_observations_file, write_observations, write_observations_file,
 };
-pub use ply::{PlyEncoding, read_ply, read_ply_file, write_ply, write_ply_file};
+pub use ply::{
+    PlyEncoding, parse_ply_report, read_ply, read_ply_file, read_ply_file_report, write_ply,
+    write_ply_file,
+};
 pub use reads::{read_reads, read_reads_file, write_reads, write_reads_file};
 pub use tags::{read_tags, read_tags_file, write_tags, write_tags_file};
+pub use transform::{parse_transform, read_transform_file};
 pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file};
 pub use tum::{read_tum, read_tum_file, write_tum, write_tum_file};
+pub use zones::{parse_scene_zones, parse_zones, read_zones_file, write_zones, write_zones_file};

@@ -114,6 +114,19 @@ pub fn read_ply_file(path: impl AsRef<Path>) -> Result<PointCloud, IoError> {
 
 /// Parse a PLY point cloud from bytes.
 pub fn parse_ply(bytes: &[u8], name: &str) -> Result<PointCloud, IoError> {
+    parse_ply_report(bytes, name).map(|(cloud, _)| cloud)
+}
+
+/// Read a PLY file and say what of it was not used.
+pub fn read_ply_file_report(path: impl AsRef<Path>) -> Result<(PointCloud, Vec<String>), IoError> {
+    let path = path.as_ref();
+    parse_ply_report(&read_input(path)?, &path.display().to_string())
+}
+
+/// Parse a PLY point cloud from bytes, and list what was read but not
+/// used: vertex properties other than `x y z red green blue` (normals,
+/// alpha, intensity, ...) and elements other than `vertex` (faces, edges).
+pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<String>), IoError> {
     let cx = Ctx { name };
     if bytes.is_empty() {
         return Err(IoError::Empty { file: name.into() });
@@ -270,6 +283,18 @@ pub fn parse_ply(bytes: &[u8], name: &str) -> Result<PointCloud, IoError> {
         }
         _ => None,
     };
+    let mut unused = Vec::new();
+    for (ei, el) in elements.iter().enumerate() {
+        if ei != vi {
+            unused.push(format!("element '{}' ({} items)", el.name, el.count));
+            continue;
+        }
+        for (pi, (pname, _)) in el.props.iter().enumerate() {
+            if !xyz.contains(&pi) && !rgb.is_some_and(|c| c.contains(&pi)) {
+                unused.push(format!("vertex property '{pname}'"));
+            }
+        }
+    }
     let body = &bytes[pos..];
     let cap = vert.count.min(body.len());
     let mut points = Vec::with_capacity(cap);
@@ -352,7 +377,7 @@ pub fn parse_ply(bytes: &[u8], name: &str) -> Result<PointCloud, IoError> {
             }
         }
     }
-    Ok(PointCloud { points, colors })
+    Ok((PointCloud { points, colors }, unused))
 }
 
 fn truncate(s: &str) -> String {

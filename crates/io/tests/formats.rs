@@ -485,6 +485,17 @@ fn ply_skips_other_properties_and_faces() {
         c.points,
         vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]]
     );
+    // The report names what was not used.
+    let (c2, unused) = parse_ply_report(text.as_bytes(), "m.ply").unwrap();
+    assert_eq!(c2, c);
+    assert_eq!(
+        unused,
+        [
+            "vertex property 'nx'",
+            "vertex property 'alpha'",
+            "element 'face' (1 items)"
+        ]
+    );
     assert_eq!(
         c.colors,
         Some(vec![[10, 20, 30], [40, 50, 60], [70, 80, 90]])
