@@ -6,177 +6,19 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
+use common::*;
 use serde_json::Value;
 
 // ---------------------------------------------------------------------------
 // helpers
 // ---------------------------------------------------------------------------
-
-/// The result of one run of the binary.
-struct Run {
-    ok: bool,
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-    cmd: String,
-}
-
-impl Run {
-    fn from(cmd: String, out: Output) -> Self {
-        Run {
-            ok: out.status.success(),
-            code: out.status.code(),
-            stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-            cmd,
-        }
-    }
-
-    fn describe(&self) -> String {
-        format!(
-            "command: {}\nexit: {:?}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-            self.cmd, self.code, self.stdout, self.stderr
-        )
-    }
-
-    /// Assert the stderr contains every one of `parts`.
-    fn stderr_has(&self, parts: &[&str]) -> &Self {
-        for p in parts {
-            assert!(
-                self.stderr.contains(p),
-                "stderr lacks {p:?}\n{}",
-                self.describe()
-            );
-        }
-        self
-    }
-
-    /// Assert the stdout contains every one of `parts`.
-    fn stdout_has(&self, parts: &[&str]) -> &Self {
-        for p in parts {
-            assert!(
-                self.stdout.contains(p),
-                "stdout lacks {p:?}\n{}",
-                self.describe()
-            );
-        }
-        self
-    }
-}
-
-/// Run `tagtwin` with `args`; a panic message on either stream fails the test.
-fn tagtwin<I, S>(args: I) -> Run
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<OsStr>,
-{
-    let args: Vec<_> = args
-        .into_iter()
-        .map(|a| a.as_ref().to_os_string())
-        .collect();
-    let cmd = format!(
-        "tagtwin {}",
-        args.iter()
-            .map(|a| a.to_string_lossy().into_owned())
-            .collect::<Vec<_>>()
-            .join(" ")
-    );
-    let mut c = Command::new(env!("CARGO_BIN_EXE_tagtwin"));
-    c.args(&args);
-    let out = c.output().unwrap();
-    let run = Run::from(cmd, out);
-    assert!(
-        !run.stderr.contains("panicked"),
-        "the binary panicked\n{}",
-        run.describe()
-    );
-    assert!(
-        !run.stdout.contains("panicked"),
-        "the binary panicked\n{}",
-        run.describe()
-    );
-    run
-}
-
-/// Run and require success.
-fn ok<I, S>(args: I) -> Run
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<OsStr>,
-{
-    let r = tagtwin(args);
-    assert!(r.ok, "expected success\n{}", r.describe());
-    r
-}
-
-/// Run and require a clean failure: exit code 1 with an `error:` message
-/// (and, by `tagtwin`, no panic).
-fn fails<I, S>(args: I) -> Run
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<OsStr>,
-{
-    let r = tagtwin(args);
-    assert!(!r.ok, "expected failure\n{}", r.describe());
-    assert_eq!(r.code, Some(1), "expected exit code 1\n{}", r.describe());
-    assert!(
-        r.stderr.starts_with("error: "),
-        "stderr should start with 'error: '\n{}",
-        r.describe()
-    );
-    r
-}
-
-fn write(dir: &Path, name: &str, content: impl AsRef<[u8]>) -> PathBuf {
-    let p = dir.join(name);
-    fs::write(&p, content).unwrap();
-    p
-}
-
-/// Names of the entries of `dir`, sorted.
-fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
-/// No temporary file of an atomic write (`.<name>.tmp-…`) is left in `dir`.
-fn assert_no_tmp(dir: &Path) {
-    if !dir.exists() {
-        return;
-    }
-    let stray: Vec<String> = entries(dir)
-        .into_iter()
-        .filter(|n| n.starts_with('.') && n.contains("tmp"))
-        .collect();
-    assert!(
-        stray.is_empty(),
-        "stray temporary files in {}: {stray:?}",
-        dir.display()
-    );
-}
-
-/// Number of data lines (non-blank lines after the header) of a CSV file.
-fn data_lines(path: &Path) -> usize {
-    let text = fs::read_to_string(path).unwrap();
-    text.lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .count()
-}
-
-fn parse_json(r: &Run) -> Value {
-    serde_json::from_str(&r.stdout)
-        .unwrap_or_else(|e| panic!("stdout is not JSON: {e}\n{}", r.describe()))
-}
 
 /// `tagtwin eval --truth truth --tags tags --json`, which must succeed,
 /// and its parsed output.

@@ -4,74 +4,12 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::*;
+use serde_json::Value;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-use serde_json::Value;
-
-/// The result of one run of the binary.
-struct Run {
-    ok: bool,
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-    cmd: String,
-}
-
-impl Run {
-    fn describe(&self) -> String {
-        format!(
-            "command: {}\nexit: {:?}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-            self.cmd, self.code, self.stdout, self.stderr
-        )
-    }
-
-    fn stderr_has(&self, parts: &[&str]) -> &Self {
-        for p in parts {
-            assert!(
-                self.stderr.contains(p),
-                "stderr lacks {p:?}\n{}",
-                self.describe()
-            );
-        }
-        self
-    }
-}
-
-fn tagtwin(args: &[&str]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_tagtwin"))
-        .args(args)
-        .output()
-        .unwrap();
-    let run = Run {
-        ok: out.status.success(),
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        cmd: format!("tagtwin {}", args.join(" ")),
-    };
-    assert!(
-        !run.stderr.contains("panicked") && !run.stdout.contains("panicked"),
-        "the binary panicked\n{}",
-        run.describe()
-    );
-    run
-}
-
-fn ok(args: &[&str]) -> Run {
-    let r = tagtwin(args);
-    assert!(r.ok, "expected success\n{}", r.describe());
-    r
-}
-
-fn fails(args: &[&str]) -> Run {
-    let r = tagtwin(args);
-    assert!(!r.ok, "expected failure\n{}", r.describe());
-    assert_eq!(r.code, Some(1), "expected exit code 1\n{}", r.describe());
-    assert!(r.stderr.starts_with("error: "), "{}", r.describe());
-    r
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -100,7 +38,7 @@ fn ate(stdout: &str, stage: &str) -> (f64, f64) {
 
 /// The pooled mean 3D error of `eval --json`.
 fn mean_3d(dir: &Path, tags: &Path) -> f64 {
-    let r = ok(&[
+    let r = ok([
         "eval",
         "--truth",
         s(&dir.join("truth.csv")),
@@ -119,7 +57,7 @@ fn mean_3d(dir: &Path, tags: &Path) -> f64 {
 
 fn sar(dir: &Path, trajectory: &str, out: &str) -> PathBuf {
     let tags = dir.join(out);
-    ok(&[
+    ok([
         "localize",
         "--reads",
         s(&dir.join("reads.csv")),
@@ -139,13 +77,13 @@ fn sar(dir: &Path, trajectory: &str, out: &str) -> PathBuf {
 fn track_shelf_markers_observations_then_localize_with_sar() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path().join("shelf");
-    ok(&["simulate", "shelf-markers", "--out", s(&d), "--seed", "1"]);
+    ok(["simulate", "shelf-markers", "--out", s(&d), "--seed", "1"]);
     for f in ["observations.csv", "camera.toml", "markers.csv"] {
         assert!(d.join(f).is_file(), "simulate wrote no {f}");
     }
     let tracked = d.join("trajectory_tracked.tum");
     let diag = d.join("diag.csv");
-    let r = ok(&[
+    let r = ok([
         "track",
         "--observations",
         s(&d.join("observations.csv")),
@@ -259,11 +197,11 @@ fn track_bad_input_names_the_file() {
 
     // A bad cell: file, line, column and column name.
     let f = small(dir, &format!("{HEADER}0,3,0,0,nan,0,0,0,1\n"));
-    fails(&track_args(&f, &out)).stderr_has(&["observations.csv:2:9 (column 'tz')"]);
+    fails(track_args(&f, &out)).stderr_has(&["observations.csv:2:9 (column 'tz')"]);
 
     // Frames, but no marker in any of them.
     let f = small(dir, &format!("{HEADER}0,,,,,,,,\n0.1,,,,,,,,\n"));
-    fails(&track_args(&f, &out))
+    fails(track_args(&f, &out))
         .stderr_has(&["observations.csv", "none of the 2 frames saw a marker"]);
 
     // Every observation rejected (an id not in markers.csv, the camera
