@@ -150,6 +150,159 @@ impl Default for MarkerObservationConfig {
     }
 }
 
+/// How the fixture boxes appear to the depth camera of the map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FixtureShape {
+    /// Shelving with open fronts: the two vertical faces across the box's
+    /// shorter horizontal side (where goods go in) are left open, so the
+    /// boards, back panels and the tags on them are seen through them;
+    /// the end panels, top and bottom are surfaces.
+    OpenFront,
+    /// Closed boxes: every face is a surface.
+    Solid,
+}
+
+/// The 3D map (`cloud.ply`): what a depth camera carried along the *true*
+/// trajectory would build. At key frames (a new one each time the device
+/// has moved `keyframe_distance_m` or turned `keyframe_angle_deg` since the
+/// last, checked `sample_rate_hz` times a second), a `columns` x `rows` grid
+/// of pinhole rays over a `hfov_deg` x `vfov_deg` field of view is cast
+/// into the scene's fixtures, bounded panels, walls and floor; hits with a
+/// depth in `[min_depth_m, max_depth_m]` get axial noise
+/// `sigma_z(z) = noise_base_m + noise_quadratic_per_m (z - noise_reference_m)^2`
+/// (Nguyen, Izadi & Lovell 2012, for the Kinect; truncated at 4 sigma) and
+/// go to the world through `p_W = T_WD T_DC p_C`. The camera is the
+/// scenario's own when it has one (its mounting `T_DC`; the field of view
+/// here), otherwise one at the device origin looking along the device's
+/// +x (the antenna's boresight). Hits are averaged per voxel of `voxel_m`,
+/// and the cloud is voxel-downsampled further to at most `max_points`.
+/// The defaults are a RealSense D435's depth stream (87 x 58 degrees,
+/// 0.3 m minimum depth), binned to 160 x 120.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MapConfig {
+    /// Build the map (and write cloud.ply) at all. Default true.
+    pub enabled: bool,
+    /// Rays across, per frame. Default 160.
+    pub columns: u32,
+    /// Rays down, per frame. Default 120.
+    pub rows: u32,
+    /// Horizontal field of view, degrees. Default 87.
+    pub hfov_deg: f64,
+    /// Vertical field of view, degrees. Default 58.
+    pub vfov_deg: f64,
+    /// Nearest depth measured (along the optical axis), m. Default 0.3.
+    pub min_depth_m: f64,
+    /// Farthest depth kept, m. Default 4.
+    pub max_depth_m: f64,
+    /// Depth noise at `noise_reference_m`, m, one sigma. Default 0.0012.
+    pub noise_base_m: f64,
+    /// Growth of the depth noise with the squared distance from
+    /// `noise_reference_m`, 1/m. Default 0.0019.
+    pub noise_quadratic_per_m: f64,
+    /// Depth of least noise, m. Default 0.4.
+    pub noise_reference_m: f64,
+    /// Rate at which the true trajectory is checked for a new key frame,
+    /// Hz. Default 10.
+    pub sample_rate_hz: f64,
+    /// Distance moved that makes a new key frame, m. Default 0.3.
+    pub keyframe_distance_m: f64,
+    /// Rotation that makes a new key frame, degrees. Default 15.
+    pub keyframe_angle_deg: f64,
+    /// Side of the averaging voxels, m; 0 keeps every hit. Default 0.02.
+    pub voxel_m: f64,
+    /// Most points in the cloud (downsampled with a coarser voxel beyond);
+    /// 0 = no limit. Default 300000.
+    pub max_points: usize,
+    /// Height of the walls (unbounded vertical reflectors, clipped to the
+    /// floor's extent), m. Default 3.
+    pub wall_height_m: f64,
+    /// How fixtures look. Default `"open-front"`.
+    pub fixtures: FixtureShape,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        MapConfig {
+            enabled: true,
+            columns: 160,
+            rows: 120,
+            hfov_deg: 87.0,
+            vfov_deg: 58.0,
+            min_depth_m: 0.3,
+            max_depth_m: 4.0,
+            noise_base_m: 0.0012,
+            noise_quadratic_per_m: 0.0019,
+            noise_reference_m: 0.4,
+            sample_rate_hz: 10.0,
+            keyframe_distance_m: 0.3,
+            keyframe_angle_deg: 15.0,
+            voxel_m: 0.02,
+            max_points: 300_000,
+            wall_height_m: 3.0,
+            fixtures: FixtureShape::OpenFront,
+        }
+    }
+}
+
+impl MapConfig {
+    /// The axial depth noise at depth `z_m`, m, one sigma: the model of
+    /// Nguyen, Izadi & Lovell, "Modeling Kinect Sensor Noise for Improved
+    /// 3D Reconstruction and Tracking", 3DIMPVT 2012, for incidence angles
+    /// of 10 to 60 degrees (`0.0012 + 0.0019 (z - 0.4)^2` with the
+    /// defaults).
+    pub fn sigma_z(&self, z_m: f64) -> f64 {
+        let d = z_m - self.noise_reference_m;
+        self.noise_base_m + self.noise_quadratic_per_m * d * d
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let finite_pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("map.{name} must be a positive number, got {v}"))
+            }
+        };
+        let nonneg = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("map.{name} must be zero or positive, got {v}"))
+            }
+        };
+        if !(1..=4096).contains(&self.columns) || !(1..=4096).contains(&self.rows) {
+            return Err(format!(
+                "map.columns and map.rows must be within 1..4096, got {} x {}",
+                self.columns, self.rows
+            ));
+        }
+        for (name, v) in [("hfov_deg", self.hfov_deg), ("vfov_deg", self.vfov_deg)] {
+            if !(v.is_finite() && v > 0.0 && v < 180.0) {
+                return Err(format!("map.{name} must be within 0..180 degrees, got {v}"));
+            }
+        }
+        nonneg("min_depth_m", self.min_depth_m)?;
+        finite_pos("max_depth_m", self.max_depth_m)?;
+        if self.min_depth_m >= self.max_depth_m {
+            return Err(format!(
+                "map.min_depth_m ({}) must be below map.max_depth_m ({})",
+                self.min_depth_m, self.max_depth_m
+            ));
+        }
+        nonneg("noise_base_m", self.noise_base_m)?;
+        nonneg("noise_quadratic_per_m", self.noise_quadratic_per_m)?;
+        nonneg("noise_reference_m", self.noise_reference_m)?;
+        finite_pos("sample_rate_hz", self.sample_rate_hz)?;
+        nonneg("keyframe_distance_m", self.keyframe_distance_m)?;
+        nonneg("keyframe_angle_deg", self.keyframe_angle_deg)?;
+        nonneg("voxel_m", self.voxel_m)?;
+        finite_pos("wall_height_m", self.wall_height_m)?;
+        Ok(())
+    }
+}
+
 /// Every knob of the simulator.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -189,6 +342,8 @@ pub struct SimConfig {
     pub pose_rate_hz: f64,
     /// Simulated marker observations (observations.csv).
     pub marker_observations: MarkerObservationConfig,
+    /// The 3D map a depth camera along the trajectory builds (cloud.ply).
+    pub map: MapConfig,
 }
 
 impl Default for SimConfig {
@@ -210,6 +365,7 @@ impl Default for SimConfig {
             trajectory_noise: TrajectoryNoise::default(),
             pose_rate_hz: 30.0,
             marker_observations: MarkerObservationConfig::default(),
+            map: MapConfig::default(),
         }
     }
 }
@@ -313,6 +469,6 @@ impl SimConfig {
                 return Err(format!("{name} must be within 0..1, got {p}"));
             }
         }
-        Ok(())
+        self.map.validate()
     }
 }

@@ -9,7 +9,7 @@ use rand::seq::SliceRandom;
 use rayon::prelude::*;
 use serde::Serialize;
 use tagtwin_core::{
-    Antenna, Camera, Device, Epc, FrameObservations, Marker, PhaseSign, Read, ReadLog,
+    Antenna, Camera, Device, Epc, FrameObservations, Marker, PhaseSign, PointCloud, Read, ReadLog,
     ReaderConfig, TagId, Trajectory, TruthTag,
 };
 use tagtwin_rf::{Reflector, multipath, phase, propagation, rays_into};
@@ -51,6 +51,10 @@ pub struct SimStats {
     pub reverse_link_failures: u64,
     /// Singleton replies lost to decode errors.
     pub decode_failures: u64,
+    /// Key frames the map's depth camera cast (0 with the map off).
+    pub map_frames: u64,
+    /// Points in the map (`Dataset::cloud`).
+    pub map_points: u64,
 }
 
 /// A complete simulated dataset, in the project's canonical types.
@@ -76,6 +80,9 @@ pub struct Dataset {
     pub observations: Vec<FrameObservations>,
     /// The world.
     pub scene: Scene,
+    /// The 3D map a depth camera along the true trajectory builds
+    /// ([`crate::mapping`]), with colour; empty when `map.enabled` is off.
+    pub cloud: PointCloud,
     /// Counters.
     pub stats: SimStats,
 }
@@ -510,6 +517,15 @@ pub fn simulate(
         }
         _ => Vec::new(),
     };
+    let cloud = if cfg.map.enabled {
+        let (cloud, map) =
+            crate::mapping::build_map(&sc.scene, &sc.motion, sc.camera.as_ref(), t, &cfg.map, seed);
+        stats.map_frames = map.frames;
+        cloud
+    } else {
+        PointCloud::default()
+    };
+    stats.map_points = cloud.len() as u64;
     Ok(Dataset {
         reads: log,
         truth,
@@ -520,6 +536,7 @@ pub fn simulate(
         camera: sc.camera.clone(),
         observations,
         scene: sc.scene.clone(),
+        cloud,
         stats,
     })
 }

@@ -6,7 +6,10 @@
 //! the project's canonical types comes out: reads with RSSI, phase, channel
 //! and inventory round, the true and the estimated trajectory, tag truth,
 //! device description, markers, the per-frame marker observations a
-//! detector would give ([`observe_markers`]) and the scene.
+//! detector would give ([`observe_markers`]), the scene, and its 3D map: the
+//! point cloud a depth camera carried along the true trajectory would build
+//! ([`mapping`]: rays cast into fixtures, panels, walls and floor, with
+//! depth noise).
 //!
 //! Physics: the monostatic backscatter link budget with patch and dipole
 //! patterns and polarization loss (`tagtwin-rf`), first-order image-source
@@ -26,12 +29,16 @@
 
 pub mod config;
 pub mod engine;
+pub mod mapping;
 pub mod noise;
 pub mod observe;
 pub mod presets;
 pub mod scene;
 
-pub use config::{Gen2Config, HopOrder, MarkerObservationConfig, SimConfig, TrajectoryNoise};
+pub use config::{
+    FixtureShape, Gen2Config, HopOrder, MapConfig, MarkerObservationConfig, SimConfig,
+    TrajectoryNoise,
+};
 pub use engine::{Dataset, SimError, SimStats, simulate};
 pub use observe::observe_markers;
 pub use presets::{PRESETS, PresetInfo, preset};

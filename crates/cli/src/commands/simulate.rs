@@ -81,6 +81,14 @@ pub fn run(a: Args) -> Result<()> {
         s.reverse_link_failures,
         s.decode_failures
     );
+    if s.map_points > 0 {
+        outln!(
+            "  map: {} points from {} depth frame{} (cloud.ply)",
+            s.map_points,
+            s.map_frames,
+            if s.map_frames == 1 { "" } else { "s" }
+        );
+    }
     outln!("  wrote {}", out.display());
     Ok(())
 }
@@ -154,6 +162,9 @@ pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Resu
     if !ds.observations.is_empty() {
         names.push("observations.csv");
     }
+    if !ds.cloud.is_empty() {
+        names.push("cloud.ply");
+    }
     for n in &names {
         let target = out.join(n);
         if target.is_dir() {
@@ -191,6 +202,13 @@ fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> 
     }
     if !ds.observations.is_empty() {
         tagtwin_io::write_observations_file(j("observations.csv"), &ds.observations)?;
+    }
+    if !ds.cloud.is_empty() {
+        tagtwin_io::write_ply_file(
+            j("cloud.ply"),
+            &ds.cloud,
+            tagtwin_io::PlyEncoding::BinaryLittleEndian,
+        )?;
     }
     let scene = serde_json::json!({
         "scenario": sc.name,
