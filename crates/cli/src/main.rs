@@ -84,6 +84,12 @@ enum Command {
     ///
     /// Example: tagtwin traj-eval --truth ../shared/data/tum-fr1-xyz/freiburg1_xyz-groundtruth.txt --est ../shared/data/tum-fr1-xyz/freiburg1_xyz-rgbdslam.txt --align se3 --rpe-delta 1m --plot traj.png
     TrajEval(commands::traj_eval::Args),
+    /// Build the digital twin: the map (PLY) with every localized tag in it,
+    /// as twin.glb (glTF 2.0), a self-contained offline index.html viewer,
+    /// and inventory.csv / inventory.json (each tag filed under its zone).
+    ///
+    /// Example: tagtwin twin --dataset data/rack --out data/rack/twin   (or --cloud map.ply --tags tags.csv [--trajectory T] [--truth TRUTH] [--zones zones.csv])
+    Twin(commands::twin::Args),
     /// Run the whole pipeline on the built-in retail-rack scene: simulate,
     /// localize with every method, evaluate, and print accuracy and time
     /// per tag per method; then the phase localizer (sar) on retail-rack and
@@ -104,6 +110,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => commands::eval::run(a),
         Command::Track(a) => commands::track::run(a),
         Command::TrajEval(a) => commands::traj_eval::run(a),
+        Command::Twin(a) => commands::twin::run(a),
         Command::Demo(a) => commands::demo::run(a),
     };
     match result {

@@ -250,6 +250,14 @@ pub fn run(a: Args) -> Result<()> {
             0.10,
         ));
     }
+    // The digital twin of the rack, with the sar estimates (the most
+    // accurate here) placed in the simulated depth-camera map.
+    tagtwin_io::write_tags_file(data.join("tags.csv"), &rack_sar)?;
+    let twin_dir = a.out.join("twin");
+    let tw = Instant::now();
+    let twin = super::twin::make(&super::twin::Args::for_dataset(&data, &twin_dir))?;
+    super::twin::write_twin(&twin, &twin_dir)?;
+    let twin_secs = tw.elapsed().as_secs_f64();
     rows_all.extend(rack_sar);
 
     tagtwin_io::write_tags_file(a.out.join("tags.csv"), &rows_all)?;
@@ -321,6 +329,9 @@ pub fn run(a: Args) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    outln!("");
+    outln!("digital twin of retail-rack (sar estimates, {twin_secs:.2} s):");
+    super::print_block(&super::twin::summary(&twin, &twin_dir));
     outln!("total {:.2} s", t0.elapsed().as_secs_f64());
     Ok(())
 }

@@ -9,6 +9,7 @@ pub mod localize;
 pub mod simulate;
 pub mod track;
 pub mod traj_eval;
+pub mod twin;
 
 use std::path::{Path, PathBuf};
 
