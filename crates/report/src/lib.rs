@@ -56,6 +56,7 @@
 pub mod eval;
 pub mod inspect;
 pub mod plot;
+pub mod rate;
 mod text;
 pub mod traj;
 
@@ -71,6 +72,7 @@ pub use plot::{
     Extent, HeatmapLabels, PlotError, PositionSeries, plot_error_cdf, plot_heatmap,
     plot_position_stages, plot_read_rate, plot_trajectories,
 };
+pub use rate::Rate;
 pub use traj::{
     AlignMode, Alignment, Association, AssociationSummary, DEFAULT_MAX_DIFF_S,
     DEFAULT_REL_DELTA_TOL, MIN_POSES_FOR_ALIGNMENT, PairsFrom, PoseErrorStats, RpeConfig, RpeDelta,
