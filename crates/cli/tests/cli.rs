@@ -276,9 +276,15 @@ fn simulate_inspect_localize_eval_end_to_end() {
 // ---------------------------------------------------------------------------
 
 #[test]
-fn simulate_list_names_the_four_scenarios() {
+fn simulate_list_names_the_five_scenarios() {
     let r = ok(["simulate", "--list"]);
-    for name in ["retail-rack", "rack-calibration", "shelf-markers", "store"] {
+    for name in [
+        "retail-rack",
+        "rack-calibration",
+        "shelf-markers",
+        "store",
+        "pan-tilt-scene",
+    ] {
         assert!(
             r.stdout.lines().any(|l| l.starts_with(name)),
             "--list lacks a line for {name}\n{}",
@@ -287,7 +293,7 @@ fn simulate_list_names_the_four_scenarios() {
     }
     assert_eq!(
         r.stdout.lines().filter(|l| !l.trim().is_empty()).count(),
-        4,
+        5,
         "{}",
         r.describe()
     );

@@ -101,6 +101,17 @@ pub enum IoError {
         /// 1-based character column of the second occurrence.
         col: usize,
     },
+    /// An image file that is not what is expected (not a PNG, a broken
+    /// PNG, the wrong channel count or bit depth).
+    #[error("{file}: {message}. Fix: {hint}")]
+    Image {
+        /// File name or path.
+        file: String,
+        /// What the file holds and what was expected.
+        message: String,
+        /// How to fix it.
+        hint: String,
+    },
     /// A TOML file that does not parse or does not fit the schema.
     #[error("{file}:{line}:{col}: {message}")]
     Toml {

@@ -16,6 +16,8 @@
 //! | observations.csv | [`read_observations`], [`read_observations_file`] | [`write_observations`], [`write_observations_file`] |
 //! | camera.toml | [`read_camera`], [`read_camera_file`] | [`write_camera`], [`write_camera_file`] |
 //! | frames folder | [`read_frames_dir`], [`read_frames`] | [`write_frames`], [`write_frames_dir`] |
+//! | PNG images (RGB, 16-bit depth) | [`read_rgb_png`], [`read_rgb_png_file`], [`read_depth_png`], [`read_depth_png_file`] | [`write_rgb_png`], [`write_rgb_png_file`], [`write_depth_png`], [`write_depth_png_file`] |
+//! | objects folder (objects.csv) | [`read_objects_dir`], [`read_objects`] | [`write_objects`], [`write_objects_file`] |
 //! | PLY | [`read_ply`], [`read_ply_file`] | [`write_ply`], [`write_ply_file`] |
 //! | zones.csv / scene.json fixtures | [`read_zones_file`], [`parse_zones`], [`parse_scene_zones`] | [`write_zones`], [`write_zones_file`] |
 //! | inventory.csv / .json | [`parse_inventory`] | [`write_inventory`], [`write_inventory_file`], [`inventory_bytes`] |
@@ -66,10 +68,12 @@ pub mod device;
 pub mod error;
 pub mod frames;
 mod geom;
+pub mod image;
 mod input;
 pub mod inventory;
 pub mod json;
 pub mod markers;
+pub mod objects;
 pub mod observations;
 pub mod ply;
 pub mod reads;
@@ -89,12 +93,20 @@ pub use device::{read_device, read_device_file, write_device, write_device_file}
 pub use error::IoError;
 pub use frames::{read_frames, read_frames_dir, write_frames, write_frames_dir, write_frames_file};
 pub use geom::QUAT_NORM_TOLERANCE;
+pub use image::{
+    parse_depth_png, parse_rgb_png, read_depth_png, read_depth_png_file, read_rgb_png,
+    read_rgb_png_file, write_depth_png, write_depth_png_file, write_rgb_png, write_rgb_png_file,
+};
 pub use inventory::{
     INVENTORY_HEADER, inventory_bytes, inventory_json, parse_inventory, write_inventory,
     write_inventory_file,
 };
 pub use json::{write_json, write_json_file};
 pub use markers::{read_markers, read_markers_file, write_markers, write_markers_file};
+pub use objects::{
+    OBJECTS_CSV, ObjectEntry, parse_objects, read_objects, read_objects_dir, write_objects,
+    write_objects_file,
+};
 pub use observations::{
     read_observations, read_observations_file, write_observations, write_observations_file,
 };

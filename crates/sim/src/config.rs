@@ -303,6 +303,240 @@ impl MapConfig {
     }
 }
 
+/// The raster and timing of a pan/tilt scan (Deyle et al., RF Vision,
+/// section III): each of the scenario's pan/tilt antennas in turn visits
+/// every bearing of the raster, tilt rows from the lowest up, the pans of a
+/// row alternately left to right and back (so the unit never swings across
+/// the whole range between rows), and dwells there for
+/// `rounds_per_bearing` inventory rounds. Moving from one bearing to the
+/// next takes `max(|d pan|, |d tilt|) / slew_deg_per_s + settle_s`.
+/// Used only by scenarios with pan/tilt antennas (`pan-tilt-scene`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PanTiltConfig {
+    /// First pan, degrees (positive turns the boresight left, towards +y of
+    /// the device). Default -90.
+    pub pan_min_deg: f64,
+    /// Last pan, degrees (included when the steps reach it). Default 90.
+    pub pan_max_deg: f64,
+    /// Pan step, degrees. Default 3.
+    pub pan_step_deg: f64,
+    /// First tilt, degrees (positive up). Default -30.
+    pub tilt_min_deg: f64,
+    /// Last tilt, degrees. Default 30.
+    pub tilt_max_deg: f64,
+    /// Tilt step, degrees. Default 10.
+    pub tilt_step_deg: f64,
+    /// Inventory rounds at each bearing. Default 3.
+    pub rounds_per_bearing: u32,
+    /// Speed of the pan/tilt unit, degrees per second. Default 120.
+    pub slew_deg_per_s: f64,
+    /// Settling time after each move, s. Default 0.02.
+    pub settle_s: f64,
+}
+
+impl Default for PanTiltConfig {
+    fn default() -> Self {
+        PanTiltConfig {
+            pan_min_deg: -90.0,
+            pan_max_deg: 90.0,
+            pan_step_deg: 3.0,
+            tilt_min_deg: -30.0,
+            tilt_max_deg: 30.0,
+            tilt_step_deg: 10.0,
+            rounds_per_bearing: 3,
+            slew_deg_per_s: 120.0,
+            settle_s: 0.02,
+        }
+    }
+}
+
+/// `min, min + step, ...` up to `max` (within a millionth of a step), in
+/// radians.
+fn steps_rad(min_deg: f64, max_deg: f64, step_deg: f64) -> Vec<f64> {
+    let n = ((max_deg - min_deg) / step_deg + 1e-6).floor().max(0.0) as usize;
+    (0..=n)
+        .map(|k| (min_deg + k as f64 * step_deg).to_radians())
+        .collect()
+}
+
+impl PanTiltConfig {
+    /// The pans of the raster, radians, ascending.
+    pub fn pans_rad(&self) -> Vec<f64> {
+        steps_rad(self.pan_min_deg, self.pan_max_deg, self.pan_step_deg)
+    }
+
+    /// The tilts of the raster, radians, ascending.
+    pub fn tilts_rad(&self) -> Vec<f64> {
+        steps_rad(self.tilt_min_deg, self.tilt_max_deg, self.tilt_step_deg)
+    }
+
+    /// Every bearing `[pan, tilt]` in scan order: tilt rows from the
+    /// lowest, pans ascending in even rows and descending in odd ones.
+    pub fn bearings_rad(&self) -> Vec<[f64; 2]> {
+        let pans = self.pans_rad();
+        let mut out = Vec::with_capacity(pans.len() * self.tilts_rad().len());
+        for (row, tilt) in self.tilts_rad().into_iter().enumerate() {
+            if row % 2 == 0 {
+                out.extend(pans.iter().map(|&p| [p, tilt]));
+            } else {
+                out.extend(pans.iter().rev().map(|&p| [p, tilt]));
+            }
+        }
+        out
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        for (name, lo, hi, step, limit) in [
+            (
+                "pan",
+                self.pan_min_deg,
+                self.pan_max_deg,
+                self.pan_step_deg,
+                180.0,
+            ),
+            (
+                "tilt",
+                self.tilt_min_deg,
+                self.tilt_max_deg,
+                self.tilt_step_deg,
+                90.0,
+            ),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= -limit && hi <= limit) {
+                return Err(format!(
+                    "pan_tilt.{name}_min_deg ({lo}) and {name}_max_deg ({hi}) must be within -{limit}..{limit} degrees with min <= max"
+                ));
+            }
+            if !(step.is_finite() && step > 0.0) || (hi - lo) / step > 100_000.0 {
+                return Err(format!(
+                    "pan_tilt.{name}_step_deg must be a positive number of degrees (at most 100000 steps), got {step}"
+                ));
+            }
+        }
+        if self.rounds_per_bearing == 0 {
+            return Err("pan_tilt.rounds_per_bearing must be at least 1".into());
+        }
+        if !(self.slew_deg_per_s.is_finite() && self.slew_deg_per_s > 0.0) {
+            return Err(format!(
+                "pan_tilt.slew_deg_per_s must be a positive number, got {}",
+                self.slew_deg_per_s
+            ));
+        }
+        if !(self.settle_s.is_finite() && self.settle_s >= 0.0) {
+            return Err(format!(
+                "pan_tilt.settle_s must be zero or positive, got {}",
+                self.settle_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The camera images of a scene with objects (`pan-tilt-scene`): the
+/// colour image and the registered depth image the robot's camera takes
+/// at the end of the scan, rendered by ray casting ([`crate::render`]).
+/// Shading is Lambert with an ambient term, `albedo (ambient + (1 -
+/// ambient) max(0, n . l))`, plus Gaussian noise per channel; depth is the
+/// optical-axis distance of the nearest surface with the axial noise of
+/// Nguyen et al. 2012 (as the map, [`MapConfig::sigma_z`]), 0 outside
+/// `[min_depth_m, max_depth_m]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImageConfig {
+    /// Render the images at all. Default true.
+    pub enabled: bool,
+    /// Share of the light that reaches every surface. Default 0.35.
+    pub ambient: f64,
+    /// Direction towards the (distant) light in `W`; normalised. Default
+    /// `[-0.5, 0.3, 1.0]`: above, behind the robot's left shoulder.
+    pub light_direction: [f64; 3],
+    /// Colour noise, 8-bit levels, one sigma per channel. Default 2.
+    pub color_noise: f64,
+    /// Nearest depth measured, m. Default 0.3.
+    pub min_depth_m: f64,
+    /// Farthest depth measured, m. Default 6.
+    pub max_depth_m: f64,
+    /// Depth noise at `noise_reference_m`, m. Default 0.0012.
+    pub noise_base_m: f64,
+    /// Growth of the depth noise with the squared distance from
+    /// `noise_reference_m`, 1/m. Default 0.0019.
+    pub noise_quadratic_per_m: f64,
+    /// Depth of least noise, m. Default 0.4.
+    pub noise_reference_m: f64,
+    /// Side of the square object-database images, pixels. Default 200.
+    pub object_image_px: u32,
+}
+
+impl Default for ImageConfig {
+    fn default() -> Self {
+        ImageConfig {
+            enabled: true,
+            ambient: 0.35,
+            light_direction: [-0.5, 0.3, 1.0],
+            color_noise: 2.0,
+            min_depth_m: 0.3,
+            max_depth_m: 6.0,
+            noise_base_m: 0.0012,
+            noise_quadratic_per_m: 0.0019,
+            noise_reference_m: 0.4,
+            object_image_px: 200,
+        }
+    }
+}
+
+impl ImageConfig {
+    /// Axial depth noise at `z_m`, m, one sigma (the formula of
+    /// [`MapConfig::sigma_z`]).
+    pub fn sigma_z(&self, z_m: f64) -> f64 {
+        let d = z_m - self.noise_reference_m;
+        self.noise_base_m + self.noise_quadratic_per_m * d * d
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if !(self.ambient.is_finite() && (0.0..=1.0).contains(&self.ambient)) {
+            return Err(format!(
+                "images.ambient must be within 0..1, got {}",
+                self.ambient
+            ));
+        }
+        let l = self.light_direction;
+        if !(l.iter().all(|v| v.is_finite()) && l.iter().any(|v| *v != 0.0)) {
+            return Err("images.light_direction must be a non-zero vector".into());
+        }
+        for (name, v) in [
+            ("color_noise", self.color_noise),
+            ("min_depth_m", self.min_depth_m),
+            ("noise_base_m", self.noise_base_m),
+            ("noise_quadratic_per_m", self.noise_quadratic_per_m),
+            ("noise_reference_m", self.noise_reference_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("images.{name} must be zero or positive, got {v}"));
+            }
+        }
+        if !(self.max_depth_m.is_finite() && self.max_depth_m > self.min_depth_m) {
+            return Err(format!(
+                "images.max_depth_m ({}) must be above images.min_depth_m ({})",
+                self.max_depth_m, self.min_depth_m
+            ));
+        }
+        if self.max_depth_m > 65.535 {
+            return Err(format!(
+                "images.max_depth_m must be at most 65.535 m (16-bit millimetres), got {}",
+                self.max_depth_m
+            ));
+        }
+        if !(8..=4096).contains(&self.object_image_px) {
+            return Err(format!(
+                "images.object_image_px must be within 8..4096, got {}",
+                self.object_image_px
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Every knob of the simulator.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -344,6 +578,10 @@ pub struct SimConfig {
     pub marker_observations: MarkerObservationConfig,
     /// The 3D map a depth camera along the trajectory builds (cloud.ply).
     pub map: MapConfig,
+    /// The raster of pan/tilt scans (scenarios with pan/tilt antennas).
+    pub pan_tilt: PanTiltConfig,
+    /// The camera images of scenes with objects (rgb.png, depth.png).
+    pub images: ImageConfig,
 }
 
 impl Default for SimConfig {
@@ -366,6 +604,8 @@ impl Default for SimConfig {
             pose_rate_hz: 30.0,
             marker_observations: MarkerObservationConfig::default(),
             map: MapConfig::default(),
+            pan_tilt: PanTiltConfig::default(),
+            images: ImageConfig::default(),
         }
     }
 }
@@ -469,6 +709,8 @@ impl SimConfig {
                 return Err(format!("{name} must be within 0..1, got {p}"));
             }
         }
-        self.map.validate()
+        self.map.validate()?;
+        self.pan_tilt.validate()?;
+        self.images.validate()
     }
 }

@@ -9,8 +9,8 @@ use rand::seq::SliceRandom;
 use rayon::prelude::*;
 use serde::Serialize;
 use tagtwin_core::{
-    Antenna, Camera, Device, Epc, FrameObservations, Marker, PhaseSign, PointCloud, Read, ReadLog,
-    ReaderConfig, TagId, Trajectory, TruthTag,
+    Antenna, Camera, Device, Epc, FrameObservations, Marker, PhaseSign, PointCloud, Pose, Read,
+    ReadLog, ReaderConfig, TagId, Trajectory, TruthTag,
 };
 use tagtwin_rf::{Reflector, multipath, phase, propagation, rays_into};
 
@@ -83,6 +83,11 @@ pub struct Dataset {
     /// The 3D map a depth camera along the true trajectory builds
     /// ([`crate::mapping`]), with colour; empty when `map.enabled` is off.
     pub cloud: PointCloud,
+    /// The camera's colour and registered depth images of the scene's
+    /// objects at the end of the scan, with per-pixel object labels and an
+    /// object-database image per tagged object ([`crate::render`]), when
+    /// the scenario has a camera and objects and `images.enabled`.
+    pub images: Option<crate::render::CameraImages>,
     /// Counters.
     pub stats: SimStats,
 }
@@ -192,9 +197,10 @@ pub fn simulate(
 ) -> Result<Dataset, SimError> {
     let cfg = &sc.config;
     cfg.validate().map_err(SimError::Config)?;
-    if sc.scene.tags.is_empty() || sc.segments.is_empty() {
+    if sc.scene.tags.is_empty() || (sc.segments.is_empty() && sc.pan_tilt.is_empty()) {
         return Err(SimError::Empty(sc.name.clone()));
     }
+    let (stretches, antennas) = timeline(sc)?;
     let mut epcs = Vec::with_capacity(sc.scene.tags.len());
     for t in &sc.scene.tags {
         epcs.push(
@@ -276,7 +282,6 @@ pub fn simulate(
             SegmentEnd::Rounds(_) => 0.0,
         })
         .sum();
-    let total_segments = sc.segments.len();
     let mut last_progress = -1.0;
 
     // Forward and received power of a tag at a time and channel.
@@ -298,11 +303,13 @@ pub fn simulate(
 
     // Tags placed for one segment only (calibration) get that window.
     let mut presence: Vec<Option<[f64; 2]>> = vec![None; tags.len()];
-    for (si, seg) in sc.segments.iter().enumerate() {
+    let total_stretches = stretches.len();
+    for (si, st) in stretches.iter().enumerate() {
+        t += st.pause_s;
         let seg_start = t;
         let mut seg_rounds = 0u32;
         loop {
-            let done = match seg.end {
+            let done = match st.end {
                 SegmentEnd::Duration(d) => t >= seg_start + d,
                 SegmentEnd::Rounds(n) => seg_rounds >= n,
             };
@@ -312,16 +319,16 @@ pub fn simulate(
             let frac = if total_time > 0.0 {
                 t / total_time
             } else {
-                si as f64 / total_segments as f64
+                si as f64 / total_stretches as f64
             };
             if frac - last_progress >= 0.005 {
                 last_progress = frac;
                 progress(frac.min(1.0));
             }
-            let wa0 = sc.motion.pose(t) * sc.device_from_antenna;
+            let wa0 = sc.motion.pose(t) * st.device_from_antenna;
             let ch0 = hops.channel(t);
             let lambda0 = tagtwin_core::wavelength_m(freqs[ch0]);
-            match &seg.tags {
+            match &st.tags {
                 TagSet::All => grid.within(
                     &tags,
                     &Point3::from(wa0.translation.vector),
@@ -394,7 +401,7 @@ pub fn simulate(
                     } else {
                         let ti = picks[k].1;
                         tr += g2.success_slot_s;
-                        let wa = sc.motion.pose(tr) * sc.device_from_antenna;
+                        let wa = sc.motion.pose(tr) * st.device_from_antenna;
                         let ch = hops.channel(tr);
                         let lambda = tagtwin_core::wavelength_m(freqs[ch]);
                         let (g, h) = link(ti as usize, &wa, lambda, &mut buf);
@@ -422,11 +429,16 @@ pub fn simulate(
                                 phase::quantize(phase::wrap(raw, period), period, cfg.phase_bits);
                             // Readers time-stamp in microseconds.
                             let mut r = Read::new((tr * 1e6).round() / 1e6, TagId(ti));
+                            r.antenna = st.port;
                             r.rssi_dbm = Some(rssi);
                             r.phase_rad = Some(ph);
                             r.frequency_hz = Some(freqs[ch]);
                             r.tx_power_dbm = Some(lb.tx_power_dbm);
                             r.round = Some(round);
+                            if let Some([pan, tilt]) = st.pan_tilt_rad {
+                                r.pan_rad = Some(pan);
+                                r.tilt_rad = Some(tilt);
+                            }
                             log.reads.push(r);
                         }
                     }
@@ -445,7 +457,7 @@ pub fn simulate(
             round += 1;
             seg_rounds += 1;
         }
-        if let TagSet::One(i) = seg.tags {
+        if let TagSet::One(i) = st.tags {
             presence[i] = Some([seg_start, t]);
         }
     }
@@ -467,12 +479,7 @@ pub fn simulate(
             tx_power_dbm: lb.tx_power_dbm,
             time_offset_s: 0.0,
         },
-        antennas: vec![Antenna {
-            port: 1,
-            device_from_antenna: sc.device_from_antenna,
-            gain_dbi: lb.reader_antenna.gain_dbi,
-            beamwidth_deg: lb.reader_antenna.beamwidth_deg,
-        }],
+        antennas,
     };
     let truth = sc
         .scene
@@ -526,6 +533,22 @@ pub fn simulate(
         PointCloud::default()
     };
     stats.map_points = cloud.len() as u64;
+    // The camera takes its picture when the scan ends, time-stamped in
+    // microseconds as the reads.
+    let t_image = (t * 1e6).round() / 1e6;
+    let images = match &sc.camera {
+        Some(cam) if cfg.images.enabled && !sc.scene.objects.is_empty() => {
+            Some(crate::render::camera_images(
+                &sc.scene,
+                cam,
+                &sc.motion.pose(t_image),
+                t_image,
+                &cfg.images,
+                seed,
+            ))
+        }
+        _ => None,
+    };
     Ok(Dataset {
         reads: log,
         truth,
@@ -537,8 +560,78 @@ pub fn simulate(
         observations,
         scene: sc.scene.clone(),
         cloud,
+        images,
         stats,
     })
+}
+
+/// One stretch of the timeline: a segment of the scenario, or one bearing
+/// of a pan/tilt scan.
+struct Stretch {
+    tags: TagSet,
+    end: SegmentEnd,
+    /// `T_DA` during the stretch (turned by the pan/tilt unit).
+    device_from_antenna: Pose,
+    port: u32,
+    /// `[pan, tilt]` written with the reads, for pan/tilt antennas.
+    pan_tilt_rad: Option<[f64; 2]>,
+    /// Time spent before the stretch (slewing the pan/tilt unit), s.
+    pause_s: f64,
+}
+
+/// The scenario's timeline: its segments with the port-1 antenna at
+/// `device_from_antenna`, then, for each pan/tilt antenna in turn, one
+/// stretch of `rounds_per_bearing` rounds per bearing of the raster
+/// ([`crate::config::PanTiltConfig::bearings_rad`]), each after the time
+/// the unit needs to slew there from the previous bearing (from rest,
+/// pan = tilt = 0, for an antenna's first). And the device's antennas.
+fn timeline(sc: &Scenario) -> Result<(Vec<Stretch>, Vec<Antenna>), SimError> {
+    let pattern = &sc.config.link.reader_antenna;
+    let antenna = |port: u32, device_from_antenna: Pose| Antenna {
+        port,
+        device_from_antenna,
+        gain_dbi: pattern.gain_dbi,
+        beamwidth_deg: pattern.beamwidth_deg,
+    };
+    let mut antennas = Vec::new();
+    let mut out: Vec<Stretch> = Vec::new();
+    if !sc.segments.is_empty() {
+        antennas.push(antenna(1, sc.device_from_antenna));
+        out.extend(sc.segments.iter().map(|seg| Stretch {
+            tags: seg.tags.clone(),
+            end: seg.end,
+            device_from_antenna: sc.device_from_antenna,
+            port: 1,
+            pan_tilt_rad: None,
+            pause_s: 0.0,
+        }));
+    }
+    let pt = &sc.config.pan_tilt;
+    let bearings = pt.bearings_rad();
+    for a in &sc.pan_tilt {
+        if a.port == 0 || antennas.iter().any(|b: &Antenna| b.port == a.port) {
+            return Err(SimError::Config(format!(
+                "pan/tilt antenna port {} is 0 or used twice (port 1 is the antenna of the segments when there are any)",
+                a.port
+            )));
+        }
+        let unit = antenna(a.port, a.device_from_antenna);
+        let mut prev = [0.0f64, 0.0];
+        for &[pan, tilt] in &bearings {
+            let turn = (pan - prev[0]).abs().max((tilt - prev[1]).abs());
+            out.push(Stretch {
+                tags: TagSet::All,
+                end: SegmentEnd::Rounds(pt.rounds_per_bearing),
+                device_from_antenna: unit.device_from_antenna_at(pan, tilt),
+                port: a.port,
+                pan_tilt_rad: Some([pan, tilt]),
+                pause_s: turn.to_degrees() / pt.slew_deg_per_s + pt.settle_s,
+            });
+            prev = [pan, tilt];
+        }
+        antennas.push(unit);
+    }
+    Ok((out, antennas))
 }
 
 /// Sample the true trajectory at the pose rate over `[0, end]` and make the

@@ -9,7 +9,11 @@
 //! detector would give ([`observe_markers`]), the scene, and its 3D map: the
 //! point cloud a depth camera carried along the true trajectory would build
 //! ([`mapping`]: rays cast into fixtures, panels, walls and floor, with
-//! depth noise).
+//! depth noise), and, for scenes with objects, the camera's rendered colour
+//! and registered depth images ([`render`]). [`pantilt`] has the pan/tilt
+//! RSSI-image scenes of Deyle et al. (RF Vision): a robot scanning two
+//! shoulder antennas through a raster of bearings, objects on tables, and
+//! the trials of the paper's evaluation with truth.
 //!
 //! Physics: the monostatic backscatter link budget with patch and dipole
 //! patterns and polarization loss (`tagtwin-rf`), first-order image-source
@@ -32,16 +36,21 @@ pub mod engine;
 pub mod mapping;
 pub mod noise;
 pub mod observe;
+pub mod pantilt;
 pub mod presets;
+pub mod render;
 pub mod scene;
 
 pub use config::{
-    FixtureShape, Gen2Config, HopOrder, MapConfig, MarkerObservationConfig, SimConfig,
-    TrajectoryNoise,
+    FixtureShape, Gen2Config, HopOrder, ImageConfig, MapConfig, MarkerObservationConfig,
+    PanTiltConfig, SimConfig, TrajectoryNoise,
 };
 pub use engine::{Dataset, SimError, SimStats, simulate};
 pub use observe::observe_markers;
+pub use pantilt::{ObjectTruth, Spread, Trial, paper_trials, random_trial, run_trial};
 pub use presets::{PRESETS, PresetInfo, preset};
+pub use render::{CameraImages, ObjectImage};
 pub use scene::{
-    Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet, look_at,
+    Fixture, Motion, ObjectRole, ObjectShape, PanTiltAntenna, Scenario, Scene, SceneMarker,
+    SceneObject, Segment, SegmentEnd, SimTag, TagSet, look_at,
 };

@@ -22,7 +22,7 @@ pub struct PresetInfo {
     pub summary: &'static str,
 }
 
-/// Every preset.
+/// Every preset (the paper each reproduces is in its summary).
 pub const PRESETS: &[PresetInfo] = &[
     PresetInfo {
         name: "retail-rack",
@@ -40,6 +40,10 @@ pub const PRESETS: &[PresetInfo] = &[
         name: "store",
         summary: "A store section for scale: 4 runs of 10 double-sided gondolas (40 gondolas, 5 shelves a side, 10,400 tags) with metal back panels; an 11-minute handheld walk through the 5 aisles, scanning each side.",
     },
+    PresetInfo {
+        name: crate::pantilt::PRESET,
+        summary: crate::pantilt::SUMMARY,
+    },
 ];
 
 /// Build a preset by name; `seed` fixes tag orientations and placements.
@@ -49,6 +53,7 @@ pub fn preset(name: &str, seed: u64) -> Option<Scenario> {
         "rack-calibration" => rack_calibration(seed),
         "shelf-markers" => shelf_markers(seed),
         "store" => store(seed),
+        crate::pantilt::PRESET => crate::pantilt::preset_scenario(),
         _ => return None,
     })
 }
@@ -270,6 +275,7 @@ fn retail_rack(seed: u64) -> Scenario {
             tags,
             markers,
             floor: [-5.15, -5.15, 5.15, 5.15],
+            objects: vec![],
         },
         device_from_antenna: handheld_antenna(),
         camera: None,
@@ -278,6 +284,7 @@ fn retail_rack(seed: u64) -> Scenario {
             tags: TagSet::All,
             end: SegmentEnd::Duration(duration),
         }],
+        pan_tilt: vec![],
         config: handheld_config(),
     }
 }
@@ -330,11 +337,13 @@ fn rack_calibration(seed: u64) -> Scenario {
             tags,
             markers: vec![],
             floor: [-2.0, -2.0, 4.0, 2.0],
+            objects: vec![],
         },
         device_from_antenna: handheld_antenna(),
         camera: None,
         motion: Motion::Static(device),
         segments,
+        pan_tilt: vec![],
         config,
     }
 }
@@ -470,6 +479,7 @@ fn shelf_markers(seed: u64) -> Scenario {
             tags,
             markers,
             floor: [-2.0, -3.0, 2.0, 1.0],
+            objects: vec![],
         },
         device_from_antenna: forward_antenna([0.0, 0.0, -0.06]),
         camera: Some(camera),
@@ -478,6 +488,7 @@ fn shelf_markers(seed: u64) -> Scenario {
             tags: TagSet::All,
             end: SegmentEnd::Duration(duration),
         }],
+        pan_tilt: vec![],
         config,
     }
 }
@@ -609,6 +620,7 @@ fn store(seed: u64) -> Scenario {
             tags,
             markers,
             floor: [x_lo - 1.0, -pitch, x_hi + 1.0, runs as f64 * pitch],
+            objects: vec![],
         },
         device_from_antenna: handheld_antenna(),
         camera: None,
@@ -617,6 +629,7 @@ fn store(seed: u64) -> Scenario {
             tags: TagSet::All,
             end: SegmentEnd::Duration(duration),
         }],
+        pan_tilt: vec![],
         config,
     }
 }

@@ -50,6 +50,101 @@ pub struct SceneMarker {
     pub size_m: f64,
 }
 
+/// The shape of a [`SceneObject`], in its own frame: centred on the
+/// object's centre, turned by its yaw about world z.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "kebab-case")]
+pub enum ObjectShape {
+    /// A box (a medication box, a cereal box).
+    Box {
+        /// Full extent along the object's own x, y, z, m.
+        size: [f64; 3],
+    },
+    /// An upright cylinder (a bottle, a can, a mug).
+    Cylinder {
+        /// Radius, m.
+        radius_m: f64,
+        /// Height, m.
+        height_m: f64,
+    },
+}
+
+/// What an object is there for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObjectRole {
+    /// Carries a tag (its `epc`): an object a user may ask for.
+    Tagged,
+    /// Untagged, coloured like one of the tagged objects: confuses a
+    /// colour histogram.
+    Distractor,
+    /// Untagged, of other colours.
+    Clutter,
+}
+
+/// A graspable object on a table or shelf: what the camera sees and, when
+/// tagged, what the tag is stuck on (Deyle et al., RF Vision).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneObject {
+    /// Unique name, e.g. "red-bottle"; also the `fixture` of its tag.
+    pub name: String,
+    /// Box or cylinder, with its size (`shape` in JSON).
+    #[serde(flatten)]
+    pub shape: ObjectShape,
+    /// Centre of the shape in `W`, m (a cylinder's mid-height on its axis).
+    pub center: [f64; 3],
+    /// Rotation about world z, rad.
+    pub yaw_rad: f64,
+    /// Surface colour (albedo), 8-bit RGB.
+    pub color: [u8; 3],
+    /// The EPC of its tag (lower-case hex), `null` when untagged.
+    pub epc: Option<String>,
+    /// Tagged, distractor or clutter.
+    pub role: ObjectRole,
+}
+
+impl SceneObject {
+    /// Half the height, m.
+    pub fn half_height_m(&self) -> f64 {
+        match self.shape {
+            ObjectShape::Box { size } => size[2].abs() / 2.0,
+            ObjectShape::Cylinder { height_m, .. } => height_m.abs() / 2.0,
+        }
+    }
+
+    /// The radius of a vertical cylinder holding the object, m.
+    pub fn footprint_radius_m(&self) -> f64 {
+        match self.shape {
+            ObjectShape::Box { size } => size[0].hypot(size[1]) / 2.0,
+            ObjectShape::Cylinder { radius_m, .. } => radius_m.abs(),
+        }
+    }
+
+    /// A point in `W` in the object's own frame (origin at its centre, x
+    /// and y turned by the yaw, z up).
+    pub fn to_local(&self, p_w: &Point3<f64>) -> Vector3<f64> {
+        let d = p_w - Point3::from(self.center);
+        let (s, c) = self.yaw_rad.sin_cos();
+        Vector3::new(c * d.x + s * d.y, -s * d.x + c * d.y, d.z)
+    }
+
+    /// Whether `p_w` lies inside the object grown by `margin_m` on every
+    /// side (a point "on the object" for the RF Vision evaluation).
+    pub fn contains(&self, p_w: &Point3<f64>, margin_m: f64) -> bool {
+        let q = self.to_local(p_w);
+        if q.z.abs() > self.half_height_m() + margin_m {
+            return false;
+        }
+        match self.shape {
+            ObjectShape::Box { size } => {
+                q.x.abs() <= size[0].abs() / 2.0 + margin_m
+                    && q.y.abs() <= size[1].abs() / 2.0 + margin_m
+            }
+            ObjectShape::Cylinder { radius_m, .. } => q.x.hypot(q.y) <= radius_m.abs() + margin_m,
+        }
+    }
+}
+
 /// The static world.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
@@ -63,6 +158,10 @@ pub struct Scene {
     pub markers: Vec<SceneMarker>,
     /// Floor extent `[xmin, ymin, xmax, ymax]`, m.
     pub floor: [f64; 4],
+    /// Objects on the fixtures, seen by the camera (pan-tilt scenes; empty
+    /// elsewhere). Tags on them are also in `tags`.
+    #[serde(default)]
+    pub objects: Vec<SceneObject>,
 }
 
 /// Which tags are in the field during a segment of the timeline.
@@ -115,6 +214,17 @@ impl Motion {
     }
 }
 
+/// An antenna on a pan/tilt unit: scanned through the raster of
+/// `config.pan_tilt`, its pose at a bearing `T_DA(pan, tilt)` with
+/// `R_DA = Rz(pan) Ry(-tilt) R0` about its origin (docs/FORMATS.md).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PanTiltAntenna {
+    /// Reader port.
+    pub port: u32,
+    /// `T_DA` at pan = tilt = 0.
+    pub device_from_antenna: Pose,
+}
+
 /// A complete scenario: world, device, motion, timeline and settings.
 #[derive(Clone, Debug)]
 pub struct Scenario {
@@ -124,14 +234,19 @@ pub struct Scenario {
     pub description: String,
     /// The world.
     pub scene: Scene,
-    /// `T_DA` of the reader antenna (port 1).
+    /// `T_DA` of the reader antenna (port 1) of the segments; unused by a
+    /// scenario with pan/tilt antennas only.
     pub device_from_antenna: Pose,
-    /// The tracking camera, when the scenario has one.
+    /// The camera, when the scenario has one (tracking, or the robot's head
+    /// camera that takes the images of a scene with objects).
     pub camera: Option<Camera>,
     /// Device motion.
     pub motion: Motion,
-    /// Timeline.
+    /// Timeline, with the port-1 antenna at `device_from_antenna`.
     pub segments: Vec<Segment>,
+    /// Pan/tilt antennas, each scanned through `config.pan_tilt`'s raster
+    /// after the segments, one after the other (empty: none).
+    pub pan_tilt: Vec<PanTiltAntenna>,
     /// Physics and reader settings.
     pub config: SimConfig,
 }

@@ -41,6 +41,7 @@ fn bench_scenario(tags: Vec<[f64; 3]>, rounds: u32) -> Scenario {
             .collect(),
         markers: vec![],
         floor: [-1.0, -1.0, 1.0, 1.0],
+        objects: vec![],
     };
     Scenario {
         name: "bench".into(),
@@ -53,6 +54,7 @@ fn bench_scenario(tags: Vec<[f64; 3]>, rounds: u32) -> Scenario {
             tags: TagSet::All,
             end: SegmentEnd::Rounds(rounds),
         }],
+        pan_tilt: vec![],
         config,
     }
 }

@@ -12,7 +12,7 @@ use crate::progress;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Scenario preset (see --list): retail-rack, rack-calibration,
-    /// shelf-markers, store.
+    /// shelf-markers, store, pan-tilt-scene.
     #[arg(required_unless_present = "list")]
     pub scenario: Option<String>,
     /// Output folder (created if missing).
@@ -81,6 +81,15 @@ pub fn run(a: Args) -> Result<()> {
         s.reverse_link_failures,
         s.decode_failures
     );
+    if let Some(im) = &ds.images {
+        outln!(
+            "  camera: {} x {} colour + depth (rgb.png, depth.png), {} object image{} (objects/)",
+            im.rgb.width,
+            im.rgb.height,
+            im.object_images.len(),
+            if im.object_images.len() == 1 { "" } else { "s" }
+        );
+    }
     if s.map_points > 0 {
         outln!(
             "  map: {} points from {} depth frame{} (cloud.ply)",
@@ -147,7 +156,7 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 /// written into a staging folder inside `out` and moved into place only
 /// when every one of them is complete.
 pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
-    let mut names = vec![
+    let mut names: Vec<String> = [
         "reads.csv",
         "trajectory.tum",
         "trajectory_true.tum",
@@ -155,15 +164,26 @@ pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Resu
         "device.toml",
         "markers.csv",
         "scene.json",
-    ];
+    ]
+    .map(String::from)
+    .to_vec();
     if ds.camera.is_some() {
-        names.push("camera.toml");
+        names.push("camera.toml".into());
     }
     if !ds.observations.is_empty() {
-        names.push("observations.csv");
+        names.push("observations.csv".into());
     }
     if !ds.cloud.is_empty() {
-        names.push("cloud.ply");
+        names.push("cloud.ply".into());
+    }
+    if let Some(im) = &ds.images {
+        names.extend(["rgb.png", "depth.png", "labels.png", "frames.csv"].map(String::from));
+        names.push(format!("{OBJECTS_DIR}/{}", tagtwin_io::OBJECTS_CSV));
+        names.extend(
+            im.object_images
+                .iter()
+                .map(|o| format!("{OBJECTS_DIR}/{}", object_image_name(&o.epc))),
+        );
     }
     for n in &names {
         let target = out.join(n);
@@ -178,6 +198,9 @@ pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Resu
     tagtwin_io::create_dir_all(&stage)?;
     let result = write_into(ds, sc, seed, &stage).and_then(|()| {
         for n in &names {
+            if let Some(parent) = Path::new(n).parent().filter(|p| !p.as_os_str().is_empty()) {
+                tagtwin_io::create_dir_all(&out.join(parent))?;
+            }
             std::fs::rename(stage.join(n), out.join(n))
                 .with_context(|| format!("moving {n} into {}", out.display()))?;
         }
@@ -210,6 +233,9 @@ fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> 
             tagtwin_io::PlyEncoding::BinaryLittleEndian,
         )?;
     }
+    if let Some(im) = &ds.images {
+        write_images(im, dir)?;
+    }
     let scene = serde_json::json!({
         "scenario": sc.name,
         "description": sc.description,
@@ -219,5 +245,54 @@ fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> 
         "scene": ds.scene,
     });
     tagtwin_io::write_json_file(j("scene.json"), &scene)?;
+    Ok(())
+}
+
+/// The folder of the object database inside a dataset.
+const OBJECTS_DIR: &str = "objects";
+
+/// The file of an object's database image: its EPC.
+fn object_image_name(epc: &str) -> String {
+    format!("{epc}.png")
+}
+
+/// The camera images of a scene with objects: rgb.png, depth.png (16-bit
+/// mm), labels.png (16-bit, `i + 1` = the scene's `objects[i]`, 0 the
+/// background), frames.csv listing the colour and depth images, and the
+/// object database (objects/objects.csv and one PNG per tagged EPC).
+fn write_images(im: &tagtwin_sim::CameraImages, dir: &Path) -> Result<()> {
+    let j = |n: &str| super::join(dir, n);
+    tagtwin_io::write_rgb_png_file(j("rgb.png"), &im.rgb)?;
+    tagtwin_io::write_depth_png_file(j("depth.png"), &im.depth)?;
+    let labels = tagtwin_core::DepthImage {
+        width: im.rgb.width,
+        height: im.rgb.height,
+        data: im.labels.clone(),
+    };
+    tagtwin_io::write_depth_png_file(j("labels.png"), &labels)?;
+    tagtwin_io::write_frames_file(
+        j("frames.csv"),
+        &[tagtwin_core::Frame {
+            time_s: im.time_s,
+            file: "rgb.png".into(),
+            depth_file: Some("depth.png".into()),
+        }],
+    )?;
+    let objects = dir.join(OBJECTS_DIR);
+    tagtwin_io::create_dir_all(&objects)?;
+    let mut rows = Vec::with_capacity(im.object_images.len());
+    for o in &im.object_images {
+        let file = object_image_name(&o.epc);
+        tagtwin_io::write_rgb_png_file(objects.join(&file), &o.image)?;
+        rows.push(tagtwin_io::ObjectEntry {
+            epc: o
+                .epc
+                .parse()
+                .with_context(|| format!("object {}: EPC '{}' is not hex", o.name, o.epc))?,
+            name: o.name.clone(),
+            image: file,
+        });
+    }
+    tagtwin_io::write_objects_file(objects.join(tagtwin_io::OBJECTS_CSV), &rows)?;
     Ok(())
 }
