@@ -84,6 +84,32 @@ enum Command {
     ///
     /// Example: tagtwin traj-eval --truth ../shared/data/tum-fr1-xyz/freiburg1_xyz-groundtruth.txt --est ../shared/data/tum-fr1-xyz/freiburg1_xyz-rgbdslam.txt --align se3 --rpe-delta 1m --plot traj.png
     TrajEval(commands::traj_eval::Args),
+    /// RSSI images of the tags of a pan/tilt scan (Deyle et al.): RSSI over
+    /// (azimuth, elevation), smoothed (7 degrees) and scaled to [0, 1], as a
+    /// PNG heatmap and a CSV of the numbers; every tag at once without --epc.
+    ///
+    /// Example: tagtwin rssi-image --reads scan/reads.csv --device scan/device.toml --epc 303400060000000000000000 --out img.png
+    RssiImage(commands::rssi_image::Args),
+    /// The bearing to every tag of a pan/tilt scan: eq. 6 fitted to RSSI
+    /// against pan per antenna (Levenberg-Marquardt), antennas combined,
+    /// with its uncertainty and whether it is trustworthy; bearings.csv.
+    ///
+    /// Example: tagtwin bearing --reads scan/reads.csv --device scan/device.toml --out scan/bearings.csv
+    Bearing(commands::bearing::Args),
+    /// Pick the requested tagged object in 3D: its RSSI image registered to
+    /// the camera, fused with colour histograms (object vs background) and
+    /// the depth mask (Deyle et al., eqs. 1-5); writes the Fig. 6 montage.
+    /// `fuse train` learns the RSSI feature model from labelled scans;
+    /// `fuse eval` runs the paper's evaluation in simulation.
+    ///
+    /// Example: tagtwin fuse --scan s/reads.csv --device s/device.toml --rgb s/rgb.png --depth s/depth.png --camera s/camera.toml --objects s/objects --epc 303400060000000000000000 --out s/fused
+    Fuse(commands::fuse::Args),
+    /// The tagged objects found in a scan, from a tag-indexed object
+    /// database (objects.csv + images): EPC, name, picture, reads, bearing;
+    /// JSON, and a small HTML page with their pictures.
+    ///
+    /// Example: tagtwin objects --scan scan/reads.csv --objects scan/objects --device scan/device.toml --out scan/menu
+    Objects(commands::objects::Args),
     /// Build the digital twin: the map (PLY) with every localized tag in it,
     /// as twin.glb (glTF 2.0), a self-contained offline index.html viewer,
     /// and inventory.csv / inventory.json (each tag filed under its zone).
@@ -111,6 +137,10 @@ fn main() -> ExitCode {
         Command::Track(a) => commands::track::run(a),
         Command::TrajEval(a) => commands::traj_eval::run(a),
         Command::Twin(a) => commands::twin::run(a),
+        Command::RssiImage(a) => commands::rssi_image::run(a),
+        Command::Bearing(a) => commands::bearing::run(a),
+        Command::Objects(a) => commands::objects::run(a),
+        Command::Fuse(a) => commands::fuse::run(a),
         Command::Demo(a) => commands::demo::run(a),
     };
     match result {

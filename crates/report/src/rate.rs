@@ -75,7 +75,10 @@ mod tests {
         assert_eq!(z.lo, 0.0);
         assert!((z.hi - 0.2775).abs() < 5e-4, "{z:?}");
         let a = Rate::new(10, 10);
-        assert!((a.lo - 0.7225).abs() < 5e-4 && (a.hi - 1.0).abs() < 1e-12, "{a:?}");
+        assert!(
+            (a.lo - 0.7225).abs() < 5e-4 && (a.hi - 1.0).abs() < 1e-12,
+            "{a:?}"
+        );
         assert_eq!(Rate::new(0, 0).hi, 1.0);
         assert_eq!(r.describe(), "17/18 (94.4 %, 95 % CI 74.2-99.0 %)");
     }

@@ -332,6 +332,33 @@ pub fn run(a: Args) -> Result<()> {
     outln!("");
     outln!("digital twin of retail-rack (sar estimates, {twin_secs:.2} s):");
     super::print_block(&super::twin::summary(&twin, &twin_dir));
+    // RF Vision (Deyle et al.): the paper's 18 trials and a randomized set,
+    // with and without the RSSI image, and bearings; the Fig. 6 montage.
+    let eval_args = super::fuse::EvalArgs {
+        scenes: 20,
+        bearing_scenes: 10,
+        train_scenes: 20,
+        seed: 1000,
+        margin: 0.02,
+        montage: None,
+        json: false,
+    };
+    let (rf, montage) = super::fuse::evaluate(&eval_args)?;
+    let rf_dir = a.out.join("rf-vision");
+    super::prepare_out_dir(&rf_dir)?;
+    if let Some(m) = &montage {
+        tagtwin_io::write_rgb_png_file(rf_dir.join("montage.png"), m)?;
+    }
+    tagtwin_io::write_json_file(rf_dir.join("eval.json"), &rf)?;
+    outln!("");
+    outln!(
+        "RF vision (pan-tilt-scene, Deyle et al.): the requested object in 3D, and the bearing to it:"
+    );
+    super::print_block(&rf.table());
+    outln!(
+        "(montage of the first paper trial, as the paper's Fig. 6: {}; the full evaluation, 210 randomized trials: `tagtwin fuse eval`)",
+        rf_dir.join("montage.png").display()
+    );
     outln!("total {:.2} s", t0.elapsed().as_secs_f64());
     Ok(())
 }

@@ -1,11 +1,15 @@
 //! One module per subcommand, plus the loading helpers they share.
 
+pub mod bearing;
 pub mod calibrate;
 pub mod demo;
 pub mod eval;
+pub mod fuse;
 pub mod import;
 pub mod inspect;
 pub mod localize;
+pub mod objects;
+pub mod rssi_image;
 pub mod simulate;
 pub mod track;
 pub mod traj_eval;

@@ -1,0 +1,583 @@
+//! `tagtwin fuse`: pick the tagged object in 3D by fusing the RSSI image
+//! of its tag with a camera image and a registered depth image (Deyle et
+//! al., eqs. 1-5); `fuse train` learns the RSSI feature model from labelled
+//! scans; `fuse eval` reproduces the paper's evaluation in simulation.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use nalgebra::Point3;
+use rayon::prelude::*;
+use tagtwin_core::{Camera, DepthImage, Device, Epc, Pose, ReadLog, RgbImage};
+use tagtwin_report::Rate;
+use tagtwin_sim::pantilt::{Spread, Trial, paper_trials, random_trial};
+use tagtwin_vision::bearing::{BearingOptions, estimate_bearing};
+use tagtwin_vision::colour::{
+    ColourBins, ColourModel, ColourSmoothing, ObjectPixels, background_histogram, object_histogram,
+};
+use tagtwin_vision::fusion::{
+    Fusion, FusionInput, FusionModels, FusionOptions, RssiModel, RssiTrainOptions, Term, fuse,
+};
+use tagtwin_vision::register::{RegisterOptions, registered_rssi};
+use tagtwin_vision::rssi_image::{RssiImageOptions, rssi_image};
+
+/// Flags of `fuse`.
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct Args {
+    /// `train` or `eval`; without one, fuse the files given by the flags.
+    #[command(subcommand)]
+    pub cmd: Option<Cmd>,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// The subcommands of `fuse`.
+#[derive(clap::Subcommand, Debug)]
+pub enum Cmd {
+    /// Learn the RSSI feature model p(rssi | tag) / p(rssi | not tag) from
+    /// labelled scans: folders as `tagtwin simulate pan-tilt-scene` writes
+    /// them (reads.csv, device.toml, camera.toml, depth.png, labels.png and
+    /// scene.json naming which label is which tagged object).
+    Train(TrainArgs),
+    /// The paper's evaluation in simulation: its 18 trials with and without
+    /// the RSSI image, a larger randomized set with 95 % intervals, and
+    /// bearing estimation over randomized scenes.
+    Eval(EvalArgs),
+}
+
+/// Flags of a single fusion.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// The pan/tilt scan (reads.csv).
+    #[arg(long)]
+    pub scan: Option<PathBuf>,
+    /// The robot's antennas (device.toml).
+    #[arg(long)]
+    pub device: Option<PathBuf>,
+    /// The camera image (PNG, RGB).
+    #[arg(long)]
+    pub rgb: Option<PathBuf>,
+    /// The registered depth image (16-bit PNG, mm, 0 = none).
+    #[arg(long)]
+    pub depth: Option<PathBuf>,
+    /// The camera (camera.toml, with T_DC).
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// The object database (objects.csv + an image per EPC).
+    #[arg(long)]
+    pub objects: Option<PathBuf>,
+    /// The requested object's tag.
+    #[arg(long)]
+    pub epc: Option<String>,
+    /// RSSI feature model from `fuse train` (default: a linear prior).
+    #[arg(long)]
+    pub rssi_model: Option<PathBuf>,
+    /// Environment images for the background colour histogram (default:
+    /// the camera image itself).
+    #[arg(long, num_args = 1..)]
+    pub background: Vec<PathBuf>,
+    /// Leave the RSSI image out (colour and depth only).
+    #[arg(long)]
+    pub no_rssi: bool,
+    /// Output folder: fusion.json and montage.png (the paper's Fig. 6).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Flags of `fuse train`.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Labelled scan folders.
+    #[arg(long, required = true, num_args = 1..)]
+    pub scan: Vec<PathBuf>,
+    /// Output model (JSON).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Flags of `fuse eval`.
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// Randomized fusion trials (scenes; each has several tagged objects).
+    #[arg(long, default_value_t = 70)]
+    pub scenes: usize,
+    /// Randomized bearing scenes.
+    #[arg(long, default_value_t = 40)]
+    pub bearing_scenes: usize,
+    /// Scenes for learning the RSSI model (the paper: 60 labelled
+    /// observations; disjoint seeds from the test scenes).
+    #[arg(long, default_value_t = 20)]
+    pub train_scenes: usize,
+    /// First seed of the randomized scenes.
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+    /// A 3D point within this of the object's surface counts as on it, m.
+    #[arg(long, default_value_t = 0.02)]
+    pub margin: f64,
+    /// Write the montage of the first paper trial here (PNG).
+    #[arg(long)]
+    pub montage: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Everything one fusion needs, in memory.
+pub struct Case<'a> {
+    /// The scan.
+    pub reads: &'a ReadLog,
+    /// The antennas.
+    pub device: &'a Device,
+    /// The camera.
+    pub camera: &'a Camera,
+    /// Colour image.
+    pub rgb: &'a RgbImage,
+    /// Depth image.
+    pub depth: &'a DepthImage,
+    /// The requested tag.
+    pub epc: &'a Epc,
+    /// Its database image.
+    pub object_image: &'a RgbImage,
+    /// Environment images for the background histogram.
+    pub background: &'a [&'a RgbImage],
+    /// `T_WD`, for the point in the world.
+    pub world_from_device: Option<&'a Pose>,
+}
+
+/// The RSSI image of `epc` registered to the camera.
+pub fn registered(case: &Case<'_>) -> Result<Vec<f32>> {
+    let im = rssi_image(
+        case.reads,
+        case.device,
+        case.epc,
+        &RssiImageOptions::default(),
+    )?;
+    Ok(registered_rssi(
+        &im,
+        case.camera,
+        Some(case.depth),
+        &RegisterOptions::default(),
+    )?)
+}
+
+/// Fuse one case.
+pub fn fuse_case(case: &Case<'_>, rssi_model: &RssiModel, use_rssi: bool) -> Result<Fusion> {
+    let bins = ColourBins::default();
+    let object = object_histogram(case.object_image, ObjectPixels::default(), bins)
+        .context("the object's database image")?;
+    let background = background_histogram(case.background, bins)?;
+    let colour = ColourModel::new(&object, &background, &ColourSmoothing::default())?;
+    let reg = if use_rssi {
+        Some(registered(case)?)
+    } else {
+        None
+    };
+    let input = FusionInput {
+        rgb: case.rgb,
+        depth: case.depth,
+        registered_rssi: reg.as_deref(),
+        camera: case.camera,
+        world_from_device: case.world_from_device,
+    };
+    let models = FusionModels {
+        rssi: Some(rssi_model),
+        colour: Some(&colour),
+    };
+    let opts = FusionOptions {
+        rssi: if use_rssi { Term::Use } else { Term::Ignore },
+        ..FusionOptions::default()
+    };
+    Ok(fuse(&input, &models, &opts)?)
+}
+
+fn need<'a>(v: &'a Option<PathBuf>, flag: &str) -> Result<&'a Path> {
+    v.as_deref()
+        .with_context(|| format!("fuse needs --{flag} (see `tagtwin fuse --help`)"))
+}
+
+/// Run `fuse`.
+pub fn run(a: Args) -> Result<()> {
+    match a.cmd {
+        Some(Cmd::Train(t)) => train(t),
+        Some(Cmd::Eval(e)) => eval(e),
+        None => run_files(a.run),
+    }
+}
+
+fn run_files(a: RunArgs) -> Result<()> {
+    let scan = need(&a.scan, "scan")?;
+    let reads = tagtwin_io::read_reads_file(scan)?;
+    let device = tagtwin_io::read_device_file(need(&a.device, "device")?)?;
+    let camera = tagtwin_io::read_camera_file(need(&a.camera, "camera")?)?;
+    let rgb_path = need(&a.rgb, "rgb")?;
+    let rgb = tagtwin_io::read_rgb_png_file(rgb_path)?;
+    let depth_path = need(&a.depth, "depth")?;
+    let depth = tagtwin_io::read_depth_png_file(depth_path)?;
+    for (what, p, w, h) in [
+        ("--rgb", rgb_path, rgb.width, rgb.height),
+        ("--depth", depth_path, depth.width, depth.height),
+    ] {
+        if (w, h) != (camera.width, camera.height) {
+            bail!(
+                "{what} {}: {w}x{h} pixels, but the camera is {}x{}. Fix: give the images of this camera, registered to each other",
+                p.display(),
+                camera.width,
+                camera.height
+            );
+        }
+    }
+    if depth.valid_pixels() == 0 {
+        bail!(
+            "--depth {}: no pixel has a valid depth (all 0). Fix: give the depth image registered to --rgb; fusion needs depth for the 3D point",
+            depth_path.display()
+        );
+    }
+    let e = a
+        .epc
+        .as_deref()
+        .context("fuse needs --epc, the requested object's tag")?;
+    let epc: Epc = e
+        .parse()
+        .map_err(|err| anyhow::anyhow!("--epc {e}: {err}"))?;
+    if reads.id_of(&epc).is_none() {
+        bail!(
+            "--epc {epc} is not in the scan {} ({} tags in it). Fix: list them with `tagtwin objects --scan ...` or `tagtwin inspect`",
+            scan.display(),
+            reads.epcs.len()
+        );
+    }
+    let db_dir = need(&a.objects, "objects")?;
+    let db = tagtwin_io::read_objects_dir(db_dir)?;
+    let Some(entry) = db.iter().find(|o| o.epc == epc) else {
+        bail!(
+            "{}: the object database has no entry for {epc} ({} entries). Fix: add a row `{epc},<name>,<image.png>` to objects.csv with the object's picture",
+            db_dir.join("objects.csv").display(),
+            db.len()
+        );
+    };
+    let object_image = tagtwin_io::read_rgb_png_file(db_dir.join(&entry.image))?;
+    let bgs: Vec<RgbImage> = a
+        .background
+        .iter()
+        .map(tagtwin_io::read_rgb_png_file)
+        .collect::<Result<_, _>>()?;
+    let bg_refs: Vec<&RgbImage> = if bgs.is_empty() {
+        vec![&rgb]
+    } else {
+        bgs.iter().collect()
+    };
+    let model = match &a.rssi_model {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            RssiModel::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+        }
+        None => RssiModel::linear_prior(16),
+    };
+    let case = Case {
+        reads: &reads,
+        device: &device,
+        camera: &camera,
+        rgb: &rgb,
+        depth: &depth,
+        epc: &epc,
+        object_image: &object_image,
+        background: &bg_refs,
+        world_from_device: None,
+    };
+    let f = fuse_case(&case, &model, !a.no_rssi)
+        .map_err(|e| anyhow::anyhow!("{}: {e:#}", scan.display()))?;
+    let s = &f.selected;
+    outln!(
+        "{} ({}): pixel ({}, {}), depth {:.3} m, point in C ({:.3}, {:.3}, {:.3}) m, in D ({:.3}, {:.3}, {:.3}) m",
+        entry.name,
+        epc,
+        s.pixel[0],
+        s.pixel[1],
+        s.depth_m,
+        s.point_in_camera[0],
+        s.point_in_camera[1],
+        s.point_in_camera[2],
+        s.point_in_device[0],
+        s.point_in_device[1],
+        s.point_in_device[2]
+    );
+    if let Some(out) = &a.out {
+        let m = tagtwin_vision::render::montage(&rgb, &f, Some(&object_image), &Default::default());
+        let mut png = Vec::new();
+        tagtwin_io::write_rgb_png(&mut png, &m)?;
+        let js = serde_json::to_vec_pretty(&serde_json::json!({
+            "epc": epc.to_string(), "name": entry.name, "selected": s, "rssi_used": !a.no_rssi,
+        }))?;
+        tagtwin_io::write_files(out, &[("fusion.json", &js), ("montage.png", &png)])?;
+        eprintln!(
+            "wrote {} and {}",
+            out.join("fusion.json").display(),
+            out.join("montage.png").display()
+        );
+    }
+    Ok(())
+}
+
+/// The labelled examples of one trial: per tagged object, its registered
+/// RSSI image and its pixel mask.
+fn examples_of(trial: &Trial) -> Vec<(Vec<f32>, Vec<bool>)> {
+    let imgs = trial.images();
+    trial
+        .objects
+        .iter()
+        .filter_map(|o| {
+            let epc: Epc = o.epc.parse().ok()?;
+            let im = rssi_image(
+                trial.reads(),
+                trial.device(),
+                &epc,
+                &RssiImageOptions::default(),
+            )
+            .ok()?;
+            let reg = registered_rssi(
+                &im,
+                trial.camera(),
+                Some(trial.depth()),
+                &RegisterOptions::default(),
+            )
+            .ok()?;
+            let label = (o.object + 1) as u16;
+            let mask = imgs.labels.iter().map(|l| *l == label).collect();
+            Some((reg, mask))
+        })
+        .collect()
+}
+
+/// Learn the RSSI model from simulated trials.
+pub fn train_on(trials: &[Trial]) -> Result<RssiModel> {
+    let ex: Vec<(Vec<f32>, Vec<bool>)> = trials.par_iter().flat_map(examples_of).collect();
+    let refs: Vec<(&[f32], &[bool])> = ex
+        .iter()
+        .map(|(r, m)| (r.as_slice(), m.as_slice()))
+        .collect();
+    Ok(RssiModel::train(&refs, &RssiTrainOptions::default())?)
+}
+
+fn train(a: TrainArgs) -> Result<()> {
+    super::prepare_out_file(&a.out)?;
+    let mut ex = Vec::new();
+    for d in &a.scan {
+        let reads = tagtwin_io::read_reads_file(d.join("reads.csv"))?;
+        let device = tagtwin_io::read_device_file(d.join("device.toml"))?;
+        let camera = tagtwin_io::read_camera_file(d.join("camera.toml"))?;
+        let depth = tagtwin_io::read_depth_png_file(d.join("depth.png"))?;
+        let labels = tagtwin_io::read_depth_png_file(d.join("labels.png"))?;
+        let scene: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(d.join("scene.json"))
+                .with_context(|| format!("reading {}", d.join("scene.json").display()))?,
+        )
+        .with_context(|| format!("{}: not JSON", d.join("scene.json").display()))?;
+        let objects = scene["scene"]["objects"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default();
+        let mut n = 0;
+        for (i, o) in objects.iter().enumerate() {
+            let Some(epc) = o["epc"].as_str().and_then(|e| e.parse::<Epc>().ok()) else {
+                continue;
+            };
+            let Ok(im) = rssi_image(&reads, &device, &epc, &RssiImageOptions::default()) else {
+                continue;
+            };
+            let reg = registered_rssi(&im, &camera, Some(&depth), &RegisterOptions::default())?;
+            let mask: Vec<bool> = labels
+                .data
+                .iter()
+                .map(|l| usize::from(*l) == i + 1)
+                .collect();
+            ex.push((reg, mask));
+            n += 1;
+        }
+        eprintln!("{}: {n} labelled tagged objects", d.display());
+    }
+    let refs: Vec<(&[f32], &[bool])> = ex
+        .iter()
+        .map(|(r, m)| (r.as_slice(), m.as_slice()))
+        .collect();
+    let model = RssiModel::train(&refs, &RssiTrainOptions::default())?;
+    tagtwin_io::write_atomic(&a.out, |w| w.write_all(model.to_json().as_bytes()))?;
+    outln!(
+        "learned the RSSI model from {} examples; wrote {}",
+        refs.len(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// One requested object of a trial, fused with and without the RSSI image:
+/// (success with, success without).
+fn judge(trial: &Trial, epc: &str, model: &RssiModel, margin: f64) -> Result<(bool, bool, Fusion)> {
+    let e: Epc = epc.parse().map_err(|err| anyhow::anyhow!("{epc}: {err}"))?;
+    let obj = trial
+        .object_image(epc)
+        .context("the trial has no database image")?;
+    let wd = trial.world_from_device();
+    let rgb = trial.rgb();
+    let bg = [rgb];
+    let case = Case {
+        reads: trial.reads(),
+        device: trial.device(),
+        camera: trial.camera(),
+        rgb,
+        depth: trial.depth(),
+        epc: &e,
+        object_image: obj,
+        background: &bg,
+        world_from_device: Some(&wd),
+    };
+    let on = |f: &Fusion| {
+        f.selected
+            .point_in_world
+            .is_some_and(|p| trial.on_object(epc, &Point3::from(p), margin))
+    };
+    let with = fuse_case(&case, model, true)?;
+    let without = fuse_case(&case, model, false)?;
+    Ok((on(&with), on(&without), with))
+}
+
+/// The results of `fuse eval`.
+#[derive(serde::Serialize)]
+pub struct EvalReport {
+    /// The paper's 18 trials with the RSSI image.
+    pub paper_with: Rate,
+    /// The same without it.
+    pub paper_without: Rate,
+    /// Randomized trials with the RSSI image.
+    pub random_with: Rate,
+    /// Without.
+    pub random_without: Rate,
+    /// Bearing estimation: object in the camera's field of view after
+    /// turning to the bearing.
+    pub bearing: Rate,
+    /// Examples the RSSI model was learned from.
+    pub train_examples: usize,
+    /// Wall time, s.
+    pub seconds: f64,
+}
+
+impl EvalReport {
+    /// The table `fuse eval` and `demo` print.
+    pub fn table(&self) -> String {
+        format!(
+            "fusion (3D point on the requested object), paper trials: with RSSI image {} | without {}  (paper: 17/18 vs 15/18)\n\
+             fusion, randomized trials:                              with RSSI image {} | without {}\n\
+             bearing (object in view after turning to it):           {}  (paper: 8/9)\n\
+             (RSSI model learned from {} labelled objects of separate scenes; {:.1} s)",
+            self.paper_with.describe(),
+            self.paper_without.describe(),
+            self.random_with.describe(),
+            self.random_without.describe(),
+            self.bearing.describe(),
+            self.train_examples,
+            self.seconds
+        )
+    }
+}
+
+/// Run the evaluation; `montage` gets the first paper trial's Fig. 6.
+pub fn evaluate(a: &EvalArgs) -> Result<(EvalReport, Option<RgbImage>)> {
+    let t0 = Instant::now();
+    let train_trials: Vec<Trial> = (0..a.train_scenes as u64)
+        .into_par_iter()
+        .map(|k| random_trial(a.seed + 500_000 + k, Spread::InView))
+        .collect();
+    let model = train_on(&train_trials)?;
+    let train_examples = model.examples;
+    let paper = paper_trials();
+    let score = |trials: &[Trial]| -> Result<(usize, usize, usize, Option<RgbImage>)> {
+        let res: Vec<(bool, bool, Option<RgbImage>)> = trials
+            .par_iter()
+            .enumerate()
+            .flat_map(|(ti, t)| {
+                t.objects
+                    .iter()
+                    .enumerate()
+                    .map(|(oi, o)| {
+                        let (w, wo, f) = judge(t, &o.epc, &model, a.margin)?;
+                        let m = (ti == 0 && oi == 0).then(|| {
+                            tagtwin_vision::render::montage(
+                                t.rgb(),
+                                &f,
+                                t.object_image(&o.epc),
+                                &Default::default(),
+                            )
+                        });
+                        Ok((w, wo, m))
+                    })
+                    .collect::<Vec<Result<_>>>()
+            })
+            .collect::<Result<_>>()?;
+        let n = res.len();
+        let w = res.iter().filter(|r| r.0).count();
+        let wo = res.iter().filter(|r| r.1).count();
+        let m = res.into_iter().find_map(|r| r.2);
+        Ok((n, w, wo, m))
+    };
+    let (pn, pw, pwo, montage) = score(&paper)?;
+    let random: Vec<Trial> = (0..a.scenes as u64)
+        .into_par_iter()
+        .map(|k| random_trial(a.seed + k, Spread::InView))
+        .collect();
+    let (rn, rw, rwo, _) = score(&random)?;
+    let bearing_hits: Vec<bool> = (0..a.bearing_scenes as u64)
+        .into_par_iter()
+        .flat_map(|k| {
+            let t = random_trial(a.seed + 100_000 + k, Spread::Wide);
+            let half_fov = (t.camera().cx / t.camera().fx).atan();
+            t.objects
+                .iter()
+                .map(|o| {
+                    let Ok(epc) = o.epc.parse::<Epc>() else {
+                        return false;
+                    };
+                    match estimate_bearing(t.reads(), t.device(), &epc, &BearingOptions::default())
+                    {
+                        Ok(b) => b.azimuth_rad.is_some_and(|az| {
+                            tagtwin_vision::angles::wrap_near(o.azimuth_rad - az, 0.0).abs()
+                                < half_fov
+                        }),
+                        Err(_) => false,
+                    }
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let report = EvalReport {
+        paper_with: Rate::new(pw, pn),
+        paper_without: Rate::new(pwo, pn),
+        random_with: Rate::new(rw, rn),
+        random_without: Rate::new(rwo, rn),
+        bearing: Rate::new(
+            bearing_hits.iter().filter(|b| **b).count(),
+            bearing_hits.len(),
+        ),
+        train_examples,
+        seconds: t0.elapsed().as_secs_f64(),
+    };
+    Ok((report, montage))
+}
+
+fn eval(a: EvalArgs) -> Result<()> {
+    if let Some(m) = &a.montage {
+        super::prepare_out_file(m)?;
+    }
+    let (report, montage) = evaluate(&a)?;
+    if a.json {
+        outln!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        outln!("{}", report.table());
+    }
+    if let (Some(p), Some(m)) = (&a.montage, montage) {
+        tagtwin_io::write_rgb_png_file(p, &m)?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
