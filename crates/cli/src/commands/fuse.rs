@@ -78,6 +78,10 @@ pub struct RunArgs {
     /// the camera image itself).
     #[arg(long, num_args = 1..)]
     pub background: Vec<PathBuf>,
+    /// The robot's trajectory (TUM): the point is also given in the world
+    /// frame, with the robot's last pose (it stands still for a scan).
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
     /// Leave the RSSI image out (colour and depth only).
     #[arg(long)]
     pub no_rssi: bool,
@@ -276,6 +280,17 @@ fn run_files(a: RunArgs) -> Result<()> {
         }
         None => RssiModel::linear_prior(16),
     };
+    let world_from_device = match &a.trajectory {
+        Some(p) => {
+            let t = tagtwin_io::read_tum_file(p)?;
+            Some(
+                *t.poses()
+                    .last()
+                    .with_context(|| format!("{}: the trajectory has no pose", p.display()))?,
+            )
+        }
+        None => None,
+    };
     let case = Case {
         reads: &reads,
         device: &device,
@@ -285,7 +300,7 @@ fn run_files(a: RunArgs) -> Result<()> {
         epc: &epc,
         object_image: &object_image,
         background: &bg_refs,
-        world_from_device: None,
+        world_from_device: world_from_device.as_ref(),
     };
     let f = fuse_case(&case, &model, !a.no_rssi)
         .map_err(|e| anyhow::anyhow!("{}: {e:#}", scan.display()))?;
@@ -304,6 +319,9 @@ fn run_files(a: RunArgs) -> Result<()> {
         s.point_in_device[1],
         s.point_in_device[2]
     );
+    if let Some(w) = s.point_in_world {
+        outln!("  in W ({:.3}, {:.3}, {:.3}) m", w[0], w[1], w[2]);
+    }
     if let Some(out) = &a.out {
         let m = tagtwin_vision::render::montage(&rgb, &f, Some(&object_image), &Default::default());
         let mut png = Vec::new();
