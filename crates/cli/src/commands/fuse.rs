@@ -503,13 +503,22 @@ impl EvalReport {
 /// Run the evaluation; `montage` gets the first paper trial's Fig. 6.
 pub fn evaluate(a: &EvalArgs) -> Result<(EvalReport, Option<RgbImage>)> {
     let t0 = Instant::now();
+    let pb = crate::progress::bar(
+        (a.train_scenes + 6 + a.scenes + a.bearing_scenes) as u64,
+        "scenes",
+    );
     let train_trials: Vec<Trial> = (0..a.train_scenes as u64)
         .into_par_iter()
-        .map(|k| random_trial(a.seed + 500_000 + k, Spread::InView))
+        .map(|k| {
+            let t = random_trial(a.seed + 500_000 + k, Spread::InView);
+            pb.inc(1);
+            t
+        })
         .collect();
     let model = train_on(&train_trials)?;
     let train_examples = model.examples;
     let paper = paper_trials();
+    pb.inc(paper.len() as u64);
     let score = |trials: &[Trial]| -> Result<(usize, usize, usize, Option<RgbImage>)> {
         let res: Vec<(bool, bool, Option<RgbImage>)> = trials
             .par_iter()
@@ -542,13 +551,18 @@ pub fn evaluate(a: &EvalArgs) -> Result<(EvalReport, Option<RgbImage>)> {
     let (pn, pw, pwo, montage) = score(&paper)?;
     let random: Vec<Trial> = (0..a.scenes as u64)
         .into_par_iter()
-        .map(|k| random_trial(a.seed + k, Spread::InView))
+        .map(|k| {
+            let t = random_trial(a.seed + k, Spread::InView);
+            pb.inc(1);
+            t
+        })
         .collect();
     let (rn, rw, rwo, _) = score(&random)?;
     let bearing_hits: Vec<bool> = (0..a.bearing_scenes as u64)
         .into_par_iter()
         .flat_map(|k| {
             let t = random_trial(a.seed + 100_000 + k, Spread::Wide);
+            pb.inc(1);
             let half_fov = (t.camera().cx / t.camera().fx).atan();
             t.objects
                 .iter()
@@ -568,6 +582,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<(EvalReport, Option<RgbImage>)> {
                 .collect::<Vec<_>>()
         })
         .collect();
+    pb.finish_and_clear();
     let report = EvalReport {
         paper_with: Rate::new(pw, pn),
         paper_without: Rate::new(pwo, pn),
