@@ -3,47 +3,32 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde_json::Value;
 
-/// One run of the binary: (success, stdout, stderr). A panic on either
-/// stream fails the test.
+/// One run of the binary (the shared runner: a panic on either stream
+/// fails the test): (success, stdout, stderr).
 fn tagtwin<S: AsRef<OsStr>>(args: &[S]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tagtwin"))
-        .args(args)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let cmd: Vec<String> = args
-        .iter()
-        .map(|a| a.as_ref().to_string_lossy().into_owned())
-        .collect();
-    assert!(
-        !stderr.contains("panicked") && !stdout.contains("panicked"),
-        "tagtwin {} panicked\n{stdout}\n{stderr}",
-        cmd.join(" ")
-    );
-    (out.status.success(), stdout, stderr)
+    let r = common::tagtwin(args);
+    (r.ok, r.stdout, r.stderr)
 }
 
 /// Run and require success; returns stdout.
 fn ok<S: AsRef<OsStr>>(args: &[S]) -> String {
-    let (good, stdout, stderr) = tagtwin(args);
-    assert!(good, "expected success\n{stdout}\n{stderr}");
-    stdout
+    common::ok(args).stdout
 }
 
-/// Run and require a clean failure (`error: ...` on stderr); returns stderr.
+/// Run and require a clean failure (`error: ...` on stderr; exit code 1,
+/// or 2 for a flag clap rejects); returns stderr.
 fn fails<S: AsRef<OsStr>>(args: &[S]) -> String {
-    let (good, stdout, stderr) = tagtwin(args);
-    assert!(!good, "expected failure\n{stdout}\n{stderr}");
-    assert!(stderr.starts_with("error: "), "{stderr}");
-    stderr
+    let r = common::tagtwin(args);
+    assert!(!r.ok && r.stderr.starts_with("error: "), "{}", r.describe());
+    r.stderr
 }
 
 fn has(text: &str, parts: &[&str]) {
