@@ -257,3 +257,35 @@ fn map_from_world_moves_tags_into_the_map_frame() {
     );
     assert_eq!(data["tags"][1]["sigma"], serde_json::json!([0.2, 0.2, 0.1]));
 }
+
+#[test]
+fn true_positions_are_filed_on_their_true_shelf() {
+    // Noise-free: the simulated tags at their true positions (sigma 2 cm)
+    // must all land in the shelf level they sit on (retail-rack's scene.json
+    // has the five levels as zones).
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().join("rack");
+    ok(["simulate", "retail-rack", "--out", s(&d), "--seed", "5"]);
+    let truth = tagtwin_io::read_truth_file(d.join("truth.csv")).unwrap();
+    let mut csv = String::from("epc,x,y,z,sigma_x,sigma_y,sigma_z,n_reads,method\n");
+    for t in &truth {
+        let p = t.position;
+        csv.push_str(&format!(
+            "{},{},{},{},0.02,0.02,0.02,1,truth\n",
+            t.epc, p.x, p.y, p.z
+        ));
+    }
+    write(&d, "tags.csv", csv);
+    let out = d.join("twin");
+    ok(["twin", "--dataset", s(&d), "--out", s(&out)]).stdout_has(&["5 zones (40 of 40 tags"]);
+    let scene: Value = serde_json::from_slice(&fs::read(d.join("scene.json")).unwrap()).unwrap();
+    let inv: Value =
+        serde_json::from_slice(&fs::read(out.join("inventory.json")).unwrap()).unwrap();
+    let items = inv["items"].as_array().unwrap();
+    assert_eq!(items.len(), 40);
+    for t in scene["scene"]["tags"].as_array().unwrap() {
+        let it = items.iter().find(|i| i["epc"] == t["epc"]).unwrap();
+        assert_eq!(it["zone"], t["fixture"], "{it}");
+        assert!(it["confidence"].as_f64().unwrap() > 0.9, "{it}");
+    }
+}

@@ -17,7 +17,8 @@ use crate::input::{read_input, text};
 const SIZE_HINT: &str = "write the box's full extent along its own x, y, z in metres (>= 0)";
 
 /// Read zones from a file: a `.json` path is read as a scene.json (its
-/// `scene.fixtures` or top-level `fixtures`), anything else as zones.csv.
+/// `scene.zones` when there are any, else `scene.fixtures`, or a top-level
+/// `fixtures`), anything else as zones.csv.
 pub fn read_zones_file(path: impl AsRef<Path>) -> Result<Vec<Zone>, IoError> {
     let path = path.as_ref();
     let name = path.display().to_string();
@@ -95,6 +96,8 @@ struct SceneFile {
 #[derive(Deserialize)]
 struct FixtureList {
     fixtures: Vec<FixtureJson>,
+    #[serde(default)]
+    zones: Vec<FixtureJson>,
 }
 
 #[derive(Deserialize)]
@@ -121,7 +124,15 @@ pub fn parse_scene_zones(bytes: &[u8], name: &str) -> Result<Vec<Zone>, IoError>
                 .into(),
         ),
     })?;
-    let Some(fixtures) = file.scene.map(|s| s.fixtures).or(file.fixtures) else {
+    // A scene's finer inventory zones (shelf levels) win over its fixtures.
+    let from_scene = file.scene.map(|s| {
+        if s.zones.is_empty() {
+            s.fixtures
+        } else {
+            s.zones
+        }
+    });
+    let Some(fixtures) = from_scene.or(file.fixtures) else {
         return Err(IoError::Bad {
             file: name.into(),
             line: 1,
@@ -247,6 +258,14 @@ mod tests {
             "tags":[]}}"#;
         let z = parse_scene_zones(json, "scene.json").unwrap();
         assert_eq!(z.len(), 1);
+        // Finer zones, when the scene has them, win.
+        let with_zones = br#"{"scene":{"fixtures":[
+            {"name":"rack","center":[0,0,1],"size":[1,1,2]}],
+            "zones":[{"name":"rack/shelf-1","kind":"shelf","center":[0,0,0.5],"size":[1,1,1]},
+                     {"name":"rack/shelf-2","kind":"shelf","center":[0,0,1.5],"size":[1,1,1]}]}}"#;
+        let zz = parse_scene_zones(with_zones, "scene.json").unwrap();
+        assert_eq!(zz.len(), 2);
+        assert_eq!(zz[1].name, "rack/shelf-2");
         assert_eq!(z[0].name, "rack");
         assert_eq!(z[0].size, Vector3::new(2.0, 0.4, 1.0));
         assert_eq!(z[0].yaw_rad, 0.5);

@@ -392,6 +392,7 @@ fn assemble(
             markers: vec![],
             floor: [-1.5, -left_y, back_x, left_y],
             objects,
+            zones: vec![],
         },
         device_from_antenna: antennas[0].device_from_antenna,
         camera: Some(robot_camera()),
@@ -796,6 +797,7 @@ pub fn random_scenario(seed: u64, spread: Spread) -> Scenario {
         markers: vec![],
         floor: [0.0; 4],
         objects: objects.to_vec(),
+        zones: vec![],
     };
     for w in wanted {
         let tagged = w.role == ObjectRole::Tagged;

@@ -211,6 +211,22 @@ fn retail_rack(seed: u64) -> Scenario {
         size: [2.0 * hx, 2.0 * hy, h],
         yaw_rad: 0.0,
     }];
+    // The inventory's zones: each shelf level, from its board up to the
+    // next (the top one to the rack's top), named as its tags' fixture.
+    let zones: Vec<Fixture> = shelves
+        .iter()
+        .enumerate()
+        .map(|(s, &z)| {
+            let top = shelves.get(s + 1).copied().unwrap_or(h);
+            Fixture {
+                name: format!("rack/shelf-{}", s + 1),
+                kind: "shelf".into(),
+                center: [0.0, 0.0, 0.5 * (z + top)],
+                size: [2.0 * hx, 2.0 * hy, top - z],
+                yaw_rad: 0.0,
+            }
+        })
+        .collect();
     let markers = vec![
         marker(0, [hx, 0.0, 1.0], Vector3::x(), 0.15),
         marker(1, [0.0, hy, 1.0], Vector3::y(), 0.15),
@@ -276,6 +292,7 @@ fn retail_rack(seed: u64) -> Scenario {
             markers,
             floor: [-5.15, -5.15, 5.15, 5.15],
             objects: vec![],
+            zones,
         },
         device_from_antenna: handheld_antenna(),
         camera: None,
@@ -338,6 +355,7 @@ fn rack_calibration(seed: u64) -> Scenario {
             markers: vec![],
             floor: [-2.0, -2.0, 4.0, 2.0],
             objects: vec![],
+            zones: vec![],
         },
         device_from_antenna: handheld_antenna(),
         camera: None,
@@ -480,6 +498,7 @@ fn shelf_markers(seed: u64) -> Scenario {
             markers,
             floor: [-2.0, -3.0, 2.0, 1.0],
             objects: vec![],
+            zones: vec![],
         },
         device_from_antenna: forward_antenna([0.0, 0.0, -0.06]),
         camera: Some(camera),
@@ -621,6 +640,7 @@ fn store(seed: u64) -> Scenario {
             markers,
             floor: [x_lo - 1.0, -pitch, x_hi + 1.0, runs as f64 * pitch],
             objects: vec![],
+            zones: vec![],
         },
         device_from_antenna: handheld_antenna(),
         camera: None,

@@ -162,6 +162,12 @@ pub struct Scene {
     /// elsewhere). Tags on them are also in `tags`.
     #[serde(default)]
     pub objects: Vec<SceneObject>,
+    /// Inventory zones finer than the fixtures (e.g. the levels of a
+    /// shelf unit), named as the tags' `fixture`; for the digital twin's
+    /// inventory only (the radio and the map see fixtures and reflectors).
+    /// Empty: the fixtures are the zones.
+    #[serde(default)]
+    pub zones: Vec<Fixture>,
 }
 
 /// Which tags are in the field during a segment of the timeline.

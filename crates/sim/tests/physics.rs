@@ -42,6 +42,7 @@ fn bench_scenario(tags: Vec<[f64; 3]>, rounds: u32) -> Scenario {
         markers: vec![],
         floor: [-1.0, -1.0, 1.0, 1.0],
         objects: vec![],
+        zones: vec![],
     };
     Scenario {
         name: "bench".into(),

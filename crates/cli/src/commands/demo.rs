@@ -258,6 +258,18 @@ pub fn run(a: Args) -> Result<()> {
     let twin = super::twin::make(&super::twin::Args::for_dataset(&data, &twin_dir))?;
     super::twin::write_twin(&twin, &twin_dir)?;
     let twin_secs = tw.elapsed().as_secs_f64();
+    // Shelf-level inventory against the truth: the shelf each tag is on.
+    let on_shelf: std::collections::HashMap<String, &str> = ds
+        .scene
+        .tags
+        .iter()
+        .map(|t| (t.epc.clone(), t.fixture.as_str()))
+        .collect();
+    let filed = twin
+        .inventory
+        .iter()
+        .filter(|i| i.zone.as_deref() == on_shelf.get(&i.epc.to_string()).copied())
+        .count();
     rows_all.extend(rack_sar);
 
     tagtwin_io::write_tags_file(a.out.join("tags.csv"), &rows_all)?;
@@ -332,6 +344,10 @@ pub fn run(a: Args) -> Result<()> {
     outln!("");
     outln!("digital twin of retail-rack (sar estimates, {twin_secs:.2} s):");
     super::print_block(&super::twin::summary(&twin, &twin_dir));
+    outln!(
+        "inventory: {filed} of {} tags filed on their true shelf (zones: the rack's 5 shelf levels)",
+        twin.inventory.len()
+    );
     // RF Vision (Deyle et al.): the paper's 18 trials and a randomized set,
     // with and without the RSSI image, and bearings; the Fig. 6 montage.
     let eval_args = super::fuse::EvalArgs {
