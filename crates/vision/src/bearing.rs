@@ -459,63 +459,49 @@ fn estimate_tag(
     // Antennas at different places see a near tag at different bearings
     // (parallax: 0.4 m apart at 1.6 m range is 14 degrees). With two or
     // more, intersect their rays in the horizontal plane and take the
-    // bearing of that point from the device origin; the per-antenna
-    // bearings are then checked against the rays to that point.
-    if let Some(t) = triangulate(scans, &trusted) {
-        let (az, sigma, worst) = t;
-        if worst <= opts.agree_tolerance_rad {
-            est.azimuth_rad = Some(wrap_near(az, 0.0));
-            est.sigma_rad = Some(sigma);
-            let el: Vec<(f64, f64)> = trusted
+    // bearing of that point from the device origin, when every antenna's
+    // bearing agrees with its ray to that point.
+    let triangulated = triangulate(scans, &trusted).filter(|t| t.2 <= opts.agree_tolerance_rad);
+    let (az_mean, sigma) = match triangulated {
+        Some((az, sigma, _)) => (az, sigma),
+        None => {
+            // One antenna, antennas at one place, or rays that do not meet
+            // in front: combine azimuths (unwrapped about the first) by
+            // inverse variance, the far-field reading.
+            let a0 = trusted[0].azimuth_rad.unwrap_or(0.0);
+            let az: Vec<(f64, f64)> = trusted
                 .iter()
-                .filter_map(|a| Some((a.elevation_rad?, a.elevation_sigma_rad?.max(1e-12))))
+                .map(|a| {
+                    (
+                        wrap_near(a.azimuth_rad.unwrap_or(0.0), a0),
+                        a.azimuth_sigma_rad.unwrap_or(f64::INFINITY).max(1e-12),
+                    )
+                })
                 .collect();
-            if !el.is_empty() {
-                let (m, s) = inverse_variance(&el);
-                est.elevation_rad = Some(m);
-                est.elevation_sigma_rad = Some(s);
+            for i in 0..az.len() {
+                for j in i + 1..az.len() {
+                    let d = (az[i].0 - az[j].0).abs();
+                    let tol = opts
+                        .agree_tolerance_rad
+                        .max(opts.agree_sigmas * az[i].1.hypot(az[j].1));
+                    if d > tol {
+                        est.status = BearingStatus::AntennasDisagree {
+                            bearings: trusted
+                                .iter()
+                                .zip(&az)
+                                .map(|(a, (m, s))| (a.port, wrap_near(*m, 0.0), *s))
+                                .collect(),
+                        };
+                        est.note = est.status.note();
+                        est.antennas = antennas;
+                        return est;
+                    }
+                }
             }
-            est.status = BearingStatus::Trusted;
-            est.note = (!caveats.is_empty()).then(|| caveats.join("; "));
-            est.antennas = antennas;
-            return est;
+            inverse_variance(&az)
         }
-    }
-    // Otherwise (one antenna, antennas at one place, or rays that do not
-    // meet in front): combine azimuths (unwrapped about the first) by
-    // inverse variance, the far-field reading.
-    let a0 = trusted[0].azimuth_rad.unwrap_or(0.0);
-    let az: Vec<(f64, f64)> = trusted
-        .iter()
-        .map(|a| {
-            (
-                wrap_near(a.azimuth_rad.unwrap_or(0.0), a0),
-                a.azimuth_sigma_rad.unwrap_or(f64::INFINITY).max(1e-12),
-            )
-        })
-        .collect();
-    for i in 0..az.len() {
-        for j in i + 1..az.len() {
-            let d = (az[i].0 - az[j].0).abs();
-            let tol = opts
-                .agree_tolerance_rad
-                .max(opts.agree_sigmas * az[i].1.hypot(az[j].1));
-            if d > tol {
-                est.status = BearingStatus::AntennasDisagree {
-                    bearings: trusted
-                        .iter()
-                        .zip(&az)
-                        .map(|(a, (m, s))| (a.port, wrap_near(*m, 0.0), *s))
-                        .collect(),
-                };
-                est.note = est.status.note();
-                est.antennas = antennas;
-                return est;
-            }
-        }
-    }
-    let (mean, sigma) = inverse_variance(&az);
-    est.azimuth_rad = Some(wrap_near(mean, 0.0));
+    };
+    est.azimuth_rad = Some(wrap_near(az_mean, 0.0));
     est.sigma_rad = Some(sigma);
     let el: Vec<(f64, f64)> = trusted
         .iter()
