@@ -141,31 +141,22 @@ fn rssi_images_objects_menu_and_fusion_on_the_scene() {
             s(&out),
         ]);
         let f: Value = serde_json::from_slice(&fs::read(out.join("fusion.json")).unwrap()).unwrap();
-        let q: Vec<f64> = f["selected"]["point_in_device"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        let e = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt();
-        assert!(
-            e < 0.15,
-            "{epc}: fused point {q:?} is {e:.3} m from the tag {p:?}"
-        );
-        // The same point in W, through the robot's pose (the tag is on the
-        // object's surface and the point anywhere on it: bottles are 25 cm
-        // tall, so the same 15 cm as in D).
-        let w: Vec<f64> = f["selected"]["point_in_world"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        let e = ((w[0] - p[0]).powi(2) + (w[1] - p[1]).powi(2) + (w[2] - p[2]).powi(2)).sqrt();
-        assert!(
-            e < 0.15,
-            "{epc}: fused point in W {w:?} is {e:.3} m from the tag {p:?}"
-        );
+        // Within 15 cm of the tag, in D and (through the robot's pose) in W:
+        // the tag is on the object's surface and the point anywhere on it
+        // (bottles are 25 cm tall).
+        for frame in ["point_in_device", "point_in_world"] {
+            let q: Vec<f64> = f["selected"][frame]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let e = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt();
+            assert!(
+                e < 0.15,
+                "{epc}: fused {frame} {q:?} is {e:.3} m from the tag {p:?}"
+            );
+        }
         assert!(out.join("montage.png").is_file());
     }
 }

@@ -895,7 +895,9 @@ fn cast_frame_with<R: rand::Rng>(
     }
 }
 
-fn truncated_normal<R: rand::Rng>(rng: &mut R) -> f64 {
+/// A standard normal draw truncated at [`NOISE_TRUNCATION`] sigma (shared
+/// with the camera renderer).
+pub(crate) fn truncated_normal<R: rand::Rng>(rng: &mut R) -> f64 {
     loop {
         let z: f64 = rng.sample(rand_distr::StandardNormal);
         if z.abs() <= NOISE_TRUNCATION {

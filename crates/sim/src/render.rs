@@ -41,7 +41,7 @@ use rayon::prelude::*;
 use tagtwin_core::{Camera, DepthImage, Pose, RgbImage};
 
 use crate::config::ImageConfig;
-use crate::mapping::{BoxShape, ClippedPlane, RectShape, ShapeHit};
+use crate::mapping::{BoxShape, ClippedPlane, RectShape, ShapeHit, truncated_normal};
 use crate::noise;
 use crate::scene::{ObjectShape, Scene, SceneObject};
 
@@ -65,8 +65,6 @@ pub const OBJECT_BACKGROUND: [u8; 3] = [200, 200, 200];
 const OBJECT_FOV_DEG: f64 = 30.0;
 /// Share of the half field of view the object's bounding sphere fills.
 const OBJECT_FILL: f64 = 0.7;
-/// Depth noise is truncated (redrawn) beyond this many sigmas.
-const NOISE_TRUNCATION: f64 = 4.0;
 
 const FLOOR_COLOR: [u8; 3] = [128, 128, 126];
 const WALL_COLOR: [u8; 3] = [226, 222, 212];
@@ -508,15 +506,6 @@ fn screen_bounds(item: &Item, cam: &Camera, camera_from_world: &Pose) -> [f64; 4
     }
     // A margin for distortion and rounding.
     [b[0] - 2.0, b[1] - 2.0, b[2] + 2.0, b[3] + 2.0]
-}
-
-fn truncated_normal<R: rand::Rng>(rng: &mut R) -> f64 {
-    loop {
-        let z: f64 = rng.sample(rand_distr::StandardNormal);
-        if z.abs() <= NOISE_TRUNCATION {
-            return z;
-        }
-    }
 }
 
 /// Render `items` with `cam` at `world_from_camera`; `background` where no
