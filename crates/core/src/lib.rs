@@ -43,7 +43,7 @@ pub use camera::Camera;
 pub use cloud::PointCloud;
 pub use device::{Antenna, Device, PhaseSign, ReaderConfig};
 pub use epc::{Epc, EpcError};
-pub use image::{DepthImage, RgbImage};
+pub use image::{DepthImage, GrayImage, RgbImage};
 pub use marker::{FrameObservations, Marker, MarkerObservation};
 pub use read::{Frame, Read, ReadLog, TagId};
 pub use tags::{TagEstimate, TruthTag};
