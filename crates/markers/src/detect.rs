@@ -27,9 +27,9 @@
 use tagtwin_core::Camera;
 
 use crate::dictionary::Dictionary;
-use crate::gray::GrayImage;
 use crate::homography::Homography;
 use crate::pose::undistort;
+use tagtwin_core::GrayImage;
 
 /// Where straight lines are straight: pixels with the lens distortion
 /// removed ("ideal" pixels, same focal length and principal point), or the

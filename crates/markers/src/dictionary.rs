@@ -1,7 +1,7 @@
 //! OpenCV's predefined dictionaries: bits, rendering and decoding.
 
 use crate::dictionaries::DICTIONARIES;
-use crate::gray::GrayImage;
+use tagtwin_core::GrayImage;
 
 /// What can go wrong with a dictionary or a marker id.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]

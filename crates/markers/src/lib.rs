@@ -43,12 +43,12 @@ mod detect;
 #[rustfmt::skip]
 mod dictionaries;
 mod dictionary;
-mod gray;
+
 mod homography;
 mod pose;
 
 pub use detect::{DetectConfig, Detection, detect, detect_with_camera};
 pub use dictionary::{Decoded, Dictionary, MarkerError};
-pub use gray::GrayImage;
 pub use homography::Homography;
 pub use pose::{MarkerPose, estimate_pose};
+pub use tagtwin_core::GrayImage;

@@ -1,3 +1,0 @@
-//! 8-bit grayscale images: [`tagtwin_core::GrayImage`], re-exported.
-
-pub use tagtwin_core::GrayImage;
