@@ -52,6 +52,13 @@ pub struct GrayImage {
     pub data: Vec<u8>,
 }
 
+/// The luma of one RGB pixel (ITU-R BT.601 weights, as OpenCV's
+/// `COLOR_RGB2GRAY`, rounded).
+pub fn luma(rgb: [u8; 3]) -> u8 {
+    let y = 0.299 * f64::from(rgb[0]) + 0.587 * f64::from(rgb[1]) + 0.114 * f64::from(rgb[2]);
+    y.round().clamp(0.0, 255.0) as u8
+}
+
 impl GrayImage {
     /// A `width x height` image filled with `value`.
     pub fn new(width: u32, height: u32, value: u8) -> Self {
@@ -68,10 +75,7 @@ impl GrayImage {
         let data = rgb
             .data
             .chunks_exact(3)
-            .map(|p| {
-                let y = 0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2]);
-                y.round().clamp(0.0, 255.0) as u8
-            })
+            .map(|p| luma([p[0], p[1], p[2]]))
             .collect();
         GrayImage {
             width: rgb.width,

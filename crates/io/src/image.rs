@@ -9,7 +9,7 @@
 //! atomically.
 //!
 //! ```
-//! use tagtwin_core::{DepthImage, RgbImage};
+//! use tagtwin_core::{DepthImage, GrayImage, RgbImage};
 //! use tagtwin_io::{read_depth_png, read_rgb_png, write_depth_png, write_rgb_png};
 //!
 //! let mut rgb = RgbImage::new(3, 2, [10, 20, 30]);
@@ -34,7 +34,7 @@ use std::io::{Read as IoRead, Write};
 use std::path::Path;
 
 use png::{BitDepth, ColorType, Transformations};
-use tagtwin_core::{DepthImage, RgbImage};
+use tagtwin_core::{DepthImage, GrayImage, RgbImage};
 
 use crate::atomic::write_atomic;
 use crate::error::IoError;
@@ -266,6 +266,131 @@ pub fn parse_depth_png(bytes: &[u8], name: &str) -> Result<DepthImage, IoError> 
     })
 }
 
+/// Read a camera frame as 8-bit grayscale from `r` (see
+/// [`parse_gray_image`]); `name` is used in error messages.
+pub fn read_gray_image(r: impl IoRead, name: &str) -> Result<GrayImage, IoError> {
+    parse_gray_image(&read_all(r, name)?, name)
+}
+
+/// Read a camera frame file as 8-bit grayscale (see [`parse_gray_image`]).
+pub fn read_gray_image_file(path: impl AsRef<Path>) -> Result<GrayImage, IoError> {
+    let path = path.as_ref();
+    parse_gray_image(&read_input(path)?, &path.display().to_string())
+}
+
+/// Decode a camera frame to 8-bit grayscale, what marker detection works
+/// on: a PNG with 8-bit (or fewer) samples, greyscale (with or without
+/// alpha), RGB, RGBA or palette, colour turned to luma
+/// ([`tagtwin_core::image::luma`], BT.601 as OpenCV); or a baseline or
+/// progressive JPEG (decoded to luma). 16-bit PNGs are errors (a depth
+/// image is one), as is anything else.
+pub fn parse_gray_image(bytes: &[u8], name: &str) -> Result<GrayImage, IoError> {
+    if bytes.starts_with(b"\xff\xd8\xff") {
+        return parse_gray_jpeg(bytes, name);
+    }
+    let Header {
+        dec,
+        color,
+        depth,
+        width,
+        height,
+    } = decoder(bytes, name)?;
+    if depth == BitDepth::Sixteen {
+        let what = if color == ColorType::Grayscale {
+            " (a depth image?)"
+        } else {
+            ""
+        };
+        return Err(image_error(
+            name,
+            format!(
+                "{} image with 16-bit samples{what}, expected an 8-bit camera image",
+                color_name(color)
+            ),
+            "give the camera's colour or greyscale image here (8 bits per channel); depth images go in frames.csv's depth_file column",
+        ));
+    }
+    let (buf, info) = decode(dec, Transformations::EXPAND, name)?;
+    let channels = info.color_type.samples();
+    if info.bit_depth != BitDepth::Eight || !(1..=4).contains(&channels) {
+        return Err(image_error(
+            name,
+            format!(
+                "{} image with {}-bit samples after expanding, expected 8-bit samples",
+                color_name(info.color_type),
+                bits(info.bit_depth)
+            ),
+            "save the image as 8-bit greyscale or RGB",
+        ));
+    }
+    let mut data = Vec::with_capacity(width as usize * height as usize);
+    for row in buf.chunks(info.line_size).take(height as usize) {
+        let px = row[..channels * width as usize].chunks_exact(channels);
+        match channels {
+            1 | 2 => data.extend(px.map(|p| p[0])),
+            _ => data.extend(px.map(|p| tagtwin_core::image::luma([p[0], p[1], p[2]]))),
+        }
+    }
+    Ok(GrayImage {
+        width,
+        height,
+        data,
+    })
+}
+
+/// A JPEG decoded to luma.
+fn parse_gray_jpeg(bytes: &[u8], name: &str) -> Result<GrayImage, IoError> {
+    use zune_core::bytestream::ZCursor;
+    use zune_core::colorspace::ColorSpace;
+    use zune_core::options::DecoderOptions;
+    let options = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::Luma);
+    let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
+    let data = dec.decode().map_err(|e| {
+        image_error(
+            name,
+            format!("the JPEG data is broken ({e})"),
+            "write the image again; a truncated download or copy gives this",
+        )
+    })?;
+    let (width, height) = dec
+        .info()
+        .map(|i| (u32::from(i.width), u32::from(i.height)))
+        .unwrap_or((0, 0));
+    if width == 0 || height == 0 || data.len() != width as usize * height as usize {
+        return Err(image_error(
+            name,
+            format!(
+                "the JPEG decoded to {} bytes for {width} x {height} pixels, expected one luma byte per pixel",
+                data.len()
+            ),
+            "save the image as an 8-bit baseline JPEG or as PNG",
+        ));
+    }
+    Ok(GrayImage {
+        width,
+        height,
+        data,
+    })
+}
+
+/// Write an 8-bit greyscale PNG.
+pub fn write_gray_png(w: impl Write, img: &GrayImage) -> std::io::Result<()> {
+    check_size(img.width, img.height, img.data.len(), 1)?;
+    encode(
+        w,
+        img.width,
+        img.height,
+        ColorType::Grayscale,
+        BitDepth::Eight,
+        &img.data,
+    )
+}
+
+/// Write an 8-bit greyscale PNG file, atomically.
+pub fn write_gray_png_file(path: impl AsRef<Path>, img: &GrayImage) -> Result<(), IoError> {
+    write_atomic(path.as_ref(), |w| write_gray_png(w, img))
+}
+
 fn check_size(width: u32, height: u32, len: usize, per_pixel: usize) -> std::io::Result<()> {
     if width == 0 || height == 0 || len != per_pixel * width as usize * height as usize {
         return Err(std::io::Error::new(
@@ -471,5 +596,60 @@ mod tests {
         let p = dir.path().join("bad.png");
         assert!(write_rgb_png_file(&p, &bad).is_err());
         assert!(!p.exists());
+    }
+
+    #[test]
+    fn frames_read_as_grayscale_from_png_and_jpeg() {
+        let mut g = GrayImage::new(4, 3, 9);
+        g.set(3, 2, 250);
+        let mut bytes = Vec::new();
+        write_gray_png(&mut bytes, &g).unwrap();
+        assert_eq!(parse_gray_image(&bytes, "g.png").unwrap(), g);
+        // RGB is turned to BT.601 luma: (255, 0, 7) -> 0.299*255 + 0.114*7 = 77.0.
+        let mut rgb = RgbImage::new(2, 1, [10, 20, 30]);
+        rgb.set(1, 0, [255, 0, 7]);
+        let mut bytes = Vec::new();
+        write_rgb_png(&mut bytes, &rgb).unwrap();
+        assert_eq!(
+            parse_gray_image(&bytes, "c.png").unwrap().data,
+            vec![18, 77]
+        );
+        // A 16-bit depth image is refused, naming what it is.
+        let mut bytes = Vec::new();
+        write_depth_png(&mut bytes, &DepthImage::empty(2, 2)).unwrap();
+        let e = parse_gray_image(&bytes, "d.png").unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "d.png: 1-channel (greyscale) image with 16-bit samples (a depth image?)"
+            ),
+            "{e}"
+        );
+        // A JPEG (made with Pillow, quality 95): left half (x*16, y*32, 128),
+        // right half white; luma within JPEG's error of the original.
+        let jpg = include_bytes!("../tests/fixtures/frame_16x8.jpg");
+        let img = parse_gray_image(jpg, "f.jpg").unwrap();
+        assert_eq!((img.width, img.height), (16, 8));
+        let mut worst = 0i32;
+        for y in 0..8u32 {
+            for x in 0..16u32 {
+                let want = if x < 8 {
+                    tagtwin_core::image::luma([(x * 16) as u8, (y * 32) as u8, 128])
+                } else {
+                    255
+                };
+                worst = worst.max((i32::from(img.get(x, y).unwrap()) - i32::from(want)).abs());
+            }
+        }
+        assert!(worst <= 8, "worst luma error {worst}");
+        // A truncated JPEG is an error, not a panic.
+        let e = parse_gray_image(&jpg[..200], "t.jpg");
+        assert!(
+            e.is_err() || e.as_ref().is_ok_and(|i| i.width == 16),
+            "{e:?}"
+        );
+        let e = parse_gray_image(b"\xff\xd8\xff\xe0garbage", "x.jpg")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("x.jpg: the JPEG data is broken"), "{e}");
     }
 }

@@ -17,6 +17,7 @@
 //! | camera.toml | [`read_camera`], [`read_camera_file`] | [`write_camera`], [`write_camera_file`] |
 //! | frames folder | [`read_frames_dir`], [`read_frames`] | [`write_frames`], [`write_frames_dir`] |
 //! | PNG images (RGB, 16-bit depth) | [`read_rgb_png`], [`read_rgb_png_file`], [`read_depth_png`], [`read_depth_png_file`] | [`write_rgb_png`], [`write_rgb_png_file`], [`write_depth_png`], [`write_depth_png_file`] |
+//! | camera frames as grayscale (PNG or JPEG) | [`read_gray_image`], [`read_gray_image_file`], [`parse_gray_image`] | [`write_gray_png`], [`write_gray_png_file`] |
 //! | objects folder (objects.csv) | [`read_objects_dir`], [`read_objects`] | [`write_objects`], [`write_objects_file`] |
 //! | PLY | [`read_ply`], [`read_ply_file`] | [`write_ply`], [`write_ply_file`] |
 //! | zones.csv / scene.json fixtures | [`read_zones_file`], [`parse_zones`], [`parse_scene_zones`] | [`write_zones`], [`write_zones_file`] |
@@ -94,8 +95,9 @@ pub use error::IoError;
 pub use frames::{read_frames, read_frames_dir, write_frames, write_frames_dir, write_frames_file};
 pub use geom::QUAT_NORM_TOLERANCE;
 pub use image::{
-    parse_depth_png, parse_rgb_png, read_depth_png, read_depth_png_file, read_rgb_png,
-    read_rgb_png_file, write_depth_png, write_depth_png_file, write_rgb_png, write_rgb_png_file,
+    parse_depth_png, parse_gray_image, parse_rgb_png, read_depth_png, read_depth_png_file,
+    read_gray_image, read_gray_image_file, read_rgb_png, read_rgb_png_file, write_depth_png,
+    write_depth_png_file, write_gray_png, write_gray_png_file, write_rgb_png, write_rgb_png_file,
 };
 pub use inventory::{
     INVENTORY_HEADER, inventory_bytes, inventory_json, parse_inventory, write_inventory,

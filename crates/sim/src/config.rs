@@ -537,6 +537,103 @@ impl ImageConfig {
     }
 }
 
+/// The camera frames of a marker scan (`simulate --frames`): what the
+/// scenario's camera sees along the true trajectory, rendered in grayscale
+/// at the camera's own resolution with its lens distortion, then blurred,
+/// lit unevenly, exposed and noised as a handheld camera would
+/// ([`crate::frames`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrameRenderConfig {
+    /// Frames per second: frame `k` at `k / rate_hz`, where the true
+    /// trajectory has a pose. Default 10.
+    pub rate_hz: f64,
+    /// Samples per pixel side where the image has detail (edges): `n x n`
+    /// samples on a regular grid; 1 is one sample at the pixel centre.
+    /// Default 2.
+    pub supersampling: u32,
+    /// Exposure time, s: the samples of a pixel are spread over it (motion
+    /// blur), centred on the frame time. Default 0.004.
+    pub exposure_s: f64,
+    /// Defocus: Gaussian blur, pixels, one sigma (0: none). Default 0.7.
+    pub defocus_sigma_px: f64,
+    /// Sensor noise, 8-bit levels, one sigma at black; shot noise makes it
+    /// `noise_sigma sqrt(1 + level / 255)`. Default 2.
+    pub noise_sigma: f64,
+    /// Auto-exposure drift: the gain is `1 + exposure_variation s(t)` with
+    /// `s` smooth in time within `[-1, 1]`. Default 0.25.
+    pub exposure_variation: f64,
+    /// Vignetting: relative brightness lost at the image corner,
+    /// `1 - vignetting r^2` with `r` 1 at the corner. Default 0.3.
+    pub vignetting: f64,
+    /// Uneven light: the share of the light that comes from a lamp above
+    /// and to the left of the fixtures (falling off with distance and
+    /// incidence), the rest uniform. Default 0.4.
+    pub light_gradient: f64,
+}
+
+impl Default for FrameRenderConfig {
+    fn default() -> Self {
+        FrameRenderConfig {
+            rate_hz: 10.0,
+            supersampling: 2,
+            exposure_s: 0.004,
+            defocus_sigma_px: 0.7,
+            noise_sigma: 2.0,
+            exposure_variation: 0.25,
+            vignetting: 0.3,
+            light_gradient: 0.4,
+        }
+    }
+}
+
+impl FrameRenderConfig {
+    /// The ideal frames: no blur, noise, vignetting, uneven light or
+    /// exposure changes, `supersampling` samples per pixel side (for
+    /// tests of the geometry).
+    pub fn ideal(supersampling: u32) -> Self {
+        FrameRenderConfig {
+            supersampling,
+            exposure_s: 0.0,
+            defocus_sigma_px: 0.0,
+            noise_sigma: 0.0,
+            exposure_variation: 0.0,
+            vignetting: 0.0,
+            light_gradient: 0.0,
+            ..FrameRenderConfig::default()
+        }
+    }
+
+    /// Check the values: finite, within their ranges.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
+            return Err(format!(
+                "frames.rate_hz must be within (0, 1000], got {}",
+                self.rate_hz
+            ));
+        }
+        if !(1..=8).contains(&self.supersampling) {
+            return Err(format!(
+                "frames.supersampling must be within 1..8, got {}",
+                self.supersampling
+            ));
+        }
+        for (name, v, hi) in [
+            ("exposure_s", self.exposure_s, 1.0),
+            ("defocus_sigma_px", self.defocus_sigma_px, 10.0),
+            ("noise_sigma", self.noise_sigma, 64.0),
+            ("exposure_variation", self.exposure_variation, 0.9),
+            ("vignetting", self.vignetting, 0.9),
+            ("light_gradient", self.light_gradient, 1.0),
+        ] {
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                return Err(format!("frames.{name} must be within 0..{hi}, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Every knob of the simulator.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -582,6 +679,8 @@ pub struct SimConfig {
     pub pan_tilt: PanTiltConfig,
     /// The camera images of scenes with objects (rgb.png, depth.png).
     pub images: ImageConfig,
+    /// The camera frames of marker scans (`simulate --frames`).
+    pub frames: FrameRenderConfig,
 }
 
 impl Default for SimConfig {
@@ -606,6 +705,7 @@ impl Default for SimConfig {
             map: MapConfig::default(),
             pan_tilt: PanTiltConfig::default(),
             images: ImageConfig::default(),
+            frames: FrameRenderConfig::default(),
         }
     }
 }
@@ -711,6 +811,7 @@ impl SimConfig {
         }
         self.map.validate()?;
         self.pan_tilt.validate()?;
-        self.images.validate()
+        self.images.validate()?;
+        self.frames.validate()
     }
 }

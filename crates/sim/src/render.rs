@@ -161,7 +161,7 @@ pub fn object_hit(
 
 /// The geometry of a drawn surface.
 #[derive(Clone, Debug, PartialEq)]
-enum Form {
+pub(crate) enum Form {
     Box(BoxShape),
     Cylinder(CylinderShape),
     Rect(RectShape),
@@ -169,7 +169,8 @@ enum Form {
 }
 
 impl Form {
-    fn intersect(
+    /// The nearest crossing of the ray `origin + t dir`, `t_min < t < t_max`.
+    pub(crate) fn intersect(
         &self,
         origin: &Point3<f64>,
         dir: &Vector3<f64>,
@@ -187,7 +188,7 @@ impl Form {
 
 /// How a surface's colour varies over it.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Pattern {
+pub(crate) enum Pattern {
     Plain,
     /// A floor: tiles a few levels apart and a fine 2 cm variation.
     Checker {
@@ -213,7 +214,8 @@ struct Item {
     bounds: Option<([f64; 3], [f64; 3])>,
 }
 
-fn box_bounds(center: [f64; 3], size: [f64; 3], yaw: f64) -> ([f64; 3], [f64; 3]) {
+/// Axis-aligned bounds in `W` of a box turned by `yaw` about world z.
+pub(crate) fn box_bounds(center: [f64; 3], size: [f64; 3], yaw: f64) -> ([f64; 3], [f64; 3]) {
     let (s, c) = yaw.sin_cos();
     let (hx, hy, hz) = (
         size[0].abs() / 2.0,
@@ -262,7 +264,8 @@ fn object_item(o: &SceneObject, label: u16) -> Item {
     }
 }
 
-fn is_up(n: &[f64; 3]) -> bool {
+/// Whether `n` points straight up.
+pub(crate) fn is_up(n: &[f64; 3]) -> bool {
     let v = Vector3::from(*n);
     v.norm() > 0.0 && v.z / v.norm() > 1.0 - 1e-9
 }
@@ -393,32 +396,54 @@ impl SceneGeometry {
         dir: &Vector3<f64>,
         t_max: f64,
     ) -> Option<(Option<usize>, f64)> {
-        let mut best = None;
-        let mut t_hi = t_max;
-        for it in &self.items {
-            if let Some(h) = it.form.intersect(origin, dir, 1e-9, t_hi) {
-                t_hi = h.t;
-                best = Some(((it.label > 0).then(|| usize::from(it.label) - 1), h.t));
-            }
-        }
-        best
+        let forms = self.items.iter().map(|it| &it.form).enumerate();
+        nearest_form(forms, origin, dir, 1e-9, t_max).map(|(h, i)| {
+            let label = self.items[i].label;
+            ((label > 0).then(|| usize::from(label) - 1), h.t)
+        })
     }
 }
 
 /// `floor(x)` as an integer (saturating far out).
-fn ifloor(x: f64) -> i64 {
+pub(crate) fn ifloor(x: f64) -> i64 {
     x.floor() as i64
 }
 
-/// A uniform in `[-0.5, 0.5)` per integer cell.
-fn cell_noise(stream: u64, cells: &[i64]) -> f64 {
-    let parts: Vec<u64> = cells.iter().map(|c| *c as u64).collect();
-    noise::uniform(noise::key(stream, &parts)) - 0.5
+/// A uniform in `[-0.5, 0.5)` per integer cell (up to three cell indices;
+/// no allocation, it runs per pixel).
+pub(crate) fn cell_noise(stream: u64, cells: &[i64]) -> f64 {
+    let mut parts = [0u64; 3];
+    let n = cells.len().min(parts.len());
+    for (p, c) in parts.iter_mut().zip(cells) {
+        *p = *c as u64;
+    }
+    noise::uniform(noise::key(stream, &parts[..n])) - 0.5
+}
+
+/// The nearest hit among `forms` (each with an index handed back) of the
+/// ray `origin + t dir`, `t_min < t < t_max`: the shared inner loop of the
+/// ray casters.
+pub(crate) fn nearest_form<'a>(
+    forms: impl IntoIterator<Item = (usize, &'a Form)>,
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    t_min: f64,
+    t_max: f64,
+) -> Option<(ShapeHit, usize)> {
+    let mut best = None;
+    let mut t_hi = t_max;
+    for (i, form) in forms {
+        if let Some(hit) = form.intersect(origin, dir, t_min, t_hi) {
+            t_hi = hit.t;
+            best = Some((hit, i));
+        }
+    }
+    best
 }
 
 impl Pattern {
     /// The change of the base colour at `p`, 8-bit levels.
-    fn delta(&self, p: &Point3<f64>) -> f64 {
+    pub(crate) fn delta(&self, p: &Point3<f64>) -> f64 {
         match *self {
             Pattern::Plain => 0.0,
             Pattern::Checker { tile_m } => {
@@ -546,18 +571,11 @@ fn render(
                 let u = f64::from(col);
                 let ray_c = pixel_ray(cam, u, v);
                 let dir = r_wc * ray_c;
-                let mut best: Option<(ShapeHit, usize)> = None;
-                let mut t_hi = f64::INFINITY;
-                for &i in &here {
-                    let b = &bounds[i];
-                    if u < b[0] || u > b[2] {
-                        continue;
-                    }
-                    if let Some(hit) = items[i].form.intersect(&origin, &dir, 1e-6, t_hi) {
-                        t_hi = hit.t;
-                        best = Some((hit, i));
-                    }
-                }
+                let forms = here
+                    .iter()
+                    .filter(|&&i| u >= bounds[i][0] && u <= bounds[i][2])
+                    .map(|&i| (i, &items[i].form));
+                let best = nearest_form(forms, &origin, &dir, 1e-6, f64::INFINITY);
                 let (base, d_mm, label) = match best {
                     None => (background.map(f64::from), 0u16, 0u16),
                     Some((hit, i)) => {
