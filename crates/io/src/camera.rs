@@ -26,10 +26,9 @@ struct CameraToml {
     height: Spanned<u32>,
     fx: Spanned<f64>,
     fy: Spanned<f64>,
-    cx: f64,
-    cy: f64,
-    #[serde(default)]
-    distortion: [f64; 5],
+    cx: Spanned<f64>,
+    cy: Spanned<f64>,
+    distortion: Option<Spanned<[f64; 5]>>,
     translation: Option<[f64; 3]>,
     rotation: Option<Spanned<[f64; 4]>>,
     dictionary: Option<String>,
@@ -75,6 +74,65 @@ pub fn parse_camera(bytes: &[u8], name: &str) -> Result<Camera, IoError> {
             ));
         }
     }
+    // A focal length is impossible when it implies a field of view beyond
+    // 170 degrees or under 0.5 degrees across the image's side.
+    for (v, key, side) in [
+        (&raw.fx, "fx", *raw.width.get_ref()),
+        (&raw.fy, "fy", *raw.height.get_ref()),
+    ] {
+        let f = *v.get_ref();
+        let fov = 2.0 * (f64::from(side) / (2.0 * f)).atan().to_degrees();
+        if !(0.5..=170.0).contains(&fov) {
+            return Err(tomlx::at(
+                name,
+                text,
+                Some(v.span()),
+                format!(
+                    "{key} = {f} px gives a field of view of {fov:.2} degrees over {side} px, which no camera has. Fix: write the focal length in pixels of this image size (fx = focal_mm / pixel_pitch_mm; a 70-degree lens over {side} px has {:.0})",
+                    f64::from(side) / (2.0 * 35f64.to_radians().tan())
+                ),
+            ));
+        }
+    }
+    let ratio = *raw.fx.get_ref() / *raw.fy.get_ref();
+    if !(0.2..=5.0).contains(&ratio) {
+        return Err(tomlx::at(
+            name,
+            text,
+            Some(raw.fy.span()),
+            format!(
+                "fx / fy = {ratio:.3}: pixels that far from square are a mistake. Fix: check fx and fy (usually within a few percent of each other)"
+            ),
+        ));
+    }
+    for (v, key, side) in [
+        (&raw.cx, "cx", *raw.width.get_ref()),
+        (&raw.cy, "cy", *raw.height.get_ref()),
+    ] {
+        let s = f64::from(side);
+        if !(v.get_ref().is_finite() && *v.get_ref() >= -0.5 * s && *v.get_ref() <= 1.5 * s) {
+            return Err(tomlx::at(
+                name,
+                text,
+                Some(v.span()),
+                format!(
+                    "{key} = {} is far outside the {side} px image. Fix: the principal point is in pixels, usually near the image centre ({})",
+                    v.get_ref(),
+                    s / 2.0
+                ),
+            ));
+        }
+    }
+    let distortion = raw.distortion.as_ref().map_or([0.0; 5], |d| *d.get_ref());
+    if distortion.iter().any(|k| !k.is_finite()) {
+        return Err(tomlx::at(
+            name,
+            text,
+            raw.distortion.as_ref().map(|d| d.span()),
+            "distortion coefficients must be finite. Fix: write OpenCV's k1 k2 p1 p2 k3"
+                .to_string(),
+        ));
+    }
     let (q, qspan) = match &raw.rotation {
         Some(r) => (*r.get_ref(), Some(r.span())),
         None => ([0.0, 0.0, 0.0, 1.0], None),
@@ -86,9 +144,9 @@ pub fn parse_camera(bytes: &[u8], name: &str) -> Result<Camera, IoError> {
         height: *raw.height.get_ref(),
         fx: *raw.fx.get_ref(),
         fy: *raw.fy.get_ref(),
-        cx: raw.cx,
-        cy: raw.cy,
-        distortion: raw.distortion,
+        cx: *raw.cx.get_ref(),
+        cy: *raw.cy.get_ref(),
+        distortion,
         device_from_camera,
         dictionary: raw.dictionary,
     })

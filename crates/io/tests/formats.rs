@@ -397,6 +397,38 @@ fn camera_round_trip_and_defaults() {
 }
 
 #[test]
+fn camera_with_impossible_intrinsics_is_refused_where_it_is_wrong() {
+    let base = |fx: &str, fy: &str, cx: &str, extra: &str| {
+        format!("width = 640\nheight = 480\nfx = {fx}\nfy = {fy}\ncx = {cx}\ncy = 240.0\n{extra}")
+    };
+    let err = |text: String| read_camera(text.as_bytes(), "camera.toml").unwrap_err();
+    // 0.5 px focal length over 640 px: a 179.8-degree field of view.
+    let e = err(base("0.5", "0.5", "320.0", ""));
+    assert_eq!(e.position(), Some((3, 6)), "{e}");
+    assert!(e.to_string().contains("field of view of 179.8"), "{e}");
+    // 1e6 px over 640 px: 0.04 degrees.
+    let e = err(base("1e6", "1e6", "320.0", ""));
+    assert!(e.to_string().contains("fx = 1000000 px"), "{e}");
+    // Non-square by a factor of 10.
+    let e = err(base("500.0", "50.0", "320.0", ""));
+    assert_eq!(e.position(), Some((4, 6)), "{e}");
+    assert!(e.to_string().contains("fx / fy = 10.000"), "{e}");
+    // The principal point two image widths away.
+    let e = err(base("500.0", "500.0", "1600.0", ""));
+    assert_eq!(e.position(), Some((5, 6)), "{e}");
+    // Non-finite distortion (TOML has nan).
+    let e = err(base(
+        "500.0",
+        "500.0",
+        "320.0",
+        "distortion = [nan, 0, 0, 0, 0]\n",
+    ));
+    assert_eq!(e.position(), Some((7, 14)), "{e}");
+    // A 150-degree fisheye-like focal length is allowed.
+    read_camera(base("86.0", "86.0", "320.0", "").as_bytes(), "camera.toml").unwrap();
+}
+
+#[test]
 fn frames_dir_round_trip_and_checks() {
     let dir = tempfile::tempdir().unwrap();
     assert!(matches!(

@@ -19,7 +19,9 @@
 //! - [`estimate_pose`]: `T_CM` from the four corners, the camera model and
 //!   the marker's side (homography decomposition, both solutions of the
 //!   planar ambiguity refined by Levenberg-Marquardt on the reprojection
-//!   error).
+//!   error);
+//! - [`detect_poses`]: both for one frame, the per-image step of `tagtwin
+//!   track --frames`.
 //!
 //! ```
 //! use tagtwin_markers::{detect, DetectConfig, Dictionary, GrayImage};
@@ -43,12 +45,14 @@ mod detect;
 #[rustfmt::skip]
 mod dictionaries;
 mod dictionary;
+mod frame;
 
 mod homography;
 mod pose;
 
 pub use detect::{DetectConfig, Detection, detect, detect_with_camera};
 pub use dictionary::{Decoded, Dictionary, MarkerError};
+pub use frame::{PosedDetection, detect_poses};
 pub use homography::Homography;
 pub use pose::{MarkerPose, estimate_pose};
 pub use tagtwin_core::GrayImage;
