@@ -4,6 +4,7 @@ pub mod bearing;
 pub mod calibrate;
 pub mod demo;
 pub mod eval;
+pub mod frames_detect;
 pub mod fuse;
 pub mod import;
 pub mod inspect;

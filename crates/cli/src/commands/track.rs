@@ -1,21 +1,41 @@
-//! `tagtwin track`: the device trajectory from per-frame marker detections
-//! (observations.csv), with per-frame diagnostics and, against a reference,
-//! the ATE of every stage of the pipeline.
+//! `tagtwin track`: the device trajectory from camera frames (markers
+//! detected and posed in every image, [`super::frames_detect`]) or from
+//! per-frame marker detections (observations.csv), with per-frame
+//! diagnostics and, against a reference, the ATE of every stage of the
+//! pipeline.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use tagtwin_core::{Pose, Trajectory};
 use tagtwin_report::{AlignMode, PoseErrorStats, TrajEvalConfig};
 use tagtwin_track::{FrameDiagnostics, MarkerMap, Rejection, Track, TrackConfig};
 
+use super::frames_detect::{self, DetectToml, DetectedFrames, FrameReport};
+
 /// Flags of `track`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
+    /// A frames folder (frames.csv + PNG or JPEG images): markers are
+    /// detected and posed in every image, in parallel.
+    #[arg(
+        long,
+        required_unless_present = "observations",
+        conflicts_with = "observations"
+    )]
+    pub frames: Option<PathBuf>,
     /// Per-frame marker detections, `T_CM` per row (observations.csv, see
-    /// docs/FORMATS.md).
+    /// docs/FORMATS.md), instead of --frames.
     #[arg(long)]
-    pub observations: PathBuf,
+    pub observations: Option<PathBuf>,
+    /// Marker dictionary of the frames (e.g. DICT_4X4_50,
+    /// DICT_APRILTAG_36h11); default: camera.toml's `dictionary`.
+    #[arg(long)]
+    pub dictionary: Option<String>,
+    /// With --frames: also write the detections as observations.csv (to
+    /// re-run the tracker with other settings without detecting again).
+    #[arg(long, requires = "frames")]
+    pub write_observations: Option<PathBuf>,
     /// The camera (camera.toml); its translation/rotation are `T_DC`.
     #[arg(long)]
     pub camera: PathBuf,
@@ -32,7 +52,8 @@ pub struct Args {
     #[arg(long)]
     pub diagnostics: Option<PathBuf>,
     /// TOML file with tracker settings (`[quality]`, `[windows]`,
-    /// `[kalman]`, `max_gap_s`, `output`); unknown keys are errors.
+    /// `[kalman]`, `max_gap_s`, `output`) and, for --frames, detector
+    /// settings (`[detect]`); unknown keys are errors.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Longer stretches without estimates are gaps, not bridged (s);
@@ -51,16 +72,35 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
-/// Read the tracker settings, naming the file in every error.
-fn load_config(path: &Path) -> Result<TrackConfig> {
+impl Args {
+    /// The input named on the command line (frames folder or
+    /// observations.csv).
+    fn input(&self) -> &Path {
+        self.frames
+            .as_deref()
+            .or(self.observations.as_deref())
+            .unwrap_or(Path::new("-"))
+    }
+}
+
+/// Read the tracker settings (and the `[detect]` table), naming the file
+/// in every error.
+fn load_config(path: &Path) -> Result<(TrackConfig, DetectToml)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read the config file", path.display()))?;
-    toml::from_str(&text).map_err(|e| {
-        anyhow!(
-            "{}: {e}Fix: use the settings of TrackConfig (quality, windows, kalman, max_gap_s, output; see `tagtwin track --help`)",
-            path.display()
-        )
-    })
+    let fix = "Fix: use the settings of TrackConfig (quality, windows, kalman, max_gap_s, output) and [detect] (see `tagtwin track --help` and docs/FORMATS.md)";
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| anyhow!("{}: {e}{fix}", path.display()))?;
+    let detect = match table.remove("detect") {
+        None => DetectToml::default(),
+        Some(v) => v
+            .try_into()
+            .map_err(|e| anyhow!("{}: [detect]: {e}. {fix}", path.display()))?,
+    };
+    let track = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e| anyhow!("{}: {e}. {fix}", path.display()))?;
+    Ok((track, detect))
 }
 
 /// Run `track`.
@@ -69,7 +109,9 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(d) = &a.diagnostics {
         super::prepare_out_file(d)?;
     }
-    let frames = tagtwin_io::read_observations_file(&a.observations)?;
+    if let Some(p) = &a.write_observations {
+        super::prepare_out_file(p)?;
+    }
     let camera = tagtwin_io::read_camera_file(&a.camera)?;
     let markers = tagtwin_io::read_markers_file(&a.markers)?;
     let truth = a
@@ -77,35 +119,64 @@ pub fn run(a: Args) -> Result<()> {
         .as_deref()
         .map(tagtwin_io::read_tum_file)
         .transpose()?;
-    let mut cfg = match &a.config {
+    let (mut cfg, detect) = match &a.config {
         Some(p) => load_config(p)?,
-        None => TrackConfig::default(),
+        None => (TrackConfig::default(), DetectToml::default()),
     };
     if let Some(g) = a.max_gap_s {
         cfg.max_gap_s = g;
     }
+    let input = a.input().to_path_buf();
     let what = |p: &Path| match &a.config {
         Some(c) => format!("{} (settings {})", p.display(), c.display()),
         None => p.display().to_string(),
     };
     cfg.validate()
-        .with_context(|| format!("{}: bad tracker settings", what(&a.observations)))?;
+        .with_context(|| format!("{}: bad tracker settings", what(&input)))?;
+    let mut detected = None;
+    let frames = match (&a.frames, &a.observations) {
+        (Some(dir), _) => {
+            let detect_cfg = detect.config().map_err(|e| {
+                anyhow!(
+                    "{}: {e}",
+                    a.config
+                        .as_deref()
+                        .unwrap_or(Path::new("--config"))
+                        .display()
+                )
+            })?;
+            let dict = frames_detect::dictionary(a.dictionary.as_deref(), &camera, &a.camera)?;
+            let d = frames_detect::detect_frames(dir, &camera, &dict, &markers, &detect_cfg)?;
+            if let Some(p) = &a.write_observations {
+                tagtwin_io::write_observations_file(p, &d.observations)?;
+            }
+            let obs = d.observations.clone();
+            detected = Some(d);
+            obs
+        }
+        (None, Some(p)) => tagtwin_io::read_observations_file(p)?,
+        (None, None) => bail!("give --frames DIR or --observations observations.csv"),
+    };
     let map = MarkerMap::new(&markers).with_context(|| a.markers.display().to_string())?;
     let t_dc = camera.device_from_camera;
     let screened = tagtwin_track::screen_frames(&frames, &map, &t_dc, &cfg.quality)
-        .with_context(|| a.observations.display().to_string())?;
+        .with_context(|| input.display().to_string())?;
     if let Some(d) = &a.diagnostics {
-        tagtwin_io::write_atomic(d, |w| write_diagnostics(w, &screened.diagnostics))?;
+        let reports = detected.as_ref().map(|d| d.reports.as_slice());
+        tagtwin_io::write_atomic(d, |w| write_diagnostics(w, &screened.diagnostics, reports))?;
     }
     let out = tagtwin_track::track(&frames, &map, &t_dc, &cfg).with_context(|| {
         format!(
             "{}: no trajectory (markers {}, camera {})",
-            what(&a.observations),
+            what(&input),
             a.markers.display(),
             a.camera.display()
         )
     })?;
     tagtwin_io::write_tum_file(&a.out, &out.trajectory)?;
+    if let Some(d) = &detected {
+        print_detection_summary(d, &markers);
+    }
     print_summary(&a, &out, cfg.max_gap_s);
     if let (Some(t), Some(path)) = (&truth, &a.truth) {
         super::print_block(&ate_table(&out, t, path)?);
@@ -113,6 +184,9 @@ pub fn run(a: Args) -> Result<()> {
     outln!("  wrote {}", a.out.display());
     if let Some(d) = &a.diagnostics {
         outln!("  wrote {}", d.display());
+    }
+    if let Some(p) = &a.write_observations {
+        outln!("  wrote {}", p.display());
     }
     if let Some(p) = &a.plot {
         for f in plot_stages(&out, truth.as_ref(), p)? {
@@ -184,12 +258,30 @@ fn plot_stages(out: &Track, truth: Option<&Trajectory>, path: &Path) -> Result<V
     Ok(tagtwin_report::plot_position_stages(&title, &all, path)?)
 }
 
-/// The diagnostics CSV: one row per frame in time order.
-fn write_diagnostics(w: &mut dyn std::io::Write, rows: &[FrameDiagnostics]) -> std::io::Result<()> {
+/// A CSV cell, quoted when it must be.
+fn csv_cell(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The diagnostics CSV: one row per frame in time order; with frames, also
+/// the image, the markers detected, the detections without a pose and why
+/// an image could not be used.
+fn write_diagnostics(
+    w: &mut dyn std::io::Write,
+    rows: &[FrameDiagnostics],
+    reports: Option<&[FrameReport]>,
+) -> std::io::Result<()> {
     let mut header = String::from("time_s,seen,accepted");
     for r in Rejection::ALL {
         header.push_str(",rejected_");
         header.push_str(r.name());
+    }
+    if reports.is_some() {
+        header.push_str(",file,detected,pose_failed,error");
     }
     writeln!(w, "{header}")?;
     for d in rows {
@@ -197,9 +289,50 @@ fn write_diagnostics(w: &mut dyn std::io::Write, rows: &[FrameDiagnostics]) -> s
         for (_, n) in d.rejected.iter() {
             write!(w, ",{n}")?;
         }
+        if let Some(r) = reports.and_then(|r| r.get(d.frame_index)) {
+            write!(
+                w,
+                ",{},{},{},{}",
+                csv_cell(&r.file),
+                r.detected,
+                r.pose_failed,
+                csv_cell(r.error.as_deref().unwrap_or(""))
+            )?;
+        }
         writeln!(w)?;
     }
     w.flush()
+}
+
+/// What detection found, and what went wrong, before the tracker's summary.
+fn print_detection_summary(d: &DetectedFrames, markers: &[tagtwin_core::Marker]) {
+    let detected: usize = d.reports.iter().map(|r| r.detected).sum();
+    let pose_failed: usize = d.reports.iter().map(|r| r.pose_failed).sum();
+    let failed: Vec<&FrameReport> = d.failed().collect();
+    outln!(
+        "detected {detected} markers in {} frames ({} unreadable, {pose_failed} detections without a pose)",
+        d.reports.len(),
+        failed.len()
+    );
+    for r in failed.iter().take(5) {
+        outln!("  frame {}: {}", r.file, r.error.as_deref().unwrap_or(""));
+    }
+    if failed.len() > 5 {
+        outln!("  ... and {} more (see --diagnostics)", failed.len() - 5);
+    }
+    if !d.unknown_ids.is_empty() {
+        let list: Vec<String> = d
+            .unknown_ids
+            .iter()
+            .map(|(id, n)| format!("id {id} ({n}x)"))
+            .collect();
+        let known: Vec<String> = markers.iter().map(|m| m.id.to_string()).collect();
+        outln!(
+            "  markers not in markers.csv (rejected): {}; the map has ids {}",
+            list.join(", "),
+            known.join(", ")
+        );
+    }
 }
 
 fn print_summary(a: &Args, out: &Track, max_gap_s: f64) {
@@ -213,7 +346,7 @@ fn print_summary(a: &Args, out: &Track, max_gap_s: f64) {
         .count();
     outln!(
         "tracked {}: {frames} frames ({blind} with no marker), {seen} observations: {accepted} accepted, {} rejected ({counts})",
-        a.observations.display(),
+        a.input().display(),
         seen - accepted,
     );
     let (t0, t1) = out.trajectory.span_s().unwrap_or((0.0, 0.0));
