@@ -33,6 +33,7 @@
 
 pub mod config;
 pub mod engine;
+pub mod frames;
 pub mod mapping;
 pub mod noise;
 pub mod observe;
@@ -42,10 +43,11 @@ pub mod render;
 pub mod scene;
 
 pub use config::{
-    FixtureShape, Gen2Config, HopOrder, ImageConfig, MapConfig, MarkerObservationConfig,
-    PanTiltConfig, SimConfig, TrajectoryNoise,
+    FixtureShape, FrameRenderConfig, Gen2Config, HopOrder, ImageConfig, MapConfig,
+    MarkerObservationConfig, PanTiltConfig, SimConfig, TrajectoryNoise,
 };
 pub use engine::{Dataset, SimError, SimStats, simulate};
+pub use frames::{FrameError, FrameRenderer, frame_times};
 pub use observe::observe_markers;
 pub use pantilt::{ObjectTruth, Spread, Trial, paper_trials, random_trial, run_trial};
 pub use presets::{PRESETS, PresetInfo, preset};

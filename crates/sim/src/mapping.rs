@@ -171,7 +171,7 @@ impl BoxShape {
     }
 
     /// The closed faces as rectangles.
-    fn faces(&self) -> Vec<RectShape> {
+    pub(crate) fn faces(&self) -> Vec<RectShape> {
         (0..6)
             .filter(|f| !self.open[*f])
             .map(|f| {
@@ -248,6 +248,17 @@ impl RectShape {
                 t,
                 normal: self.normal,
             })
+    }
+
+    /// Its centre and unit normal.
+    pub(crate) fn plane(&self) -> (Point3<f64>, Vector3<f64>) {
+        (self.center, self.normal)
+    }
+
+    /// Axis-aligned bounds in `W`.
+    pub(crate) fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let ext = self.u.abs() * self.half[0] + self.v.abs() * self.half[1];
+        ((self.center - ext).into(), (self.center + ext).into())
     }
 
     /// Distance from `p` to the rectangle, m.

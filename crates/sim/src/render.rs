@@ -396,7 +396,11 @@ impl SceneGeometry {
         dir: &Vector3<f64>,
         t_max: f64,
     ) -> Option<(Option<usize>, f64)> {
-        let forms = self.items.iter().map(|it| &it.form).enumerate();
+        let forms = self
+            .items
+            .iter()
+            .enumerate()
+            .map(|(i, it)| (i, &it.form, 0.0));
         nearest_form(forms, origin, dir, 1e-9, t_max).map(|(h, i)| {
             let label = self.items[i].label;
             ((label > 0).then(|| usize::from(label) - 1), h.t)
@@ -420,11 +424,14 @@ pub(crate) fn cell_noise(stream: u64, cells: &[i64]) -> f64 {
     noise::uniform(noise::key(stream, &parts[..n])) - 0.5
 }
 
-/// The nearest hit among `forms` (each with an index handed back) of the
-/// ray `origin + t dir`, `t_min < t < t_max`: the shared inner loop of the
-/// ray casters.
+/// The nearest hit among `forms` of the ray `origin + t dir`,
+/// `t_min < t < t_max`: the shared inner loop of the ray casters. Each form
+/// comes with an index (handed back) and a lower bound on the `t` of any
+/// hit on it; forms come in ascending order of that bound, and the search
+/// ends at the first one whose bound is beyond the best hit so far (a bound
+/// of 0 for all: every form is tried).
 pub(crate) fn nearest_form<'a>(
-    forms: impl IntoIterator<Item = (usize, &'a Form)>,
+    forms: impl IntoIterator<Item = (usize, &'a Form, f64)>,
     origin: &Point3<f64>,
     dir: &Vector3<f64>,
     t_min: f64,
@@ -432,7 +439,10 @@ pub(crate) fn nearest_form<'a>(
 ) -> Option<(ShapeHit, usize)> {
     let mut best = None;
     let mut t_hi = t_max;
-    for (i, form) in forms {
+    for (i, form, t_lo) in forms {
+        if t_lo >= t_hi {
+            break;
+        }
         if let Some(hit) = form.intersect(origin, dir, t_min, t_hi) {
             t_hi = hit.t;
             best = Some((hit, i));
@@ -574,7 +584,7 @@ fn render(
                 let forms = here
                     .iter()
                     .filter(|&&i| u >= bounds[i][0] && u <= bounds[i][2])
-                    .map(|&i| (i, &items[i].form));
+                    .map(|&i| (i, &items[i].form, 0.0));
                 let best = nearest_form(forms, &origin, &dir, 1e-6, f64::INFINITY);
                 let (base, d_mm, label) = match best {
                     None => (background.map(f64::from), 0u16, 0u16),

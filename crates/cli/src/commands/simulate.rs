@@ -33,6 +33,12 @@ pub struct Args {
     /// --config) and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Also render the camera frames of a marker scan (shelf-markers):
+    /// `frames/` with frames.csv, one grayscale PNG per frame and the true
+    /// device poses at the frame times (`frames/trajectory_true.tum`);
+    /// settings in the `[frames]` section of --config.
+    #[arg(long)]
+    pub frames: bool,
 }
 
 /// Run `simulate`.
@@ -63,7 +69,13 @@ pub fn run(a: Args) -> Result<()> {
     let t0 = Instant::now();
     let ds = run_scenario(&sc, a.seed)?;
     let secs = t0.elapsed().as_secs_f64();
-    write_dataset(&ds, &sc, a.seed, out)?;
+    let renderer = if a.frames {
+        Some(frame_renderer(&sc, a.seed)?)
+    } else {
+        None
+    };
+    let t_frames = Instant::now();
+    let frames = write_dataset_with(&ds, &sc, a.seed, out, renderer.as_ref())?;
     let s = ds.stats;
     outln!(
         "simulated {name} (seed {}): {} tags, {} reads in {} rounds over {:.1} s of scan, in {:.2} s",
@@ -98,8 +110,80 @@ pub fn run(a: Args) -> Result<()> {
             if s.map_frames == 1 { "" } else { "s" }
         );
     }
+    if let (Some(n), Some(r)) = (frames, &renderer) {
+        let cam = r.camera();
+        outln!(
+            "  frames: {n} grayscale {} x {} at {} Hz, {} markers ({}), in {:.2} s (frames/)",
+            cam.width,
+            cam.height,
+            r.config().rate_hz,
+            r.markers().len(),
+            cam.dictionary.as_deref().unwrap_or("DICT_4X4_50"),
+            t_frames.elapsed().as_secs_f64()
+        );
+    }
     outln!("  wrote {}", out.display());
     Ok(())
+}
+
+/// The frame renderer of a scenario, or why it has none.
+fn frame_renderer(sc: &Scenario, seed: u64) -> Result<tagtwin_sim::FrameRenderer> {
+    if sc.scene.markers.is_empty() {
+        bail!(
+            "--frames: scenario '{}' has no markers to render. Fix: use shelf-markers (or drop --frames)",
+            sc.name
+        );
+    }
+    tagtwin_sim::FrameRenderer::new(sc, &sc.config.frames, seed)
+        .with_context(|| format!("--frames: scenario '{}'", sc.name))
+}
+
+/// The folder of rendered frames inside a dataset.
+pub const FRAMES_DIR: &str = "frames";
+
+/// Render every frame into `dir` (created): frames.csv, `NNNNNN.png` and
+/// trajectory_true.tum at the frame times, in parallel with a progress
+/// bar. Returns the number of frames.
+fn write_frames(ds: &Dataset, r: &tagtwin_sim::FrameRenderer, dir: &Path) -> Result<usize> {
+    use rayon::prelude::*;
+    tagtwin_io::create_dir_all(dir)?;
+    let truth = &ds.trajectory_true;
+    let times = tagtwin_sim::frame_times(truth, r.config());
+    if times.is_empty() {
+        bail!("--frames: the scan has no frame times (empty trajectory or frames.rate_hz)");
+    }
+    let pb = progress::bar(times.len() as u64, "rendering");
+    let files: Vec<Result<tagtwin_core::Frame>> = times
+        .par_iter()
+        .enumerate()
+        .map(|(i, &t)| {
+            let img = r
+                .render(i, t, |s| truth.interpolate(s))
+                .with_context(|| format!("frame {i} at {t} s has no true pose"))?;
+            let file = format!("{i:06}.png");
+            tagtwin_io::write_gray_png_file(dir.join(&file), &img)?;
+            pb.inc(1);
+            Ok(tagtwin_core::Frame {
+                time_s: t,
+                file,
+                depth_file: None,
+            })
+        })
+        .collect();
+    pb.finish_and_clear();
+    let frames = files.into_iter().collect::<Result<Vec<_>>>()?;
+    tagtwin_io::write_frames_dir(dir, &frames)?;
+    let poses = times
+        .iter()
+        .map(|t| {
+            truth
+                .interpolate(*t)
+                .context("a frame time without a true pose")
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let at_frames = tagtwin_core::Trajectory::new(times.clone(), poses)?;
+    tagtwin_io::write_tum_file(dir.join("trajectory_true.tum"), &at_frames)?;
+    Ok(frames.len())
 }
 
 /// A preset by name, or an error listing the names.
@@ -156,6 +240,19 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 /// written into a staging folder inside `out` and moved into place only
 /// when every one of them is complete.
 pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
+    write_dataset_with(ds, sc, seed, out, None).map(|_| ())
+}
+
+/// [`write_dataset`], with the rendered frames in `frames/` when a
+/// renderer is given (their number is returned). An older `frames/` is
+/// replaced only once the new one is complete.
+pub fn write_dataset_with(
+    ds: &Dataset,
+    sc: &Scenario,
+    seed: u64,
+    out: &Path,
+    renderer: Option<&tagtwin_sim::FrameRenderer>,
+) -> Result<Option<usize>> {
     let mut names: Vec<String> = [
         "reads.csv",
         "trajectory.tum",
@@ -194,9 +291,19 @@ pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Resu
             );
         }
     }
+    if renderer.is_some() && out.join(FRAMES_DIR).is_file() {
+        bail!(
+            "{}: is a file, not a folder. Fix: remove it or choose another --out",
+            out.join(FRAMES_DIR).display()
+        );
+    }
     let stage = out.join(format!(".tagtwin-stage-{}", std::process::id()));
     tagtwin_io::create_dir_all(&stage)?;
+    let mut n_frames = None;
     let result = write_into(ds, sc, seed, &stage).and_then(|()| {
+        if let Some(r) = renderer {
+            n_frames = Some(write_frames(ds, r, &stage.join(FRAMES_DIR))?);
+        }
         for n in &names {
             if let Some(parent) = Path::new(n).parent().filter(|p| !p.as_os_str().is_empty()) {
                 tagtwin_io::create_dir_all(&out.join(parent))?;
@@ -204,12 +311,24 @@ pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Resu
             std::fs::rename(stage.join(n), out.join(n))
                 .with_context(|| format!("moving {n} into {}", out.display()))?;
         }
+        if renderer.is_some() {
+            let (target, old) = (
+                out.join(FRAMES_DIR),
+                stage.join(format!("{FRAMES_DIR}.old")),
+            );
+            if target.exists() {
+                std::fs::rename(&target, &old)
+                    .with_context(|| format!("moving the old {} aside", target.display()))?;
+            }
+            std::fs::rename(stage.join(FRAMES_DIR), &target)
+                .with_context(|| format!("moving {FRAMES_DIR}/ into {}", out.display()))?;
+        }
         Ok(())
     });
     // Best effort: the staging folder is empty on success, and holds only
     // files of this run on failure.
     let _ = std::fs::remove_dir_all(&stage);
-    result
+    result.map(|()| n_frames)
 }
 
 fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> {

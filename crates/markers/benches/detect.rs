@@ -1,13 +1,20 @@
-//! Times detection + pose on a 960x540 synthetic frame with ten markers.
+//! Detection + pose per frame at 960x540 (the target: at least 60
+//! frames per second on this machine, one thread): a synthetic frame with
+//! ten DICT_4X4_50 markers of 80-140 px on a textured background, through
+//! [`detect_poses`] (detection with the lens model, sub-pixel corners,
+//! planar pose of every marker). Criterion's "thrpt" is frames per second.
 //!
-//! `cargo run --release -p tagtwin-markers --example detect_speed`
+//! `cargo bench -p tagtwin-markers --bench detect`
+#![allow(missing_docs)]
 
-use std::time::Instant;
-use tagtwin_core::{Camera, Pose};
-use tagtwin_markers::{DetectConfig, Dictionary, GrayImage, Homography, detect, estimate_pose};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+use tagtwin_core::{Camera, GrayImage, Pose};
+use tagtwin_markers::{DetectConfig, Dictionary, Homography, detect_poses};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dict = Dictionary::named("DICT_4X4_50")?;
+/// The frame, its dictionary and camera.
+fn scene() -> (GrayImage, Dictionary, Camera) {
+    let dict = Dictionary::named("DICT_4X4_50").expect("a predefined dictionary");
     let (w, h) = (960u32, 540u32);
     let mut img = GrayImage::new(w, h, 0);
     for y in 0..h {
@@ -31,10 +38,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             [cx - 0.9 * s, cy + s],
         ];
         let hm = Homography::from_4(&[[0.0, 0.0], [n, 0.0], [n, n], [0.0, n]], &quad)
-            .ok_or("degenerate quad")?
+            .expect("a non-degenerate quad")
             .inverse()
-            .ok_or("singular")?;
-        let marker = dict.render_marker(k as usize, 1, 1)?;
+            .expect("an invertible homography");
+        let marker = dict
+            .render_marker(k as usize, 1, 1)
+            .expect("id in the dictionary");
         for y in (cy - 1.2 * s) as u32..(cy + 1.2 * s) as u32 {
             for x in (cx - 1.2 * s) as u32..(cx + 1.2 * s) as u32 {
                 let [u, v] = hm.apply([f64::from(x), f64::from(y)]);
@@ -62,34 +71,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         device_from_camera: Pose::identity(),
         dictionary: None,
     };
-    let runs = 50;
-    for windows in [vec![7], vec![23], DetectConfig::default().threshold_windows] {
+    (img, dict, cam)
+}
+
+fn bench(c: &mut Criterion) {
+    let (img, dict, cam) = scene();
+    let mut g = c.benchmark_group("detect_poses_960x540");
+    g.throughput(Throughput::Elements(1));
+    for (name, windows) in [("windows_7_23", vec![7, 23]), ("window_23", vec![23])] {
         let config = DetectConfig {
-            threshold_windows: windows.clone(),
+            threshold_windows: windows,
             ..DetectConfig::default()
         };
-        let t0 = Instant::now();
-        let mut found = Vec::new();
-        for _ in 0..runs {
-            found = detect(&img, &dict, &config);
-        }
-        let t_detect = t0.elapsed().as_secs_f64() / f64::from(runs);
-        let t1 = Instant::now();
-        let mut posed = 0;
-        for _ in 0..runs {
-            posed = found
-                .iter()
-                .filter(|d| estimate_pose(&d.corners, 0.1, &cam).is_some())
-                .count();
-        }
-        let t_pose = t1.elapsed().as_secs_f64() / f64::from(runs);
-        println!(
-            "960x540, threshold windows {windows:?}: {} markers detected, {posed} posed; detection {:.2} ms + pose {:.2} ms = {:.0} frames/s on one thread",
-            found.len(),
-            t_detect * 1e3,
-            t_pose * 1e3,
-            1.0 / (t_detect + t_pose)
+        let found = detect_poses(&img, &dict, &config, &cam, |_| Some(0.1));
+        assert_eq!(
+            found.iter().filter(|d| d.pose.is_some()).count(),
+            10,
+            "{name}"
         );
+        g.bench_function(name, |b| {
+            b.iter(|| detect_poses(black_box(&img), &dict, &config, &cam, |_| Some(0.1)))
+        });
     }
-    Ok(())
+    g.finish();
 }
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

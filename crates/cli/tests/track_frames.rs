@@ -1,0 +1,286 @@
+//! `tagtwin track --frames` end to end on rendered `shelf-markers` frames:
+//! markers detected and posed in every image, the trajectory tracked and
+//! measured against the truth (issue 5's 1 cm), and the tags localized
+//! with it; plus what bad frames, maps and cameras get.
+
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// `(rmse, max)` of a stage row of the ATE table (`smoothed  1471  0.0081m ...`).
+fn ate(stdout: &str, stage: &str) -> (f64, f64) {
+    let line = stdout
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(stage))
+        .unwrap_or_else(|| panic!("no '{stage}' row in\n{stdout}"));
+    let v: Vec<f64> = line
+        .split_whitespace()
+        .skip(2)
+        .take(4)
+        .map(|c| c.trim_end_matches('m').parse().unwrap())
+        .collect();
+    (v[0], v[3])
+}
+
+/// The pooled mean 3D error of `eval --json`.
+fn mean_3d(dir: &Path, tags: &Path) -> f64 {
+    let r = ok([
+        "eval",
+        "--truth",
+        s(&dir.join("truth.csv")),
+        "--tags",
+        s(tags),
+        "--json",
+    ]);
+    let ev: Value = serde_json::from_str(&r.stdout).unwrap();
+    let summary = ev["summary"].as_array().unwrap();
+    let all = summary
+        .iter()
+        .find(|s| s["method"] == "all")
+        .unwrap_or_else(|| summary.last().unwrap());
+    all["error_3d"]["mean_m"].as_f64().unwrap()
+}
+
+/// `track --frames` over `d/frames` with the dataset's camera and map.
+fn track_frames(d: &Path, frames: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "track",
+        "--frames",
+        s(frames),
+        "--camera",
+        s(&d.join("camera.toml")),
+        "--markers",
+        s(&d.join("markers.csv")),
+        "--out",
+        s(out),
+    ]
+    .map(String::from)
+    .to_vec();
+    a.extend(extra.iter().map(|x| x.to_string()));
+    a
+}
+
+#[test]
+fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("shelf");
+    let r = ok([
+        "simulate",
+        "shelf-markers",
+        "--frames",
+        "--out",
+        s(&d),
+        "--seed",
+        "1",
+    ]);
+    println!("{}", r.stdout);
+    let frames = d.join("frames");
+    assert!(frames.join("frames.csv").is_file());
+    assert!(frames.join("trajectory_true.tum").is_file());
+    let listed = data_lines(&frames.join("frames.csv"));
+    assert!(listed > 450, "{listed} frames");
+    assert_no_tmp(&d);
+
+    let tracked = d.join("trajectory_tracked.tum");
+    let diag = d.join("diag.csv");
+    let obs = d.join("detected.csv");
+    let plot = d.join("stages.png");
+    let r = ok(track_frames(
+        &d,
+        &frames,
+        &tracked,
+        &[
+            "--diagnostics",
+            s(&diag),
+            "--write-observations",
+            s(&obs),
+            "--truth",
+            s(&frames.join("trajectory_true.tum")),
+            "--plot",
+            s(&plot),
+        ],
+    ));
+    println!("{}", r.stdout);
+    r.stdout_has(&["(0 unreadable", "gaps longer than 1 s: none"]);
+    // Issue 5: the smoothed trajectory within 1 cm RMSE of the truth
+    // (measured 2.6 mm, seed 1; the raw per-marker poses are 1.9 mm: the
+    // rendered markers are sharp, so smoothing mostly bridges the frames
+    // without a marker). The smoother must beat the forward filter, and
+    // every pose seen must be a detection of the true marker (raw max).
+    let (raw, raw_max) = ate(&r.stdout, "raw");
+    let (filtered, _) = ate(&r.stdout, "filtered");
+    let (smoothed, smoothed_max) = ate(&r.stdout, "smoothed");
+    assert!(smoothed <= 0.01, "smoothed ATE {smoothed}\n{}", r.stdout);
+    assert!(smoothed_max < 0.05, "smoothed max {smoothed_max}");
+    assert!(smoothed < filtered, "{smoothed} vs filtered {filtered}");
+    assert!(raw <= 0.01 && raw_max < 0.03, "raw {raw} (max {raw_max})");
+    // The diagnostics: one row per frame, with the image and the
+    // detections; the detections as observations.csv.
+    let text = fs::read_to_string(&diag).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(header.ends_with(",rejected_view_angle,file,detected,pose_failed,error"));
+    assert_eq!(text.lines().count() - 1, listed);
+    assert!(data_lines(&obs) >= listed);
+    let svg = fs::read_to_string(d.join("stages.svg")).unwrap();
+    assert!(svg.contains("smoothed") && svg.contains("truth"));
+
+    // End to end: sar with the trajectory tracked from the images (not the
+    // simulator's trajectory file); the paper reports 0.38 m.
+    let tags = d.join("tags_tracked.csv");
+    ok([
+        "localize",
+        "--reads",
+        s(&d.join("reads.csv")),
+        "--trajectory",
+        s(&tracked),
+        "--device",
+        s(&d.join("device.toml")),
+        "--method",
+        "sar",
+        "--out",
+        s(&tags),
+    ]);
+    let err = mean_3d(&d, &tags);
+    println!(
+        "sar with the trajectory tracked from rendered frames: mean 3D error {err:.3} m (paper: 0.38 m)"
+    );
+    assert!(err < 0.25, "{err}");
+}
+
+/// A small rendered dataset (2 frames per second, 100 frames) to break,
+/// and tracker settings for frames that sparse (in `d/track.toml`).
+fn small(dir: &Path) -> PathBuf {
+    let d = dir.join("small");
+    let cfg = write(dir, "frames.toml", "[frames]\nrate_hz = 2.0\n");
+    ok([
+        "simulate",
+        "shelf-markers",
+        "--frames",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&d),
+    ]);
+    write(
+        &d,
+        "track.toml",
+        "max_gap_s = 3.0\n[windows]\nlength_s = 2.0\nstep_s = 0.5\nmin_observations = 2\n[detect]\nmin_side_px = 10.0\n",
+    );
+    d
+}
+
+#[test]
+fn bad_frames_maps_and_cameras_get_clear_errors_or_diagnostics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = small(tmp.path());
+    let frames = d.join("frames");
+    let out = d.join("out.tum");
+    let diag = d.join("diag.csv");
+    let cfg = d.join("track.toml");
+    let track_frames = |d: &Path, frames: &Path, out: &Path, extra: &[&str]| {
+        let mut a = track_frames(d, frames, out, extra);
+        a.extend(["--config".to_string(), s(&cfg).to_string()]);
+        a
+    };
+
+    // A frames.csv naming a missing file, and an unreadable image: the
+    // frame is reported (summary and diagnostics), the others tracked.
+    let csv = fs::read_to_string(frames.join("frames.csv")).unwrap();
+    fs::remove_file(frames.join("000010.png")).unwrap();
+    fs::write(frames.join("000011.png"), b"not a png").unwrap();
+    let r = ok(track_frames(
+        &d,
+        &frames,
+        &out,
+        &["--diagnostics", s(&diag)],
+    ));
+    r.stdout_has(&[
+        "(2 unreadable",
+        "000010.png: no such file",
+        "000011.png: not a PNG file",
+    ]);
+    let text = fs::read_to_string(&diag).unwrap();
+    let row10 = text.lines().find(|l| l.contains(",000010.png,")).unwrap();
+    assert!(row10.contains("no such file"), "{row10}");
+    assert!(out.is_file());
+
+    // A marker id absent from markers.csv (2, on the middle board; the
+    // sweep never sees the bottom board's 0 and 1): rejected, counted and
+    // named.
+    let markers = fs::read_to_string(d.join("markers.csv")).unwrap();
+    let no_two: String = markers
+        .lines()
+        .filter(|l| !l.starts_with("2,"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let m2 = write(&d, "markers_no2.csv", no_two);
+    let mut a = track_frames(&d, &frames, &out, &["--diagnostics", s(&diag)]);
+    a[6] = s(&m2).to_string();
+    let r = ok(&a);
+    r.stdout_has(&["markers not in markers.csv (rejected): id 2 ("]);
+    let text = fs::read_to_string(&diag).unwrap();
+    let unknown: usize = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().parse::<usize>().unwrap())
+        .sum();
+    assert!(unknown > 0, "no rejected_unknown_marker in\n{text}");
+
+    // A camera.toml with an impossible focal length: file, line, column.
+    let cam = fs::read_to_string(d.join("camera.toml")).unwrap();
+    let bad = cam.replace("fx = 910.0", "fx = 0.5");
+    assert_ne!(bad, cam);
+    let c2 = write(&d, "camera_bad.toml", bad);
+    let mut a = track_frames(&d, &frames, &out, &[]);
+    a[4] = s(&c2).to_string();
+    fails(&a).stderr_has(&["camera_bad.toml:3:", "field of view"]);
+
+    // A camera of another size than the images: every frame unusable.
+    let c3 = write(
+        &d,
+        "camera_small.toml",
+        cam.replace("width = 1280", "width = 640"),
+    );
+    let mut a = track_frames(&d, &frames, &out, &[]);
+    a[4] = s(&c3).to_string();
+    fails(&a).stderr_has(&[
+        "none of the 100 frames could be read",
+        "the image is 1280 x 720 pixels, camera.toml says 640 x 720",
+    ]);
+
+    // An unknown dictionary, and frames without any marker (the wrong
+    // dictionary finds none): the diagnostics are still written.
+    let a = track_frames(&d, &frames, &out, &["--dictionary", "DICT_9X9_50"]);
+    fails(&a).stderr_has(&["--dictionary", "DICT_9X9_50", "DICT_4X4_50"]);
+    let a = track_frames(
+        &d,
+        &frames,
+        &out,
+        &[
+            "--dictionary",
+            "DICT_APRILTAG_36h11",
+            "--diagnostics",
+            s(&diag),
+        ],
+    );
+    fs::remove_file(&out).unwrap();
+    fails(&a).stderr_has(&["no trajectory", "saw a marker"]);
+    assert!(!out.exists());
+    assert_eq!(data_lines(&diag), 100);
+
+    // A frames folder without frames.csv, and a frames.csv with a bad cell.
+    let empty = d.join("empty");
+    fs::create_dir_all(&empty).unwrap();
+    fails(track_frames(&d, &empty, &out, &[])).stderr_has(&["frames.csv"]);
+    fs::write(frames.join("frames.csv"), csv.replacen("\n0,", "\nabc,", 1)).unwrap();
+    fails(track_frames(&d, &frames, &out, &[])).stderr_has(&["frames.csv:2:1 (column 'time_s')"]);
+}
