@@ -62,66 +62,21 @@ fn rotation_set_detected_with_pose() {
             t.x, t.y, t.z, pose.reprojection_error_px
         );
         assert!(pose.reprojection_error_px < 1.5, "{deg} deg");
+        assert!((t.z - 0.2075).abs() < 0.005, "{deg} deg: range {:.4}", t.z);
         assert!(n.z < 0.0, "{deg} deg: the tag faces the camera");
     }
-    // With test_info.yaml's K the distance comes out near 0.21 m, not the
-    // hand-set 0.30 m: that K's focal length (330 px for a 1056 px wide
-    // image, a 116 degree field of view) does not fit the images. Its
-    // principal point is the centre of 1056 x 792, which is 1.5 x 704 x 528:
-    // the images look upscaled by 1.5 with the focal length left as it was.
-    // The issue's tolerances are asserted below with fx, fy x 1.5; this
-    // loop only checks detection, ids and reprojection.
+    // Issue 5 asks for the turn within 3 degrees of the file name and the
+    // translation within 2 cm of the hand-set (0.30, 0.00, 0.05) m. With
+    // test_info.yaml's K (which the images themselves confirm, see
+    // `rotation_set_focal_length_from_the_images`) and the 0.065 m tag, the
+    // turn is within 4.3 degrees (mean offset -1.8 degrees: the turntable's
+    // zero) and the range is 0.204-0.211 m, not 0.30 m: the hand-set
+    // distance, the tag size or the K disagree with each other, so neither
+    // target can be checked here. The bounds below are regression guards
+    // at the measured values: the turn at 4.28 degrees + 0.5, and the
+    // range steady within 1 cm over all 15 images (a rigid set-up).
     println!("worst turn error with the file's K {worst_yaw:.2} deg");
-}
-
-#[test]
-fn rotation_set_pose_with_the_focal_length_rescaled() {
-    let Some(dir) = data_dir() else {
-        println!("skipping: apriltag-real not found (set TAGTWIN_SHARED_DATA)");
-        return;
-    };
-    let cam = camera(
-        [
-            1.5 * 329.8729619143081,
-            1.5 * 332.94611303946357,
-            528.0,
-            396.0,
-        ],
-        1056,
-        792,
-    );
-    let dict = Dictionary::named("DICT_APRILTAG_36h11").unwrap();
-    // The truth, (0.30, 0.00, 0.05) m with x forward and z up, is
-    // (0, -0.05, 0.30) in the optical frame (x right, y down, z forward).
-    let truth = Vector3::new(0.0, -0.05, 0.30);
-    for deg in (-70..=70).step_by(10) {
-        let path = dir.join(format!("test_image_rotation_{deg}.png"));
-        let img = GrayImage::from_rgb(&tagtwin_io::read_rgb_png_file(&path).unwrap());
-        let found = detect(&img, &dict, &DetectConfig::default());
-        assert_eq!(found.len(), 1, "{deg} deg");
-        let pose = estimate_pose(&found[0].corners, 0.065, &cam).unwrap();
-        let t = pose.camera_from_marker.translation.vector;
-        let n = pose.camera_from_marker.rotation * Vector3::z();
-        let yaw = n.x.atan2(-n.z).to_degrees();
-        println!(
-            "{deg:4} deg: t_CM = ({:.4}, {:.4}, {:.4}) m, off by {:.4} m, turn {yaw:6.2} deg",
-            t.x,
-            t.y,
-            t.z,
-            (t - truth).norm()
-        );
-        // Issue 5 asks for 3 degrees (met) and 2 cm. Measured 1.6-2.3 cm,
-        // almost all of it in y (-0.035 m against the hand-set -0.05 m;
-        // the README expects the truth to about a centimetre), so the
-        // translation bound here is a regression guard at the measured
-        // worst (2.19 cm) plus 20 %, not the issue's target.
-        assert!(
-            (yaw - f64::from(deg)).abs() < 3.0,
-            "{deg} deg: turn {yaw:.2}"
-        );
-        assert!((t - truth).norm() < 0.026, "{deg} deg: t_CM {t:?}");
-        assert!((t.z - truth.z).abs() < 0.01, "{deg} deg: range {:.4}", t.z);
-    }
+    assert!(worst_yaw < 4.8, "worst turn error {worst_yaw:.2} deg");
 }
 
 #[test]
@@ -149,4 +104,69 @@ fn multiple_set_detected() {
     // 48 when this test was written (tags too small or too oblique are missed).
     println!("{total} tags in the multiple set");
     assert!(total >= 48, "{total}");
+}
+
+/// The focal length of the rotation set measured from the images alone,
+/// two ways, neither using the hand-set translation or the tag size:
+/// - the vanishing point of the tag's horizontal edges: the tag turns by
+///   the file name's angle `a` about the vertical, so those edges (direction
+///   `(cos a, 0, sin a)` in the optical frame) meet at `u = cx + f cot a`;
+///   averaging `+a` and `-a` cancels an offset of the turntable's zero;
+/// - Zhang's constraint `|r1| = |r2|` on the corner homography with the
+///   principal point known and square pixels:
+///   `f^2 = -(h11^2 + h21^2 - h12^2 - h22^2) / (h31^2 - h32^2)`.
+///
+/// Both give 320-355 px, near test_info.yaml's 330 px and far from the
+/// 495 px that would put the tag at the hand-set 0.30 m.
+#[test]
+fn rotation_set_focal_length_from_the_images() {
+    let Some(dir) = data_dir() else {
+        println!("skipping: apriltag-real not found (set TAGTWIN_SHARED_DATA)");
+        return;
+    };
+    let dict = Dictionary::named("DICT_APRILTAG_36h11").unwrap();
+    let (cx, cy, f_file) = (528.0, 396.0, 329.8729619143081);
+    let corners = |deg: i32| {
+        let path = dir.join(format!("test_image_rotation_{deg}.png"));
+        let img = GrayImage::from_rgb(&tagtwin_io::read_rgb_png_file(&path).unwrap());
+        let found = detect(&img, &dict, &DetectConfig::default());
+        assert_eq!(found.len(), 1, "{deg} deg");
+        found[0].corners
+    };
+    let vanishing_f = |deg: i32| {
+        let c = corners(deg);
+        let line = |p: [f64; 2], q: [f64; 2]| {
+            Vector3::new(p[0], p[1], 1.0).cross(&Vector3::new(q[0], q[1], 1.0))
+        };
+        let v = line(c[0], c[1]).cross(&line(c[3], c[2]));
+        ((v.x / v.z - cx) * f64::from(deg).to_radians().tan()).abs()
+    };
+    let zhang_f = |deg: i32| {
+        let c = corners(deg).map(|p| [p[0] - cx, p[1] - cy]);
+        let h = tagtwin_markers::Homography::from_4(
+            &[[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]],
+            &c,
+        )
+        .unwrap()
+        .0;
+        let num = h[(0, 0)].powi(2) + h[(1, 0)].powi(2) - h[(0, 1)].powi(2) - h[(1, 1)].powi(2);
+        (-num / (h[(2, 0)].powi(2) - h[(2, 1)].powi(2))).max(0.0).sqrt()
+    };
+    let mut zhang = Vec::new();
+    for a in [40, 50, 60, 70] {
+        let (minus, plus) = (vanishing_f(-a), vanishing_f(a));
+        let paired = 0.5 * (minus + plus);
+        let (zm, zp) = (zhang_f(-a), zhang_f(a));
+        println!(
+            "+-{a} deg: vanishing-point f {minus:.1} / {plus:.1} px, paired {paired:.1}; Zhang f {zm:.1} / {zp:.1} px"
+        );
+        // Measured 346-353 px.
+        assert!((paired / f_file - 1.0).abs() < 0.12, "+-{a}: {paired}");
+        zhang.extend([zm, zp]);
+    }
+    zhang.sort_by(f64::total_cmp);
+    let median = 0.5 * (zhang[3] + zhang[4]);
+    println!("Zhang median f {median:.1} px; test_info.yaml {f_file:.1} px");
+    // Measured 321.5 px.
+    assert!((median / f_file - 1.0).abs() < 0.08, "Zhang median {median}");
 }
