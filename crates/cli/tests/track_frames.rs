@@ -8,46 +8,11 @@
 mod common;
 
 use common::*;
-use serde_json::Value;
 use std::fs;
 use std::path::{Path, PathBuf};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// `(rmse, max)` of a stage row of the ATE table (`smoothed  1471  0.0081m ...`).
-fn ate(stdout: &str, stage: &str) -> (f64, f64) {
-    let line = stdout
-        .lines()
-        .find(|l| l.split_whitespace().next() == Some(stage))
-        .unwrap_or_else(|| panic!("no '{stage}' row in\n{stdout}"));
-    let v: Vec<f64> = line
-        .split_whitespace()
-        .skip(2)
-        .take(4)
-        .map(|c| c.trim_end_matches('m').parse().unwrap())
-        .collect();
-    (v[0], v[3])
-}
-
-/// The pooled mean 3D error of `eval --json`.
-fn mean_3d(dir: &Path, tags: &Path) -> f64 {
-    let r = ok([
-        "eval",
-        "--truth",
-        s(&dir.join("truth.csv")),
-        "--tags",
-        s(tags),
-        "--json",
-    ]);
-    let ev: Value = serde_json::from_str(&r.stdout).unwrap();
-    let summary = ev["summary"].as_array().unwrap();
-    let all = summary
-        .iter()
-        .find(|s| s["method"] == "all")
-        .unwrap_or_else(|| summary.last().unwrap());
-    all["error_3d"]["mean_m"].as_f64().unwrap()
 }
 
 /// `track --frames` over `d/frames` with the dataset's camera and map.
@@ -206,7 +171,7 @@ fn bad_frames_maps_and_cameras_get_clear_errors_or_diagnostics() {
     r.stdout_has(&[
         "(2 unreadable",
         "000010.png: no such file",
-        "000011.png: not a PNG file",
+        "000011.png: neither a PNG nor a JPEG file",
     ]);
     let text = fs::read_to_string(&diag).unwrap();
     let row10 = text.lines().find(|l| l.contains(",000010.png,")).unwrap();

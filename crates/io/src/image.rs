@@ -288,6 +288,13 @@ pub fn parse_gray_image(bytes: &[u8], name: &str) -> Result<GrayImage, IoError> 
     if bytes.starts_with(b"\xff\xd8\xff") {
         return parse_gray_jpeg(bytes, name);
     }
+    if !bytes.starts_with(SIGNATURE) {
+        return Err(image_error(
+            name,
+            "neither a PNG nor a JPEG file (it starts with neither signature)",
+            "give a PNG or JPEG camera image here; a truncated or renamed file gives this",
+        ));
+    }
     let Header {
         dec,
         color,

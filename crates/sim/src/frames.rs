@@ -949,13 +949,7 @@ fn scene_surfaces(scene: &Scene, seed: u64) -> Vec<Surface> {
         };
         out.extend(box_faces(f.center, f.size, f.yaw_rad, open, print));
     }
-    let floor_z = scene
-        .reflectors
-        .iter()
-        .filter(|r| r.half_extent.is_none() && is_up(&r.normal))
-        .map(|r| r.origin[2])
-        .fold(f64::INFINITY, f64::min);
-    let floor_z = if floor_z.is_finite() { floor_z } else { 0.0 };
+    let floor_z = scene.floor_height();
     let [x0, y0, x1, y1] = scene.floor;
     let top = floor_z + WALL_HEIGHT_M;
     let mut boards = 0u64;

@@ -42,6 +42,7 @@ use tagtwin_core::{Camera, PointCloud, Pose, frames};
 
 pub use crate::config::{FixtureShape, MapConfig};
 use crate::noise;
+use crate::scene::is_up;
 use crate::scene::{Motion, Scene};
 
 /// Key stream of the depth-noise draws.
@@ -509,13 +510,7 @@ impl Geometry {
                 texture: Texture::Plain,
             });
         }
-        let floor_z = scene
-            .reflectors
-            .iter()
-            .filter(|r| r.half_extent.is_none() && is_up(&r.normal))
-            .map(|r| r.origin[2])
-            .fold(f64::INFINITY, f64::min);
-        let floor_z = if floor_z.is_finite() { floor_z } else { 0.0 };
+        let floor_z = scene.floor_height();
         let [x0, y0, x1, y1] = scene.floor;
         let mut rects: Vec<RectShape> = Vec::new();
         for r in &scene.reflectors {
@@ -703,11 +698,6 @@ impl Geometry {
 fn ifloor(x: f64) -> i64 {
     let i = x as i64;
     if (i as f64) > x { i - 1 } else { i }
-}
-
-fn is_up(n: &[f64; 3]) -> bool {
-    let v = Vector3::from(*n);
-    v.norm() > 0.0 && v.z / v.norm() > 1.0 - 1e-9
 }
 
 /// `T_DC` of a camera looking along the device's +x (its optical frame

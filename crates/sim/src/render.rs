@@ -264,22 +264,12 @@ fn object_item(o: &SceneObject, label: u16) -> Item {
     }
 }
 
-/// Whether `n` points straight up.
-pub(crate) fn is_up(n: &[f64; 3]) -> bool {
-    let v = Vector3::from(*n);
-    v.norm() > 0.0 && v.z / v.norm() > 1.0 - 1e-9
-}
+pub(crate) use crate::scene::is_up;
 
 /// Everything drawn of a scene (see the module doc).
 fn scene_items(scene: &Scene) -> Vec<Item> {
     let mut items = Vec::new();
-    let floor_z = scene
-        .reflectors
-        .iter()
-        .filter(|r| r.half_extent.is_none() && is_up(&r.normal))
-        .map(|r| r.origin[2])
-        .fold(f64::INFINITY, f64::min);
-    let floor_z = if floor_z.is_finite() { floor_z } else { 0.0 };
+    let floor_z = scene.floor_height();
     let [x0, y0, x1, y1] = scene.floor;
     if x1 > x0 && y1 > y0 {
         items.push(Item {

@@ -170,6 +170,26 @@ pub struct Scene {
     pub zones: Vec<Fixture>,
 }
 
+impl Scene {
+    /// The height of the floor: the lowest unbounded upward-facing
+    /// reflector, 0 without one.
+    pub fn floor_height(&self) -> f64 {
+        let z = self
+            .reflectors
+            .iter()
+            .filter(|r| r.half_extent.is_none() && is_up(&r.normal))
+            .map(|r| r.origin[2])
+            .fold(f64::INFINITY, f64::min);
+        if z.is_finite() { z } else { 0.0 }
+    }
+}
+
+/// Whether `n` points straight up.
+pub(crate) fn is_up(n: &[f64; 3]) -> bool {
+    let v = nalgebra::Vector3::from(*n);
+    v.norm() > 0.0 && v.z / v.norm() > 1.0 - 1e-9
+}
+
 /// Which tags are in the field during a segment of the timeline.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TagSet {

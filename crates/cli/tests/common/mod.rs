@@ -170,3 +170,37 @@ pub fn parse_json(r: &Run) -> Value {
     serde_json::from_str(&r.stdout)
         .unwrap_or_else(|e| panic!("stdout is not JSON: {e}\n{}", r.describe()))
 }
+
+/// `(rmse, max)` of a stage row of the ATE table (`smoothed  1471  0.0081m ...`).
+pub fn ate(stdout: &str, stage: &str) -> (f64, f64) {
+    let line = stdout
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(stage))
+        .unwrap_or_else(|| panic!("no '{stage}' row in\n{stdout}"));
+    let v: Vec<f64> = line
+        .split_whitespace()
+        .skip(2)
+        .take(4)
+        .map(|c| c.trim_end_matches('m').parse().unwrap())
+        .collect();
+    (v[0], v[3])
+}
+
+/// The pooled mean 3D error of `eval --json`.
+pub fn mean_3d(dir: &Path, tags: &Path) -> f64 {
+    let r = ok([
+        "eval",
+        "--truth",
+        dir.join("truth.csv").to_str().unwrap(),
+        "--tags",
+        tags.to_str().unwrap(),
+        "--json",
+    ]);
+    let ev: Value = serde_json::from_str(&r.stdout).unwrap();
+    let summary = ev["summary"].as_array().unwrap();
+    let all = summary
+        .iter()
+        .find(|s| s["method"] == "all")
+        .unwrap_or_else(|| summary.last().unwrap());
+    all["error_3d"]["mean_m"].as_f64().unwrap()
+}
