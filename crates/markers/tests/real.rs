@@ -150,7 +150,9 @@ fn rotation_set_focal_length_from_the_images() {
         .unwrap()
         .0;
         let num = h[(0, 0)].powi(2) + h[(1, 0)].powi(2) - h[(0, 1)].powi(2) - h[(1, 1)].powi(2);
-        (-num / (h[(2, 0)].powi(2) - h[(2, 1)].powi(2))).max(0.0).sqrt()
+        (-num / (h[(2, 0)].powi(2) - h[(2, 1)].powi(2)))
+            .max(0.0)
+            .sqrt()
     };
     let mut zhang = Vec::new();
     for a in [40, 50, 60, 70] {
@@ -168,5 +170,8 @@ fn rotation_set_focal_length_from_the_images() {
     let median = 0.5 * (zhang[3] + zhang[4]);
     println!("Zhang median f {median:.1} px; test_info.yaml {f_file:.1} px");
     // Measured 321.5 px.
-    assert!((median / f_file - 1.0).abs() < 0.08, "Zhang median {median}");
+    assert!(
+        (median / f_file - 1.0).abs() < 0.08,
+        "Zhang median {median}"
+    );
 }
