@@ -249,3 +249,74 @@ fn bad_frames_maps_and_cameras_get_clear_errors_or_diagnostics() {
     fs::write(frames.join("frames.csv"), csv.replacen("\n0,", "\nabc,", 1)).unwrap();
     fails(track_frames(&d, &frames, &out, &[])).stderr_has(&["frames.csv:2:1 (column 'time_s')"]);
 }
+
+/// The real AprilTag rotation set (`$TAGTWIN_SHARED_DATA/apriltag-real`,
+/// RGB PNGs of 1056 x 792) as a frames folder, one image per second: every
+/// image is read, the tag (id 76, DICT_APRILTAG_36h11) found and posed in
+/// each, and the camera's range to it is the 0.204-0.211 m the markers
+/// crate measures (`crates/markers/tests/real.rs`).
+#[test]
+fn real_apriltag_images_through_track_frames() {
+    let root = std::env::var_os("TAGTWIN_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/work/shared/data"));
+    let src = root.join("apriltag-real");
+    if !src.join("test_info.yaml").exists() {
+        println!("skipping: apriltag-real not found (set TAGTWIN_SHARED_DATA)");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let frames = d.join("frames");
+    fs::create_dir_all(&frames).unwrap();
+    let mut csv = String::from("time_s,file\n");
+    for (k, deg) in (-70..=70).step_by(10).enumerate() {
+        let name = format!("test_image_rotation_{deg}.png");
+        fs::copy(src.join(&name), frames.join(&name)).unwrap();
+        csv.push_str(&format!("{k},{name}\n"));
+    }
+    write(&frames, "frames.csv", csv);
+    // test_info.yaml's K; the tag at the world origin.
+    write(
+        d,
+        "camera.toml",
+        "width = 1056\nheight = 792\nfx = 329.8729619143081\nfy = 332.94611303946357\ncx = 528.0\ncy = 396.0\ndictionary = \"DICT_APRILTAG_36h11\"\n",
+    );
+    write(
+        d,
+        "markers.csv",
+        "id,x,y,z,qx,qy,qz,qw,size_m\n76,0,0,0,0,0,0,1,0.065\n",
+    );
+    write(
+        d,
+        "track.toml",
+        "max_gap_s = 3.0\n[windows]\nlength_s = 1.5\nstep_s = 1.0\nmin_observations = 1\n",
+    );
+    let obs = d.join("obs.csv");
+    let diag = d.join("diag.csv");
+    let r = ok(track_frames(
+        d,
+        &frames,
+        &d.join("out.tum"),
+        &[
+            "--config",
+            s(&d.join("track.toml")),
+            "--write-observations",
+            s(&obs),
+            "--diagnostics",
+            s(&diag),
+        ],
+    ));
+    r.stdout_has(&["detected 15 markers in 15 frames (0 unreadable, 0 detections without a pose)"]);
+    let text = fs::read_to_string(&obs).unwrap();
+    let mut rows = 0;
+    for line in text.lines().skip(1) {
+        let cells: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
+        assert_eq!(cells[1], 76.0, "{line}");
+        let range = cells[4];
+        assert!((range - 0.2075).abs() < 0.005, "range {range} in {line}");
+        rows += 1;
+    }
+    assert_eq!(rows, 15);
+    assert_eq!(data_lines(&diag), 15);
+}
