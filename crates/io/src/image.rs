@@ -101,6 +101,7 @@ fn decoder<'a>(bytes: &'a [u8], name: &str) -> Result<Header<'a>, IoError> {
             .map_err(|e| broken(name, &e.to_string()))?;
         (info.color_type, info.bit_depth, info.width, info.height)
     };
+    check_pixels(w, h, name)?;
     Ok(Header {
         dec,
         color,
@@ -108,6 +109,25 @@ fn decoder<'a>(bytes: &'a [u8], name: &str) -> Result<Header<'a>, IoError> {
         width: w,
         height: h,
     })
+}
+
+/// The most pixels an image may have (128 Mi: a 16 k x 8 k frame), so that
+/// a header claiming a huge image is an error, not an allocation that
+/// aborts the process.
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 27;
+
+fn check_pixels(width: u32, height: u32, name: &str) -> Result<(), IoError> {
+    let n = u64::from(width) * u64::from(height);
+    if n == 0 || n > MAX_IMAGE_PIXELS {
+        return Err(image_error(
+            name,
+            format!(
+                "the image claims {width} x {height} pixels, outside what tagtwin reads (1 to {MAX_IMAGE_PIXELS} pixels)"
+            ),
+            "check the file (a damaged header gives this) or scale the image down",
+        ));
+    }
+    Ok(())
 }
 
 fn broken(name: &str, why: &str) -> IoError {
@@ -352,13 +372,18 @@ fn parse_gray_jpeg(bytes: &[u8], name: &str) -> Result<GrayImage, IoError> {
     use zune_core::options::DecoderOptions;
     let options = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::Luma);
     let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
-    let data = dec.decode().map_err(|e| {
+    let broken = |e: zune_jpeg::errors::DecodeErrors| {
         image_error(
             name,
             format!("the JPEG data is broken ({e})"),
             "write the image again; a truncated download or copy gives this",
         )
-    })?;
+    };
+    dec.decode_headers().map_err(broken)?;
+    if let Some((w, h)) = dec.dimensions() {
+        check_pixels(w as u32, h as u32, name)?;
+    }
+    let data = dec.decode().map_err(broken)?;
     let (width, height) = dec
         .info()
         .map(|i| (u32::from(i.width), u32::from(i.height)))
@@ -658,5 +683,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("x.jpg: the JPEG data is broken"), "{e}");
+    }
+
+    #[test]
+    fn a_header_claiming_a_huge_image_is_an_error_not_an_abort() {
+        use std::io::Write as _;
+        let chunk = |kind: &[u8], data: &[u8]| {
+            let mut crc = flate2::Crc::new();
+            crc.update(kind);
+            crc.update(data);
+            let mut out = (data.len() as u32).to_be_bytes().to_vec();
+            out.extend_from_slice(kind);
+            out.extend_from_slice(data);
+            out.extend_from_slice(&crc.sum().to_be_bytes());
+            out
+        };
+        let mut ihdr = Vec::new();
+        ihdr.extend_from_slice(&200_000u32.to_be_bytes());
+        ihdr.extend_from_slice(&200_000u32.to_be_bytes());
+        ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+        z.write_all(&[0u8; 100]).unwrap();
+        let mut png = SIGNATURE.to_vec();
+        png.extend(chunk(b"IHDR", &ihdr));
+        png.extend(chunk(b"IDAT", &z.finish().unwrap()));
+        png.extend(chunk(b"IEND", &[]));
+        for e in [
+            parse_gray_image(&png, "h.png").unwrap_err(),
+            parse_rgb_png(&png, "h.png").unwrap_err(),
+            parse_depth_png(&png, "h.png").unwrap_err(),
+        ] {
+            assert!(
+                e.to_string()
+                    .starts_with("h.png: the image claims 200000 x 200000 pixels"),
+                "{e}"
+            );
+        }
     }
 }

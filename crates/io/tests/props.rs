@@ -67,4 +67,39 @@ proptest! {
         let _ = tagtwin_io::read_ply(b.as_slice(), "c.ply");
         let _ = tagtwin_io::read_ply(body.as_slice(), "c.ply");
     }
+
+    #[test]
+    fn camera_frames_never_panic(
+        flips in prop::collection::vec((0usize..4096, any::<u8>()), 0..6),
+        cut in 0usize..4096,
+        png in any::<bool>(),
+    ) {
+        // A valid frame (the JPEG fixture, or a greyscale PNG), damaged:
+        // bytes replaced and the tail cut. Decoding may fail, never panic,
+        // and an image that decodes has one byte per pixel.
+        let mut bytes = if png {
+            let mut img = tagtwin_core::GrayImage::new(24, 16, 0);
+            for (k, v) in img.data.iter_mut().enumerate() {
+                *v = (k * 37 % 251) as u8;
+            }
+            let mut b = Vec::new();
+            tagtwin_io::write_gray_png(&mut b, &img).unwrap();
+            b
+        } else {
+            include_bytes!("fixtures/frame_16x8.jpg").to_vec()
+        };
+        let n = bytes.len();
+        for (at, v) in flips {
+            bytes[at % n] = v;
+        }
+        bytes.truncate(cut.max(1).min(n));
+        if let Ok(img) = tagtwin_io::parse_gray_image(&bytes, "f.png") {
+            prop_assert_eq!(img.data.len(), img.width as usize * img.height as usize);
+        }
+    }
+
+    #[test]
+    fn camera_toml_never_panics(s in "[a-z_ =0-9.\\-\\[\\],\n\"]{0,300}") {
+        let _ = tagtwin_io::read_camera(s.as_bytes(), "camera.toml");
+    }
 }
