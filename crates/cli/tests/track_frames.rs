@@ -157,6 +157,16 @@ fn bad_frames_maps_and_cameras_get_clear_errors_or_diagnostics() {
         a
     };
 
+    // --frames for a scenario without a camera: refused before anything
+    // is simulated or written.
+    let none = tmp.path().join("rack");
+    fails(["simulate", "retail-rack", "--frames", "--out", s(&none)]).stderr_has(&[
+        "--frames",
+        "has no camera",
+        "shelf-markers",
+    ]);
+    assert!(!none.exists());
+
     // A frames.csv naming a missing file, and an unreadable image: the
     // frame is reported (summary and diagnostics), the others tracked.
     let csv = fs::read_to_string(frames.join("frames.csv")).unwrap();

@@ -65,15 +65,15 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(cfg) = &a.config {
         sc.config = override_config(&sc.config, cfg)?;
     }
-    super::prepare_out_dir(out)?;
-    let t0 = Instant::now();
-    let ds = run_scenario(&sc, a.seed)?;
-    let secs = t0.elapsed().as_secs_f64();
     let renderer = if a.frames {
         Some(frame_renderer(&sc, a.seed)?)
     } else {
         None
     };
+    super::prepare_out_dir(out)?;
+    let t0 = Instant::now();
+    let ds = run_scenario(&sc, a.seed)?;
+    let secs = t0.elapsed().as_secs_f64();
     let t_frames = Instant::now();
     let frames = write_dataset_with(&ds, &sc, a.seed, out, renderer.as_ref())?;
     let s = ds.stats;
