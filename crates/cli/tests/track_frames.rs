@@ -252,6 +252,24 @@ fn bad_frames_maps_and_cameras_get_clear_errors_or_diagnostics() {
     assert!(!out.exists());
     assert_eq!(data_lines(&diag), 100);
 
+    // Detector settings: an unknown key at its line and column, a value
+    // out of range by name.
+    let bad = write(
+        &d,
+        "track_bad.toml",
+        "max_gap_s = 3.0\n[detect]\nmin_sid_px = 10.0\n",
+    );
+    let mut a = track_frames(&d, &frames, &out, &[]);
+    let n = a.len();
+    a[n - 1] = s(&bad).to_string();
+    fails(&a).stderr_has(&["track_bad.toml", "line 3, column 1", "min_sid_px"]);
+    write(
+        &d,
+        "track_bad.toml",
+        "max_gap_s = 3.0\n[detect]\nmin_side_px = -1.0\n",
+    );
+    fails(&a).stderr_has(&["track_bad.toml", "detect.min_side_px = -1 is outside"]);
+
     // A frames folder without frames.csv, and a frames.csv with a bad cell.
     let empty = d.join("empty");
     fs::create_dir_all(&empty).unwrap();

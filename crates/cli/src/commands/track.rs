@@ -83,23 +83,38 @@ impl Args {
     }
 }
 
-/// Read the tracker settings (and the `[detect]` table), naming the file
-/// in every error.
+/// The text of a settings file with the lines of its `[detect]` table
+/// blanked (line numbers kept), for the tracker's own strict parse.
+fn without_detect_table(text: &str) -> String {
+    let mut inside = false;
+    text.lines()
+        .map(|line| {
+            let t = line.trim_start();
+            if t.starts_with('[') {
+                inside = t.starts_with("[detect]");
+            }
+            if inside { "" } else { line }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Read the tracker settings (and the `[detect]` table), naming the file,
+/// line and column in every error.
 fn load_config(path: &Path) -> Result<(TrackConfig, DetectToml)> {
+    #[derive(serde::Deserialize)]
+    struct DetectOnly {
+        #[serde(default)]
+        detect: DetectToml,
+    }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read the config file", path.display()))?;
     let fix = "Fix: use the settings of TrackConfig (quality, windows, kalman, max_gap_s, output) and [detect] (see `tagtwin track --help` and docs/FORMATS.md)";
-    let mut table: toml::Table =
-        toml::from_str(&text).map_err(|e| anyhow!("{}: {e}{fix}", path.display()))?;
-    let detect = match table.remove("detect") {
-        None => DetectToml::default(),
-        Some(v) => v
-            .try_into()
-            .map_err(|e| anyhow!("{}: [detect]: {e}. {fix}", path.display()))?,
-    };
-    let track = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e| anyhow!("{}: {e}. {fix}", path.display()))?;
+    let detect = toml::from_str::<DetectOnly>(&text)
+        .map_err(|e| anyhow!("{}: {e}{fix}", path.display()))?
+        .detect;
+    let track = toml::from_str(&without_detect_table(&text))
+        .map_err(|e| anyhow!("{}: {e}{fix}", path.display()))?;
     Ok((track, detect))
 }
 
