@@ -275,6 +275,85 @@ fn simulate_inspect_localize_eval_end_to_end() {
 // 2. simulate: scenarios and --config
 // ---------------------------------------------------------------------------
 
+/// The `x,y,z,sx,sy,sz` cells of a tags.csv, by EPC.
+fn tag_cells(path: &Path) -> Vec<(String, [f64; 6])> {
+    let text = fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let cols = ["x", "y", "z", "sigma_x", "sigma_y", "sigma_z"].map(col);
+    lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            (
+                cells[col("epc")].to_string(),
+                cols.map(|i| cells[i].parse::<f64>().unwrap()),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn pose_sigma_widens_every_sigma_and_keeps_the_positions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    simulate_into(d, 1);
+    let run = |sigma: &str| {
+        let out = d.join(format!("tags_{sigma}.csv"));
+        ok([
+            OsStr::new("localize"),
+            OsStr::new("--reads"),
+            d.join("reads.csv").as_os_str(),
+            OsStr::new("--trajectory"),
+            d.join("trajectory.tum").as_os_str(),
+            OsStr::new("--device"),
+            d.join("device.toml").as_os_str(),
+            OsStr::new("--method"),
+            OsStr::new("sar"),
+            OsStr::new("--pose-sigma-m"),
+            OsStr::new(sigma),
+            OsStr::new("--out"),
+            out.as_os_str(),
+        ]);
+        out
+    };
+    let (plain, widened) = (run("0"), run("0.03"));
+    let (a, b) = (tag_cells(&plain), tag_cells(&widened));
+    assert_eq!(a.len(), 40);
+    for ((ea, va), (eb, vb)) in a.iter().zip(&b) {
+        assert_eq!(ea, eb);
+        for k in 0..3 {
+            assert_eq!(va[k], vb[k], "{ea}: position changed");
+            let want = va[3 + k].hypot(0.03);
+            assert!(
+                (vb[3 + k] - want).abs() < 1e-6,
+                "{ea}: sigma {} vs {want}",
+                vb[3 + k]
+            );
+        }
+    }
+    // The estimated trajectory drifts (4.9 cm APE RMSE): the plain sigmas
+    // undercover (32.5 % within 2 sigma, seed 1), 3 cm of pose sigma
+    // (about that APE per axis) brings them to 97.5 %.
+    let within_2 = |p: &Path| {
+        let (_, ev) = eval_json(&d.join("truth.csv"), p);
+        ev["summary"][0]["coverage"]["within_2"].as_f64().unwrap()
+    };
+    let (c0, c3) = (within_2(&plain), within_2(&widened));
+    assert!(c0 < 0.5 && c3 > 0.85, "within 2 sigma: {c0} -> {c3}");
+    fails([
+        "localize",
+        "--reads",
+        "r.csv",
+        "--device",
+        "d.toml",
+        "--out",
+        "o.csv",
+        "--pose-sigma-m=-1",
+    ])
+    .stderr_has(&["--pose-sigma-m must be within 0..10 m"]);
+}
+
 #[test]
 fn simulate_list_names_the_five_scenarios() {
     let r = ok(["simulate", "--list"]);

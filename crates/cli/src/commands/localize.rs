@@ -44,6 +44,13 @@ pub struct Args {
     /// A pose gap longer than this (s) drops the reads inside it.
     #[arg(long, default_value_t = 1.0)]
     pub max_gap_s: f64,
+    /// The trajectory's own position uncertainty, metres, one sigma per
+    /// axis: the part that does not average out over a tag's reads (drift,
+    /// a calibration offset; the sensitivity study in the README says how
+    /// it moves the estimates). Added in quadrature to every tag's sigma
+    /// columns; positions are unchanged. Default 0.
+    #[arg(long, default_value_t = 0.0)]
+    pub pose_sigma_m: f64,
 }
 
 /// Flags of the Bayesian methods (pf, grid, and the pf of auto).
@@ -480,9 +487,27 @@ fn method_counts(rows: &[TagEstimate]) -> Vec<(String, usize)> {
     v
 }
 
+/// Every localized tag's sigma with the trajectory's `pose_sigma_m` added
+/// in quadrature per axis (a rigid shift of the trajectory shifts the tag
+/// by as much).
+fn add_pose_sigma(rows: &mut [TagEstimate], pose_sigma_m: f64) {
+    if pose_sigma_m == 0.0 {
+        return;
+    }
+    for s in rows.iter_mut().filter_map(|r| r.sigma.as_mut()) {
+        *s = s.map(|v| v.hypot(pose_sigma_m));
+    }
+}
+
 /// Run `localize`.
 pub fn run(a: Args) -> Result<()> {
     a.bayes.validate()?;
+    if !(a.pose_sigma_m.is_finite() && (0.0..=10.0).contains(&a.pose_sigma_m)) {
+        bail!(
+            "--pose-sigma-m must be within 0..10 m, got {}",
+            a.pose_sigma_m
+        );
+    }
     super::prepare_out_file(&a.out)?;
     let l = super::load_and_align(
         &a.reads,
@@ -491,7 +516,8 @@ pub fn run(a: Args) -> Result<()> {
         a.max_gap_s,
     )?;
     let model = load_model(a.bayes.model.as_deref(), &l)?;
-    let (rows, secs, setup, eta) = localize(&l, a.method, &a.bayes, model.as_ref())?;
+    let (mut rows, secs, setup, eta) = localize(&l, a.method, &a.bayes, model.as_ref())?;
+    add_pose_sigma(&mut rows, a.pose_sigma_m);
     tagtwin_io::write_tags_file(&a.out, &rows)?;
     let ok = rows.iter().filter(|r| r.position.is_some()).count();
     let counts = method_counts(&rows);
