@@ -26,6 +26,58 @@ pub struct Args {
     /// Particles of the particle filter.
     #[arg(long, default_value_t = 256)]
     pub particles: usize,
+    /// Also render shelf-markers' camera frames (10 Hz, about 35 s on 2
+    /// cores) and track the handheld from the markers detected in them, for
+    /// the "tracked" sar row, instead of from the simulated detections.
+    #[arg(long)]
+    pub frames: bool,
+}
+
+/// Render shelf-markers' frames into `data/frames`, detect and pose the
+/// markers in them and track the handheld (`track --frames`), printing the
+/// smoothed trajectory's ATE against issue 5's 1 cm.
+fn track_rendered_frames(
+    sc: &tagtwin_sim::Scenario,
+    ds: &tagtwin_sim::Dataset,
+    camera: &tagtwin_core::Camera,
+    seed: u64,
+    data: &std::path::Path,
+) -> Result<tagtwin_core::Trajectory> {
+    let t0 = Instant::now();
+    let renderer = tagtwin_sim::FrameRenderer::new(sc, &sc.config.frames, seed)?;
+    let dir = data.join(super::simulate::FRAMES_DIR);
+    let n = super::simulate::write_frames(ds, &renderer, &dir)?;
+    let t_render = t0.elapsed().as_secs_f64();
+    let dict = super::frames_detect::dictionary(None, camera, std::path::Path::new("camera.toml"))?;
+    let detected = super::frames_detect::detect_frames(
+        &dir,
+        camera,
+        &dict,
+        &ds.markers,
+        &tagtwin_markers::DetectConfig::default(),
+    )?;
+    let map = tagtwin_track::MarkerMap::new(&ds.markers)?;
+    let tr = tagtwin_track::track(
+        &detected.observations,
+        &map,
+        &camera.device_from_camera,
+        &tagtwin_track::TrackConfig::default(),
+    )?;
+    let cfg = tagtwin_report::TrajEvalConfig {
+        align: tagtwin_report::AlignMode::None,
+        rpe: None,
+        ..tagtwin_report::TrajEvalConfig::default()
+    };
+    let ev = tagtwin_report::evaluate_trajectories(&ds.trajectory_true, &tr.trajectory, &cfg)?;
+    let rmse = ev.ape_translation_m.rmse;
+    let markers: usize = detected.reports.iter().map(|r| r.detected).sum();
+    outln!(
+        "tracked shelf-markers from {n} rendered frames ({markers} markers detected; render {t_render:.1} s, detect + track {:.1} s): smoothed ATE RMSE {:.4} m, target <= 0.01 m: {}",
+        t0.elapsed().as_secs_f64() - t_render,
+        rmse,
+        if rmse <= 0.01 { "PASS" } else { "MISS" }
+    );
+    Ok(tr.trajectory)
 }
 
 /// Run `demo`.
@@ -106,6 +158,13 @@ pub fn run(a: Args) -> Result<()> {
     // The handheld's trajectory from its (simulated) marker detections, as
     // `tagtwin track` computes it.
     let shelf_tracked = match &shelf_ds.camera {
+        Some(camera) if a.frames => Some(track_rendered_frames(
+            &shelf_sc,
+            &shelf_ds,
+            camera,
+            a.seed,
+            &shelf_data,
+        )?),
         Some(camera) if !shelf_ds.observations.is_empty() => {
             let map = tagtwin_track::MarkerMap::new(&shelf_ds.markers)?;
             let tr = tagtwin_track::track(
@@ -329,7 +388,14 @@ pub fn run(a: Args) -> Result<()> {
             grid / pf
         );
     }
-    print_phase(&phase_runs);
+    print_phase(
+        &phase_runs,
+        if a.frames {
+            "the markers it detects in the rendered camera frames"
+        } else {
+            "the simulated marker detections"
+        },
+    );
     outln!("");
     outln!(
         "outputs in {}: tags.csv (every method, sar included), eval.json, tags_sar_shelf-markers.csv, eval_shelf-markers.json, {}",
@@ -438,7 +504,7 @@ impl PhaseRun {
 }
 
 /// The phase section: sar per scene and poses, against issue 4's targets.
-fn print_phase(runs: &[PhaseRun]) {
+fn print_phase(runs: &[PhaseRun], tracked_from: &str) {
     outln!("");
     outln!("phase (sar) against the targets of issue 4:");
     outln!(
@@ -482,6 +548,6 @@ fn print_phase(runs: &[PhaseRun]) {
         );
     }
     outln!(
-        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath, tracked = the trajectory `tagtwin track` gets from the simulated marker detections; paper: 0.38 m; ms/tag: wall time on all cores)"
+        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath, tracked = the trajectory `tagtwin track` gets from {tracked_from}; paper: 0.38 m; ms/tag: wall time on all cores)"
     );
 }

@@ -144,7 +144,7 @@ pub const FRAMES_DIR: &str = "frames";
 /// Render every frame into `dir` (created): frames.csv, `NNNNNN.png` and
 /// trajectory_true.tum at the frame times, in parallel with a progress
 /// bar. Returns the number of frames.
-fn write_frames(ds: &Dataset, r: &tagtwin_sim::FrameRenderer, dir: &Path) -> Result<usize> {
+pub fn write_frames(ds: &Dataset, r: &tagtwin_sim::FrameRenderer, dir: &Path) -> Result<usize> {
     use rayon::prelude::*;
     tagtwin_io::create_dir_all(dir)?;
     let truth = &ds.trajectory_true;
