@@ -161,11 +161,11 @@ pub fn run(a: Args) -> Result<()> {
                 )
             })?;
             let dict = frames_detect::dictionary(a.dictionary.as_deref(), &camera, &a.camera)?;
-            let d = frames_detect::detect_frames(dir, &camera, &dict, &markers, &detect_cfg)?;
+            let mut d = frames_detect::detect_frames(dir, &camera, &dict, &markers, &detect_cfg)?;
             if let Some(p) = &a.write_observations {
                 tagtwin_io::write_observations_file(p, &d.observations)?;
             }
-            let obs = d.observations.clone();
+            let obs = std::mem::take(&mut d.observations);
             detected = Some(d);
             obs
         }
