@@ -22,6 +22,7 @@
 //! | PLY | [`read_ply`], [`read_ply_file`] | [`write_ply`], [`write_ply_file`] |
 //! | zones.csv / scene.json fixtures | [`read_zones_file`], [`parse_zones`], [`parse_scene_zones`] | [`write_zones`], [`write_zones_file`] |
 //! | inventory.csv / .json | [`parse_inventory`] | [`write_inventory`], [`write_inventory_file`], [`inventory_bytes`] |
+//! | reflectors.json / scene.json reflectors | [`read_reflectors_file`], [`parse_reflectors`] | [`write_reflectors`], [`write_reflectors_file`] |
 //! | transform.toml | [`read_transform_file`], [`parse_transform`] | |
 //! | JSON | | [`write_json`], [`write_json_file`] |
 //!
@@ -78,6 +79,7 @@ pub mod objects;
 pub mod observations;
 pub mod ply;
 pub mod reads;
+pub mod reflectors;
 pub mod tags;
 mod tomlx;
 pub mod transform;
@@ -117,6 +119,10 @@ pub use ply::{
     write_ply_file,
 };
 pub use reads::{read_reads, read_reads_file, write_reads, write_reads_file};
+pub use reflectors::{
+    parse_reflectors, read_reflectors, read_reflectors_file, write_reflectors,
+    write_reflectors_file,
+};
 pub use tags::{read_tags, read_tags_file, write_tags, write_tags_file};
 pub use transform::{parse_transform, read_transform_file};
 pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file};

@@ -98,9 +98,12 @@ use std::ops::Range;
 
 use nalgebra::{Matrix3, Vector3};
 use tagtwin_core::{Device, TagEstimate, wavelength_m};
+use tagtwin_rf::{PatchPattern, Reflector};
 
 use crate::steps::Region;
 use crate::{Localizer, TagObservations};
+
+mod scene;
 
 /// Settings of the phase localizer.
 #[derive(Clone, Debug, PartialEq)]
@@ -161,6 +164,17 @@ pub struct SarConfig {
     /// whole region) even when the closed-form result is coherent (safer,
     /// slower).
     pub global_search: bool,
+    /// Known planar reflectors (shelf boards, back panels, floor, walls),
+    /// world frame: when not empty, step 6 of the module doc models their
+    /// specular paths (`localize --reflectors`).
+    pub reflectors: Vec<Reflector>,
+    /// Half size of the box around the point-source estimate in which the
+    /// multipath model's hologram is maximised, m.
+    pub reflector_search_m: f64,
+    /// Panels (bounded reflectors) farther than this from the point-source
+    /// estimate are left out of the model, m; unbounded planes (floor,
+    /// walls) always count.
+    pub reflector_reach_m: f64,
 }
 
 impl Default for SarConfig {
@@ -186,6 +200,9 @@ impl Default for SarConfig {
             min_frontness: 0.25,
             merge_m: 1e-3,
             cluster_m: None,
+            reflectors: Vec::new(),
+            reflector_search_m: 0.2,
+            reflector_reach_m: 2.0,
         }
     }
 }
@@ -1125,7 +1142,17 @@ impl Localizer for PhaseSar {
         let mut set = ReadSet::default();
         let mut lambda_min = f64::INFINITY;
         let mut lambda_max: f64 = 0.0;
-        for ((_, khz), idx) in &mut channels {
+        // The reader antenna's pattern per channel (step 6).
+        let mut patterns = Vec::with_capacity(channels.len());
+        for ((port, khz), idx) in &mut channels {
+            patterns.push(match device.antenna(*port) {
+                Some(a) => PatchPattern {
+                    gain_dbi: a.gain_dbi,
+                    beamwidth_deg: a.beamwidth_deg,
+                    ..PatchPattern::default()
+                },
+                None => PatchPattern::default(),
+            });
             idx.sort_by(|a, b| obs.reads[*a].0.time_s.total_cmp(&obs.reads[*b].0.time_s));
             let lambda = wavelength_m(*khz as f64 * 1e3);
             lambda_min = lambda_min.min(lambda);
@@ -1234,9 +1261,34 @@ impl Localizer for PhaseSar {
         }
         let sol = tried.swap_remove(best);
         notes.extend(sol.notes);
-        let position = sol.fit.position;
+        let mut position = sol.fit.position;
         if !position.iter().all(|v| v.is_finite()) {
             return fail(n_phase, "refinement diverged".into());
+        }
+        if !cfg.reflectors.is_empty() {
+            let near = scene::nearby(&cfg.reflectors, &position, cfg.reflector_reach_m);
+            if near.is_empty() {
+                notes.push(format!(
+                    "no reflector within {} m and no unbounded plane: point-source model only",
+                    cfg.reflector_reach_m
+                ));
+            } else {
+                let model = scene::SceneModel {
+                    reflectors: near,
+                    patterns: &patterns,
+                    scale,
+                };
+                let (x, h) =
+                    model.search(&set, s, &position, free, &region, cfg.reflector_search_m);
+                notes.push(format!(
+                    "multipath of {} reflectors modelled: moved {:.3} m, coherence {:.2} (point source {:.2})",
+                    model.reflectors.len(),
+                    (x - position).norm(),
+                    h,
+                    sol.coherence
+                ));
+                position = x;
+            }
         }
         if sol.coherence < cfg.low_coherence {
             notes.push(format!(

@@ -300,3 +300,76 @@ fn retail_rack_sar_meets_three_cm_on_true_poses() {
     let (on_est, _) = preset_errors("retail-rack", false);
     assert!(on_est <= 0.06, "estimated poses: {on_est:.4} m > 0.06 m");
 }
+
+/// Noise-free `shelf-markers` *with* its multipath (boards, back panel,
+/// floor, wall) and an isotropic tag antenna, so that the reflector model
+/// of `SarConfig::reflectors` is the simulator's physics exactly.
+/// Point-source sar is pulled off by the reflections (0.118 m mean when
+/// written); given the scene's reflectors, sar recovers the tags to under
+/// 1 mm (35 of 36 when written: one start lies in the wrong basin, 6.9 cm
+/// off) and the mean error drops to 1.9 mm.
+#[test]
+fn known_reflectors_remove_the_multipath_bias_of_noise_free_phase() {
+    let mut sc = tagtwin_sim::preset("shelf-markers", 1).unwrap();
+    sc.config.phase_noise_rad = 0.0;
+    sc.config.phase_bits = 24;
+    sc.config.fading_sigma_db = 0.0;
+    // Floor at 0 dB: the dipole pattern becomes isotropic.
+    sc.config.link.tag_antenna.null_floor_db = 0.0;
+    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
+    let al = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_true),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    let base = tagtwin_locate::sar::SarConfig {
+        region: Some(tagtwin_locate::steps::Region::from_array([
+            -0.8, -0.1, 0.2, 0.8, 0.5, 1.9,
+        ])),
+        ..Default::default()
+    };
+    let point = localize_all(
+        &ds.reads,
+        &al,
+        &ds.device,
+        &PhaseSar::new(base.clone()),
+        &|| {},
+    );
+    let scene = PhaseSar::new(tagtwin_locate::sar::SarConfig {
+        reflectors: ds.scene.reflectors.clone(),
+        ..base
+    });
+    let modelled = localize_all(&ds.reads, &al, &ds.device, &scene, &|| {});
+    let error = |rows: &[TagEstimate], t: &tagtwin_core::TruthTag| {
+        rows.iter()
+            .find(|r| r.epc == t.epc)
+            .and_then(|r| r.position)
+            .map(|p| (p - t.position).norm())
+            .unwrap()
+    };
+    let n = ds.truth.len() as f64;
+    let mean_point = ds.truth.iter().map(|t| error(&point, t)).sum::<f64>() / n;
+    let scene_errs: Vec<f64> = ds.truth.iter().map(|t| error(&modelled, t)).collect();
+    let mean_scene = scene_errs.iter().sum::<f64>() / n;
+    let recovered = scene_errs.iter().filter(|e| **e < 1e-3).count();
+    eprintln!(
+        "point source {mean_point:.4} m, reflectors {mean_scene:.4} m; {recovered} of {n} tags within 1 mm"
+    );
+    assert!(
+        mean_point > 0.05,
+        "multipath should bias the point source: {mean_point}"
+    );
+    assert!(
+        recovered as f64 >= 0.9 * n,
+        "{recovered} of {n} tags within 1 mm"
+    );
+    assert!(mean_scene < 0.01, "{mean_scene} m");
+    for r in &modelled {
+        let note = r.note.as_deref().unwrap_or("");
+        assert!(
+            note.contains("multipath of 9 reflectors modelled"),
+            "{note}"
+        );
+    }
+}

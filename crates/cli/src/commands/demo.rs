@@ -155,6 +155,8 @@ pub fn run(a: Args) -> Result<()> {
     );
     let shelf_truth = shelf_ds.truth.clone();
     let shelf_true_poses = shelf_ds.trajectory_true.clone();
+    // The scene's planes, as `localize --reflectors scene.json` reads them.
+    let shelf_reflectors = shelf_ds.scene.reflectors.clone();
     // The handheld's trajectory from its (simulated) marker detections, as
     // `tagtwin track` computes it.
     let shelf_tracked = match &shelf_ds.camera {
@@ -192,6 +194,8 @@ pub fn run(a: Args) -> Result<()> {
     let mut bayes = BayesArgs {
         model: None,
         region: None,
+        reflectors: None,
+        reflector_list: Vec::new(),
         use_rssi: false,
         particles: a.particles,
         seed: a.seed,
@@ -248,11 +252,23 @@ pub fn run(a: Args) -> Result<()> {
     let shelf_true = with_poses(&shelf, shelf_true_poses);
     let (shelf_sar_true, shelf_true_secs, _, _) =
         localize(&shelf_true, Method::Sar, &bayes, &analytic)?;
+    // The same with the shelf's reflectors modelled (`--reflectors`).
+    let mut with_reflectors = bayes.clone();
+    with_reflectors.reflector_list = shelf_reflectors;
+    let (shelf_refl, shelf_refl_secs, _, _) =
+        localize(&shelf, Method::Sar, &with_reflectors, &analytic)?;
+    tagtwin_io::write_tags_file(
+        a.out.join("tags_sar_shelf-markers_reflectors.csv"),
+        &shelf_refl,
+    )?;
+    let (shelf_refl_true, shelf_refl_true_secs, _, _) =
+        localize(&shelf_true, Method::Sar, &with_reflectors, &analytic)?;
     let tracked = match shelf_tracked {
         Some(t) => {
             let l = with_poses(&shelf, t);
             let (rows, secs, _, _) = localize(&l, Method::Sar, &bayes, &analytic)?;
-            Some((rows, secs))
+            let (rrows, rsecs, _, _) = localize(&l, Method::Sar, &with_reflectors, &analytic)?;
+            Some((rows, secs, rrows, rsecs))
         }
         None => None,
     };
@@ -298,13 +314,37 @@ pub fn run(a: Args) -> Result<()> {
             &shelf_truth,
             0.10,
         ),
+        PhaseRun::new(
+            "shelf-markers",
+            "est+refl",
+            &shelf_refl,
+            shelf_refl_secs,
+            &shelf_truth,
+            0.10,
+        ),
+        PhaseRun::new(
+            "shelf-markers",
+            "true+refl",
+            &shelf_refl_true,
+            shelf_refl_true_secs,
+            &shelf_truth,
+            0.10,
+        ),
     ];
-    if let Some((rows, secs)) = &tracked {
+    if let Some((rows, secs, rrows, rsecs)) = &tracked {
         phase_runs.push(PhaseRun::new(
             "shelf-markers",
             "tracked",
             rows,
             *secs,
+            &shelf_truth,
+            0.10,
+        ));
+        phase_runs.push(PhaseRun::new(
+            "shelf-markers",
+            "trk+refl",
+            rrows,
+            *rsecs,
             &shelf_truth,
             0.10,
         ));
@@ -548,6 +588,6 @@ fn print_phase(runs: &[PhaseRun], tracked_from: &str) {
         );
     }
     outln!(
-        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath, tracked = the trajectory `tagtwin track` gets from {tracked_from}; paper: 0.38 m; ms/tag: wall time on all cores)"
+        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath, tracked = the trajectory `tagtwin track` gets from {tracked_from}, +refl = with the shelf's boards, back panel, floor and wall modelled (`localize --reflectors scene.json`); paper: 0.38 m; ms/tag: wall time on all cores)"
     );
 }

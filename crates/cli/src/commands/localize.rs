@@ -17,6 +17,7 @@ use tagtwin_locate::turner::{
     BayesOptions, Prepared, estimate_efficiency, localize_bayes, localize_tag, prepare,
 };
 use tagtwin_locate::{Localizer, centroid::RssiCentroid, group_by_tag, localize_all};
+use tagtwin_rf::Reflector;
 
 use super::Loaded;
 use crate::progress;
@@ -64,6 +65,14 @@ pub struct BayesArgs {
     /// an axis with zero extent is fixed (e.g. a known shelf height).
     #[arg(long, value_parser = super::parse_region, allow_hyphen_values = true)]
     pub region: Option<[f64; 6]>,
+    /// Known planar reflectors (reflectors.json, or the scene.json that
+    /// `simulate` writes): sar and auto model their specular paths (metal
+    /// shelf boards, back panels, floor) instead of a lone point source.
+    #[arg(long)]
+    pub reflectors: Option<PathBuf>,
+    /// The planes of `--reflectors`, once read.
+    #[arg(skip)]
+    pub reflector_list: Vec<Reflector>,
     /// Use RSSI as well as reads and non-reads.
     #[arg(long)]
     pub use_rssi: bool,
@@ -245,10 +254,11 @@ pub fn localize(
     }
 }
 
-/// The phase localizer with `--region`.
+/// The phase localizer with `--region` and `--reflectors`.
 fn phase_sar(b: &BayesArgs) -> PhaseSar {
     PhaseSar::new(SarConfig {
         region: b.region.map(Region::from_array),
+        reflectors: b.reflector_list.clone(),
         ..SarConfig::default()
     })
 }
@@ -500,8 +510,19 @@ fn add_pose_sigma(rows: &mut [TagEstimate], pose_sigma_m: f64) {
 }
 
 /// Run `localize`.
-pub fn run(a: Args) -> Result<()> {
+pub fn run(mut a: Args) -> Result<()> {
     a.bayes.validate()?;
+    if let Some(path) = &a.bayes.reflectors {
+        if !matches!(a.method, Method::Sar | Method::Auto) {
+            use clap::ValueEnum;
+            let name = a
+                .method
+                .to_possible_value()
+                .map_or_else(String::new, |v| v.get_name().to_string());
+            bail!("--reflectors is used by --method sar and auto only (got --method {name})");
+        }
+        a.bayes.reflector_list = tagtwin_io::read_reflectors_file(path)?;
+    }
     if !(a.pose_sigma_m.is_finite() && (0.0..=10.0).contains(&a.pose_sigma_m)) {
         bail!(
             "--pose-sigma-m must be within 0..10 m, got {}",

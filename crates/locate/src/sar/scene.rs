@@ -1,0 +1,308 @@
+//! Step 6 of [`super`]: the multipath of known reflectors.
+//!
+//! A point source explains the phase of the direct path only. Next to metal
+//! shelf boards and back panels every read also carries the specular
+//! reflections off them, and the coherent sum pulls the hologram's maximum
+//! off the tag by up to tens of cm (the estimate slides toward the mirror
+//! images). When the user knows the planes (from the twin's fixtures, a
+//! floor plan, or `simulate`'s scene.json), the model becomes the
+//! image-source channel of `tagtwin_rf::multipath`:
+//!
+//! ```text
+//! h_i(x) = Σ_p Γ_p sqrt(g(dep_p)) / L_p · exp(−j 2π L_p / λ_f)
+//! phi_i  = s · (−arg h_i(x)²) + c_f     (scaled to a 2π period)
+//! ```
+//!
+//! over the direct path (`Γ = 1`) and one specular path per reflector
+//! whose specular point lies on its panel, with the reflector's amplitude
+//! coefficient `Γ_p`, the panels' transmission losses, and the reader
+//! antenna's patch pattern `g` (from device.toml's gain and beamwidth) at
+//! each path's departure. The tag's own pattern is left out: its dipole
+//! axis is unknown. For a lone direct path this is the point-source model
+//! exactly. The per-channel offsets are maximised out as in the hologram,
+//! so the score is the hologram of this model,
+//! `H_scene(x) = Σ_f |Σ_i w_i exp(j(phi_i − s·(−arg h_i(x)²)))| / Σ w`.
+//!
+//! It is maximised in a box of [`super::SarConfig::reflector_search_m`]
+//! around the point-source estimate: a grid of 11 points per free axis on
+//! a few hundred reads, then a compass search from the best grid peaks
+//! on about a thousand reads down to 0.1 mm, then Gauss-Newton on every
+//! read (Jacobian by central differences, offsets eliminated) with each
+//! step kept only when it raises `H_scene`. The model is not smooth
+//! everywhere (a specular point leaves its panel), so the global part is
+//! derivative-free and the local part is guarded by the score.
+
+use nalgebra::{Complex, Matrix3, Point3, Vector3};
+use tagtwin_rf::{PatchPattern, Reflector, rays_into};
+
+use super::ReadSet;
+use crate::steps::Region;
+
+/// Grid points per free axis of the coarse stage.
+const GRID_POINTS: i32 = 11;
+/// Reads (over all channels) of the coarse stage and of the compass search.
+const COARSE_READS: usize = 160;
+const FINE_READS: usize = 960;
+/// Grid peaks the compass search starts from.
+const STARTS: usize = 3;
+/// Most Gauss-Newton iterations of the final polish.
+const POLISH_ITERATIONS: usize = 8;
+/// Smallest compass step, m.
+const MIN_STEP_M: f64 = 1e-4;
+
+/// The scene around one tag.
+pub(super) struct SceneModel<'a> {
+    /// Reflectors that can matter for this tag.
+    pub reflectors: Vec<Reflector>,
+    /// The reader antenna's pattern per channel.
+    pub patterns: &'a [PatchPattern],
+    /// Scale of the phase to a 2π period (`2π / period`).
+    pub scale: f64,
+}
+
+/// The reflectors that can matter for a tag near `x`: every unbounded
+/// plane (a floor, a wall: large, so their reflection reaches everywhere)
+/// and every panel whose rectangle comes within `reach_m` of `x` (farther
+/// panels add paths too long and weak to move the estimate).
+pub(super) fn nearby(reflectors: &[Reflector], x: &Vector3<f64>, reach_m: f64) -> Vec<Reflector> {
+    let p = Point3::from(*x);
+    reflectors
+        .iter()
+        .filter(|r| match r.half_extent {
+            None => true,
+            Some([hu, hv]) => {
+                let n = Vector3::from(r.normal);
+                let u = Vector3::from(r.u);
+                let v = n.cross(&u);
+                let d = p - Point3::from(r.origin);
+                let du = (d.dot(&u).abs() - hu).max(0.0);
+                let dv = (d.dot(&v).abs() - hv).max(0.0);
+                let dn = d.dot(&n);
+                (du * du + dv * dv + dn * dn).sqrt() <= reach_m
+            }
+        })
+        .cloned()
+        .collect()
+}
+
+impl SceneModel<'_> {
+    /// The model's scaled phase (before the sign and the offset) of a read
+    /// from antenna `p` with boresight `bore` on channel `f`, tag at `x`.
+    fn phase(
+        &self,
+        set: &ReadSet,
+        f: usize,
+        p: &Vector3<f64>,
+        bore: &Vector3<f64>,
+        x: &Point3<f64>,
+        buf: &mut Vec<tagtwin_rf::Ray>,
+    ) -> f64 {
+        // set.k is the scaled round-trip wavenumber, scale · 4π / λ.
+        let k1 = set.k[f] / (2.0 * self.scale);
+        rays_into(&Point3::from(*p), x, &self.reflectors, buf);
+        let pat = &self.patterns[f.min(self.patterns.len().saturating_sub(1))];
+        let mut h = Complex::new(0.0, 0.0);
+        for r in buf.iter() {
+            let g = pat.relative(bore.dot(&r.departure)).sqrt();
+            h += Complex::from_polar(r.coefficient * g / r.length_m, -k1 * r.length_m);
+        }
+        // −arg(h²) scaled; for the direct path alone this is k · d.
+        -2.0 * self.scale * h.arg()
+    }
+
+    /// `H_scene(x)` of the module doc with sign `s`.
+    pub(super) fn hologram(&self, set: &ReadSet, s: f64, x: &Vector3<f64>) -> f64 {
+        let xp = Point3::from(*x);
+        let mut buf = Vec::with_capacity(1 + self.reflectors.len());
+        let mut total = 0.0;
+        for (f, r) in set.ranges.iter().enumerate() {
+            let (mut re, mut im) = (0.0, 0.0);
+            for i in r.clone() {
+                let m = s * self.phase(set, f, &set.pos[i], &set.bore[i], &xp, &mut buf);
+                let (sn, cs) = (set.phase[i] - m).sin_cos();
+                re += set.w[i] * cs;
+                im += set.w[i] * sn;
+            }
+            total += re.hypot(im);
+        }
+        total / set.total_w.max(1e-300)
+    }
+
+    /// The maximum of `H_scene` in the box of half size `search_m` around
+    /// `x0` (within `region`, fixed axes kept): `(position, H_scene)`.
+    pub(super) fn search(
+        &self,
+        set: &ReadSet,
+        s: f64,
+        x0: &Vector3<f64>,
+        free: [bool; 3],
+        region: &Region,
+        search_m: f64,
+    ) -> (Vector3<f64>, f64) {
+        let per = |n: usize| (n / set.ranges.len().max(1)).max(4);
+        let coarse = set.subsample(per(COARSE_READS));
+        let fine = set.subsample(per(FINE_READS));
+        let cell = 2.0 * search_m / f64::from(GRID_POINTS - 1);
+        let half = (GRID_POINTS - 1) / 2;
+        let span = |a: usize| if free[a] { -half..=half } else { 0..=0 };
+        let mut grid: Vec<(f64, Vector3<f64>)> = Vec::new();
+        for i in span(0) {
+            for j in span(1) {
+                for k in span(2) {
+                    let d = Vector3::new(f64::from(i), f64::from(j), f64::from(k)) * cell;
+                    let x = region.clamp(&(x0 + d));
+                    if grid.iter().any(|(_, q)| (q - x).norm() < 1e-9) {
+                        continue;
+                    }
+                    grid.push((self.hologram(&coarse, s, &x), x));
+                }
+            }
+        }
+        grid.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut starts: Vec<Vector3<f64>> = vec![*x0];
+        for (_, x) in &grid {
+            if starts.len() > STARTS {
+                break;
+            }
+            if starts.iter().all(|q| (q - x).norm() > 1.5 * cell) {
+                starts.push(*x);
+            }
+        }
+        let mut best = (*x0, f64::NEG_INFINITY);
+        for x in starts {
+            let r = self.compass(&fine, s, x, free, region, cell / 2.0);
+            if r.1 > best.1 {
+                best = r;
+            }
+        }
+        // Gauss-Newton on every read from there: the compass search stalls
+        // in narrow diagonal ridges a fraction of a mm short of the top.
+        self.polish(set, s, best.0, free, region)
+    }
+
+    /// Gauss-Newton on the wrapped residuals `phi_i − s·psi_i(x) − c_f`
+    /// (offsets at their closed-form optimum, eliminated by a Schur
+    /// complement; Jacobian by central differences), a step kept only when
+    /// it raises `H_scene`: `(position, H_scene)`.
+    fn polish(
+        &self,
+        set: &ReadSet,
+        s: f64,
+        mut x: Vector3<f64>,
+        free: [bool; 3],
+        region: &Region,
+    ) -> (Vector3<f64>, f64) {
+        const H: f64 = 1e-5;
+        let mut h = self.hologram(set, s, &x);
+        let mut buf = Vec::with_capacity(1 + self.reflectors.len());
+        for _ in 0..POLISH_ITERATIONS {
+            let xp = Point3::from(x);
+            let mut a = Matrix3::zeros();
+            let mut g = Vector3::zeros();
+            for (f, r) in set.ranges.iter().enumerate() {
+                // Residuals, Jacobians, and the channel's offset.
+                let mut rows = Vec::with_capacity(r.len());
+                let (mut re, mut im) = (0.0, 0.0);
+                for i in r.clone() {
+                    let psi = s * self.phase(set, f, &set.pos[i], &set.bore[i], &xp, &mut buf);
+                    let mut jac = Vector3::zeros();
+                    for ax in (0..3).filter(|ax| free[*ax]) {
+                        let mut lo = xp;
+                        let mut hi = xp;
+                        lo[ax] -= H;
+                        hi[ax] += H;
+                        let d = super::wrap(
+                            self.phase(set, f, &set.pos[i], &set.bore[i], &hi, &mut buf)
+                                - self.phase(set, f, &set.pos[i], &set.bore[i], &lo, &mut buf),
+                        );
+                        jac[ax] = -s * d / (2.0 * H);
+                    }
+                    let (sn, cs) = (set.phase[i] - psi).sin_cos();
+                    re += set.w[i] * cs;
+                    im += set.w[i] * sn;
+                    rows.push((set.phase[i] - psi, jac, set.w[i]));
+                }
+                let c = im.atan2(re);
+                let (mut wg, mut wr, mut ww) = (Vector3::zeros(), 0.0, 0.0);
+                for (v, jac, w) in rows {
+                    let res = super::wrap(v - c);
+                    a += (w * jac) * jac.transpose();
+                    g += (w * res) * jac;
+                    wg += w * jac;
+                    wr += w * res;
+                    ww += w;
+                }
+                if ww > 0.0 {
+                    a -= wg * wg.transpose() / ww;
+                    g -= wg * (wr / ww);
+                }
+            }
+            for ax in (0..3).filter(|ax| !free[*ax]) {
+                for b in 0..3 {
+                    a[(ax, b)] = 0.0;
+                    a[(b, ax)] = 0.0;
+                }
+                a[(ax, ax)] = 1.0;
+                g[ax] = 0.0;
+            }
+            for d in 0..3 {
+                a[(d, d)] += 1e-9 * (1.0 + a[(d, d)]);
+            }
+            let Some(step) = a.lu().solve(&(-g)) else {
+                break;
+            };
+            // Shrink the step until it raises the score.
+            let mut t = 1.0;
+            let mut moved = false;
+            while t > 1e-3 {
+                let y = region.clamp(&(x + step * t));
+                let hy = self.hologram(set, s, &y);
+                if hy > h {
+                    moved = (y - x).norm() > 1e-7;
+                    (x, h) = (y, hy);
+                    break;
+                }
+                t /= 4.0;
+            }
+            if !moved {
+                break;
+            }
+        }
+        (x, h)
+    }
+
+    /// Compass (coordinate pattern) search from `x` with first step `step`.
+    fn compass(
+        &self,
+        set: &ReadSet,
+        s: f64,
+        mut x: Vector3<f64>,
+        free: [bool; 3],
+        region: &Region,
+        mut step: f64,
+    ) -> (Vector3<f64>, f64) {
+        let mut h = self.hologram(set, s, &x);
+        while step >= MIN_STEP_M {
+            let mut moved = false;
+            for a in (0..3).filter(|a| free[*a]) {
+                for sign in [1.0, -1.0] {
+                    let mut y = x;
+                    y[a] += sign * step;
+                    let y = region.clamp(&y);
+                    if (y - x).norm() < 1e-12 {
+                        continue;
+                    }
+                    let hy = self.hologram(set, s, &y);
+                    if hy > h {
+                        (x, h, moved) = (y, hy, true);
+                        break;
+                    }
+                }
+            }
+            if !moved {
+                step /= 2.0;
+            }
+        }
+        (x, h)
+    }
+}
