@@ -28,6 +28,9 @@
 //!   the cost of the lobe search near the start and over the whole default
 //!   region, which a tag with an incoherent fit (strong multipath, or phase
 //!   too sparse to unwrap) pays.
+//! - `retail_rack_reflectors`: the same tag with the scene's reflectors
+//!   modelled ([`SarConfig::reflectors`], `localize --reflectors`): the
+//!   cost of the image-source search around the point-source estimate.
 //!
 //! Each case prints its read and channel counts and the error of the
 //! estimate once in its setup, so the time is that of a correct answer.
@@ -254,6 +257,23 @@ fn sar(c: &mut Criterion) {
         ),
     );
     g.bench_function("retail_rack_global", |b| {
+        b.iter(|| pool.install(|| m.localize(&obs, &ds.device)));
+    });
+    // The same tag with the scene's reflectors modelled (`--reflectors`).
+    let m = PhaseSar::new(SarConfig {
+        reflectors: ds.scene.reflectors.clone(),
+        ..SarConfig::default()
+    });
+    let est = pool.install(|| m.localize(&obs, &ds.device));
+    eprintln!(
+        "sar/retail_rack_reflectors: error {}, note {:?}",
+        est.position.map_or_else(
+            || "unlocalized".into(),
+            |p| format!("{:.1} mm", (p - truth).norm() * 1e3)
+        ),
+        est.note
+    );
+    g.bench_function("retail_rack_reflectors", |b| {
         b.iter(|| pool.install(|| m.localize(&obs, &ds.device)));
     });
     g.finish();
