@@ -102,4 +102,23 @@ proptest! {
     fn camera_toml_never_panics(s in "[a-z_ =0-9.\\-\\[\\],\n\"]{0,300}") {
         let _ = tagtwin_io::read_camera(s.as_bytes(), "camera.toml");
     }
+
+    /// Any text, and any cut or edit of a valid reflectors.json, gives a
+    /// result or an error, never a panic (the line/column scanner walks
+    /// unbalanced brackets and unterminated strings).
+    #[test]
+    fn reflectors_json_never_panics(
+        s in "[{}\\[\\],:\"a-z0-9 .\n-]{0,200}",
+        cut in 0usize..400,
+        edit in "[{}\\[\\],:\"0-9. -]{0,4}",
+    ) {
+        let _ = tagtwin_io::parse_reflectors(s.as_bytes(), "r.json");
+        let good = "{\"reflectors\": [\n  {\"name\": \"b\", \"origin\": [0, 0.2, 0.3], \"normal\": [0, 0, 1], \"u\": [1, 0, 0],\n   \"half_extent\": [0.7, 0.2], \"coefficient\": -0.6, \"transmission_loss_db\": 6}\n]}\n";
+        let at = cut.min(good.len());
+        let mut t = good[..at].to_string();
+        t.push_str(&edit);
+        t.push_str(&good[at..]);
+        let _ = tagtwin_io::parse_reflectors(t.as_bytes(), "r.json");
+        let _ = tagtwin_io::parse_reflectors(&good.as_bytes()[..at], "r.json");
+    }
 }
