@@ -31,6 +31,12 @@
 //! - **(c) number of channels**: the channel-plan knob, N carriers spread
 //!   evenly over the FCC band (902.75-927.25 MHz; one: 915.25 MHz), dwell
 //!   0.2 s, random hop order; 50 is the full FCC plan.
+//! - **(d) known reflectors** (`--reflectors`, [`SarConfig::reflectors`]),
+//!   with perfect tracking: none (the point source), the scene's own
+//!   planes, the whole set of planes moved by 0.5-5 cm along (1,1,1)/√3 (a
+//!   shelf measured or registered wrong), and every reflection coefficient
+//!   replaced by one guess (-0.3, -0.5, -0.9; the scene has -0.3 to -0.7).
+//!   Skipped with `--no-multipath`.
 //!
 //! Each row: the setting; tags localized / tags studied; mean, median and
 //! 90th-percentile (numpy linear) 3-D error of the localized tags; `shift`,
@@ -360,12 +366,8 @@ fn main() {
             r.total
         )
     };
-    let perfect = study.row(
-        &simulate(&clean, seed),
-        Vector3::zeros(),
-        None,
-        String::new(),
-    );
+    let ds_perfect = simulate(&clean, seed);
+    let perfect = study.row(&ds_perfect, Vector3::zeros(), None, String::new());
     let mut line = floor("floor, perfect tracking", &perfect);
     if multipath {
         clean.config.multipath = false;
@@ -482,5 +484,74 @@ fn main() {
         &rows,
         false,
     );
+
+    // (d) Known reflectors (`--reflectors`): how well the shelf's planes
+    // must be known. Perfect tracking, so only the planes are wrong.
+    if multipath {
+        let with_planes = |planes: Vec<tagtwin_rf::Reflector>| Study {
+            sar: PhaseSar::new(SarConfig {
+                reflectors: planes,
+                ..study.sar.config.clone()
+            }),
+            tags: study.tags.clone(),
+        };
+        let exact = ds_perfect.scene.reflectors.clone();
+        let shifted = |e: f64| {
+            let mut p = exact.clone();
+            for r in &mut p {
+                for (o, d) in r.origin.iter_mut().zip(dir.iter()) {
+                    *o += d * e;
+                }
+            }
+            p
+        };
+        let mut rows: Vec<Row> = vec![study.row(
+            &ds_perfect,
+            Vector3::zeros(),
+            None,
+            "none (point source)".into(),
+        )];
+        let exact_row = with_planes(exact.clone()).row(
+            &ds_perfect,
+            Vector3::zeros(),
+            None,
+            "the scene's planes".into(),
+        );
+        rows.push(exact_row);
+        let shifts: &[f64] = if quick {
+            &[0.02]
+        } else {
+            &[0.005, 0.01, 0.02, 0.05]
+        };
+        for &e in shifts {
+            let r = with_planes(shifted(e)).row(
+                &ds_perfect,
+                Vector3::zeros(),
+                rows.get(1),
+                format!("planes off {:.1} cm", e * 100.0),
+            );
+            rows.push(r);
+        }
+        let guesses: &[f64] = if quick { &[-0.5] } else { &[-0.3, -0.5, -0.9] };
+        for &g in guesses {
+            let mut p = exact.clone();
+            for r in &mut p {
+                r.coefficient = g;
+            }
+            let r = with_planes(p).row(
+                &ds_perfect,
+                Vector3::zeros(),
+                rows.get(1),
+                format!("every coefficient {g}"),
+            );
+            rows.push(r);
+        }
+        print_table(
+            "(d) known reflectors (--reflectors; the scene's boards, back panel, floor and wall, coefficients -0.3 to -0.7): the whole set moved along (1,1,1)/sqrt(3), or every coefficient guessed; perfect tracking; shift from the scene's planes",
+            "reflectors given",
+            &rows,
+            false,
+        );
+    }
     println!("\ntotal {:.1} s", started.elapsed().as_secs_f64());
 }
