@@ -69,10 +69,17 @@ fn reflectors_halve_the_multipath_error_on_shelf_markers() {
     let scene_json = d.join("scene.json");
     let modelled = run(&["--reflectors", s(&scene_json)], &d.join("refl.csv"));
     eprintln!("12 tags: point source {point:.3} m, with reflectors {modelled:.3} m");
-    // Measured when written: 0.128 -> 0.061 m. Issue 4's target for
+    // Measured when written: 0.128 -> 0.050 m. Issue 4's target for
     // shelf-markers is 0.10 m.
     assert!(modelled <= 0.10, "{modelled} m");
     assert!(modelled < 0.6 * point, "{modelled} m vs {point} m");
+    // The isotropic-tag model (no axis fit) still meets the target
+    // (0.061 m when written).
+    let iso = run(
+        &["--reflectors", s(&scene_json), "--tag-pattern", "isotropic"],
+        &d.join("iso.csv"),
+    );
+    assert!(iso <= 0.10, "{iso} m");
     let tags = fs::read_to_string(d.join("refl.csv")).unwrap();
     assert_eq!(
         tags.matches("multipath of 9 reflectors modelled").count(),

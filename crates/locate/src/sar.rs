@@ -171,6 +171,12 @@ pub struct SarConfig {
     /// Half size of the box around the point-source estimate in which the
     /// multipath model's hologram is maximised, m.
     pub reflector_search_m: f64,
+    /// With reflectors: fit the tag's dipole axis, which weighs each path by
+    /// the tag's gain in its direction of arrival (a half-wave dipole
+    /// pattern, 48 axes over a hemisphere, two rounds of position and axis);
+    /// `false` models an isotropic tag (loop or near-field tags, tags on
+    /// metal) and costs less than half.
+    pub fit_tag_axis: bool,
     /// Panels (bounded reflectors) farther than this from the point-source
     /// estimate are left out of the model, m; unbounded planes (floor,
     /// walls) always count.
@@ -202,6 +208,7 @@ impl Default for SarConfig {
             cluster_m: None,
             reflectors: Vec::new(),
             reflector_search_m: 0.2,
+            fit_tag_axis: true,
             reflector_reach_m: 2.0,
         }
     }
@@ -1277,9 +1284,17 @@ impl Localizer for PhaseSar {
                     reflectors: near,
                     patterns: &patterns,
                     scale,
+                    tag_axis: None,
                 };
-                let (x, h) =
-                    model.search(&set, s, &position, free, &region, cfg.reflector_search_m);
+                let (x, h) = model.search(
+                    &set,
+                    s,
+                    &position,
+                    free,
+                    &region,
+                    cfg.reflector_search_m,
+                    cfg.fit_tag_axis,
+                );
                 notes.push(format!(
                     "multipath of {} reflectors modelled: moved {:.3} m, coherence {:.2} (point source {:.2})",
                     model.reflectors.len(),

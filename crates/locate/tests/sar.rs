@@ -373,3 +373,53 @@ fn known_reflectors_remove_the_multipath_bias_of_noise_free_phase() {
         );
     }
 }
+
+/// The same scan with the simulator's dipole tags (random axes): the
+/// isotropic-tag model leaves a bias that fitting each tag's dipole axis
+/// removes in part (noise-free, when written: point source 0.132 m,
+/// isotropic tag 0.075 m, fitted axis 0.063 m).
+#[test]
+fn fitting_the_tag_axis_beats_an_isotropic_tag_on_dipole_tags() {
+    let mut sc = tagtwin_sim::preset("shelf-markers", 1).unwrap();
+    sc.config.phase_noise_rad = 0.0;
+    sc.config.phase_bits = 24;
+    sc.config.fading_sigma_db = 0.0;
+    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
+    let al = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_true),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    let cfg = |reflectors: bool, fit_tag_axis: bool| tagtwin_locate::sar::SarConfig {
+        region: Some(tagtwin_locate::steps::Region::from_array([
+            -0.8, -0.1, 0.2, 0.8, 0.5, 1.9,
+        ])),
+        reflectors: if reflectors {
+            ds.scene.reflectors.clone()
+        } else {
+            Vec::new()
+        },
+        fit_tag_axis,
+        ..Default::default()
+    };
+    let mean = |c| {
+        let rows = localize_all(&ds.reads, &al, &ds.device, &PhaseSar::new(c), &|| {});
+        ds.truth
+            .iter()
+            .map(|t| {
+                let r = rows.iter().find(|r| r.epc == t.epc).unwrap();
+                (r.position.unwrap() - t.position).norm()
+            })
+            .sum::<f64>()
+            / ds.truth.len() as f64
+    };
+    let point = mean(cfg(false, false));
+    let iso = mean(cfg(true, false));
+    let dipole = mean(cfg(true, true));
+    eprintln!(
+        "point source {point:.4} m, isotropic tag {iso:.4} m, fitted dipole axis {dipole:.4} m"
+    );
+    assert!(iso < 0.7 * point, "{iso} vs {point}");
+    assert!(dipole < 0.9 * iso, "{dipole} vs {iso}");
+}

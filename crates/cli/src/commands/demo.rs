@@ -9,7 +9,7 @@ use anyhow::Result;
 use tagtwin_core::{AlignOptions, align_reads};
 
 use super::Loaded;
-use super::localize::{BayesArgs, Efficiency, Method, localize};
+use super::localize::{BayesArgs, Efficiency, Method, TagPattern, localize};
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::empirical::{CalibrationOptions, calibrate_with_stats};
 use tagtwin_locate::model::ReadModel;
@@ -196,6 +196,7 @@ pub fn run(a: Args) -> Result<()> {
         region: None,
         reflectors: None,
         reflector_list: Vec::new(),
+        tag_pattern: TagPattern::Dipole,
         use_rssi: false,
         particles: a.particles,
         seed: a.seed,

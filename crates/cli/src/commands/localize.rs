@@ -73,6 +73,11 @@ pub struct BayesArgs {
     /// The planes of `--reflectors`, once read.
     #[arg(skip)]
     pub reflector_list: Vec<Reflector>,
+    /// The tags' antenna pattern in the `--reflectors` model: `dipole`
+    /// (fit each tag's axis; most UHF inlays) or `isotropic` (loop and
+    /// near-field tags, tags on metal; about 2x faster).
+    #[arg(long, value_enum, default_value_t = TagPattern::Dipole)]
+    pub tag_pattern: TagPattern,
     /// Use RSSI as well as reads and non-reads.
     #[arg(long)]
     pub use_rssi: bool,
@@ -107,6 +112,15 @@ pub struct BayesArgs {
     /// (rounds share the tag's orientation and multipath).
     #[arg(long, default_value_t = 0.02)]
     pub temper: f64,
+}
+
+/// `--tag-pattern`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TagPattern {
+    /// A half-wave dipole whose axis is fitted per tag.
+    Dipole,
+    /// The same gain in every direction.
+    Isotropic,
 }
 
 /// `--efficiency`.
@@ -259,6 +273,7 @@ fn phase_sar(b: &BayesArgs) -> PhaseSar {
     PhaseSar::new(SarConfig {
         region: b.region.map(Region::from_array),
         reflectors: b.reflector_list.clone(),
+        fit_tag_axis: b.tag_pattern == TagPattern::Dipole,
         ..SarConfig::default()
     })
 }

@@ -9,7 +9,7 @@
 //! image-source channel of `tagtwin_rf::multipath`:
 //!
 //! ```text
-//! h_i(x) = Σ_p Γ_p sqrt(g(dep_p)) / L_p · exp(−j 2π L_p / λ_f)
+//! h_i(x) = Σ_p Γ_p sqrt(g(dep_p) · t(arr_p)) / L_p · exp(−j 2π L_p / λ_f)
 //! phi_i  = s · (−arg h_i(x)²) + c_f     (scaled to a 2π period)
 //! ```
 //!
@@ -17,9 +17,10 @@
 //! whose specular point lies on its panel, with the reflector's amplitude
 //! coefficient `Γ_p`, the panels' transmission losses, and the reader
 //! antenna's patch pattern `g` (from device.toml's gain and beamwidth) at
-//! each path's departure. The tag's own pattern is left out: its dipole
-//! axis is unknown. For a lone direct path this is the point-source model
-//! exactly. The per-channel offsets are maximised out as in the hologram,
+//! each path's departure, and the tag's half-wave dipole pattern `t` at
+//! its arrival (the tag's axis is unknown: fitted, or `t = 1` for an
+//! isotropic tag, [`super::SarConfig::fit_tag_axis`]). For a lone direct
+//! path this is the point-source model exactly. The per-channel offsets are maximised out as in the hologram,
 //! so the score is the hologram of this model,
 //! `H_scene(x) = Σ_f |Σ_i w_i exp(j(phi_i − s·(−arg h_i(x)²)))| / Σ w`.
 //!
@@ -28,12 +29,16 @@
 //! a few hundred reads, then a compass search from the best grid peaks
 //! on about a thousand reads down to 0.1 mm, then Gauss-Newton on every
 //! read (Jacobian by central differences, offsets eliminated) with each
-//! step kept only when it raises `H_scene`. The model is not smooth
+//! step kept only when it raises `H_scene`. With the axis fit, the tag
+//! starts isotropic; the best of 48 axes over a hemisphere at the position
+//! found (when it beats the isotropic tag) is kept, the grid and compass
+//! search rerun with it and the axis chosen again; then a local compass
+//! search and the axis once more before the final Gauss-Newton. The model is not smooth
 //! everywhere (a specular point leaves its panel), so the global part is
 //! derivative-free and the local part is guarded by the score.
 
 use nalgebra::{Complex, Matrix3, Point3, Vector3};
-use tagtwin_rf::{PatchPattern, Reflector, rays_into};
+use tagtwin_rf::{DipolePattern, PatchPattern, Reflector, rays_into};
 
 use super::ReadSet;
 use crate::steps::Region;
@@ -47,6 +52,27 @@ const FINE_READS: usize = 960;
 const STARTS: usize = 3;
 /// Most Gauss-Newton iterations of the final polish.
 const POLISH_ITERATIONS: usize = 8;
+/// Dipole axes tried (a hemisphere: an axis and its opposite are the same).
+const AXES: usize = 48;
+/// Rounds of position search and axis fit.
+const ROUNDS: usize = 2;
+/// The tag's antenna: a half-wave dipole, floored 20 dB under its peak.
+const TAG: DipolePattern = DipolePattern {
+    gain_dbi: 2.0,
+    null_floor_db: 20.0,
+};
+
+/// `n` axes spread evenly over the upper hemisphere (a Fibonacci spiral).
+fn axes(n: usize) -> impl Iterator<Item = Vector3<f64>> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n).map(move |i| {
+        let z = 1.0 - (i as f64 + 0.5) / n as f64;
+        let r = (1.0 - z * z).sqrt();
+        let phi = golden * i as f64;
+        Vector3::new(r * phi.cos(), r * phi.sin(), z)
+    })
+}
+
 /// Smallest compass step, m.
 const MIN_STEP_M: f64 = 1e-4;
 
@@ -58,6 +84,8 @@ pub(super) struct SceneModel<'a> {
     pub patterns: &'a [PatchPattern],
     /// Scale of the phase to a 2π period (`2π / period`).
     pub scale: f64,
+    /// The tag's dipole axis, once fitted (`None`: an isotropic tag).
+    pub tag_axis: Option<Vector3<f64>>,
 }
 
 /// The reflectors that can matter for a tag near `x`: every unbounded
@@ -103,7 +131,11 @@ impl SceneModel<'_> {
         let pat = &self.patterns[f.min(self.patterns.len().saturating_sub(1))];
         let mut h = Complex::new(0.0, 0.0);
         for r in buf.iter() {
-            let g = pat.relative(bore.dot(&r.departure)).sqrt();
+            let mut g = pat.relative(bore.dot(&r.departure));
+            if let Some(axis) = &self.tag_axis {
+                g *= TAG.relative(axis.dot(&r.arrival));
+            }
+            let g = g.sqrt();
             h += Complex::from_polar(r.coefficient * g / r.length_m, -k1 * r.length_m);
         }
         // −arg(h²) scaled; for the direct path alone this is k · d.
@@ -138,10 +170,70 @@ impl SceneModel<'_> {
         free: [bool; 3],
         region: &Region,
         search_m: f64,
+        fit_axis: bool,
     ) -> (Vector3<f64>, f64) {
         let per = |n: usize| (n / set.ranges.len().max(1)).max(4);
         let coarse = set.subsample(per(COARSE_READS));
         let fine = set.subsample(per(FINE_READS));
+        let best = self.grid_and_compass(&coarse, &fine, s, x0, free, region, search_m);
+        if !fit_axis {
+            return self.polish(set, s, best.0, free, region);
+        }
+        // The tag's dipole axis: it weighs each path by the tag's gain in
+        // the direction the path arrives from. Fitted on a set of axes at
+        // the position found, then the position again with it.
+        let iso = self.hologram(&fine, s, &best.0);
+        let mut pick: Option<(Vector3<f64>, f64)> = None;
+        for axis in axes(AXES) {
+            let m = self.with_axis(axis);
+            let h = m.hologram(&fine, s, &best.0);
+            if h > pick.map_or(iso, |p| p.1) {
+                pick = Some((axis, h));
+            }
+        }
+        let Some((axis, _)) = pick else {
+            // Gauss-Newton on every read from there: the compass search
+            // stalls in narrow diagonal ridges a fraction of a mm short of
+            // the top.
+            return self.polish(set, s, best.0, free, region);
+        };
+        // Alternate: the whole search with the axis, the axis again there.
+        let mut axis = axis;
+        let mut x = best.0;
+        let cell = 2.0 * search_m / f64::from(GRID_POINTS - 1);
+        for round in 0..ROUNDS {
+            let m = self.with_axis(axis);
+            // The grid once; later rounds only move locally.
+            x = if round == 0 {
+                m.grid_and_compass(&coarse, &fine, s, x0, free, region, search_m)
+                    .0
+            } else {
+                m.compass(&fine, s, x, free, region, cell / 4.0).0
+            };
+            let mut h = m.hologram(&fine, s, &x);
+            for a in axes(AXES) {
+                let ha = self.with_axis(a).hologram(&fine, s, &x);
+                if ha > h {
+                    (axis, h) = (a, ha);
+                }
+            }
+        }
+        self.with_axis(axis).polish(set, s, x, free, region)
+    }
+
+    /// Grid of [`GRID_POINTS`] per free axis over the box on `coarse`, then
+    /// a compass search on `fine` from `x0` and the best grid peaks.
+    #[allow(clippy::too_many_arguments)]
+    fn grid_and_compass(
+        &self,
+        coarse: &ReadSet,
+        fine: &ReadSet,
+        s: f64,
+        x0: &Vector3<f64>,
+        free: [bool; 3],
+        region: &Region,
+        search_m: f64,
+    ) -> (Vector3<f64>, f64) {
         let cell = 2.0 * search_m / f64::from(GRID_POINTS - 1);
         let half = (GRID_POINTS - 1) / 2;
         let span = |a: usize| if free[a] { -half..=half } else { 0..=0 };
@@ -154,7 +246,7 @@ impl SceneModel<'_> {
                     if grid.iter().any(|(_, q)| (q - x).norm() < 1e-9) {
                         continue;
                     }
-                    grid.push((self.hologram(&coarse, s, &x), x));
+                    grid.push((self.hologram(coarse, s, &x), x));
                 }
             }
         }
@@ -170,14 +262,22 @@ impl SceneModel<'_> {
         }
         let mut best = (*x0, f64::NEG_INFINITY);
         for x in starts {
-            let r = self.compass(&fine, s, x, free, region, cell / 2.0);
+            let r = self.compass(fine, s, x, free, region, cell / 2.0);
             if r.1 > best.1 {
                 best = r;
             }
         }
-        // Gauss-Newton on every read from there: the compass search stalls
-        // in narrow diagonal ridges a fraction of a mm short of the top.
-        self.polish(set, s, best.0, free, region)
+        best
+    }
+
+    /// This model with the tag's dipole along `axis`.
+    fn with_axis(&self, axis: Vector3<f64>) -> SceneModel<'_> {
+        SceneModel {
+            reflectors: self.reflectors.clone(),
+            patterns: self.patterns,
+            scale: self.scale,
+            tag_axis: Some(axis),
+        }
     }
 
     /// Gauss-Newton on the wrapped residuals `phi_i − s·psi_i(x) − c_f`
