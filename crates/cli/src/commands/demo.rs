@@ -197,6 +197,7 @@ pub fn run(a: Args) -> Result<()> {
         reflectors: None,
         reflector_list: Vec::new(),
         tag_pattern: TagPattern::Dipole,
+        reflector_search_m: 0.2,
         use_rssi: false,
         particles: a.particles,
         seed: a.seed,

@@ -78,6 +78,12 @@ pub struct BayesArgs {
     /// near-field tags, tags on metal; about 2x faster).
     #[arg(long, value_enum, default_value_t = TagPattern::Dipole)]
     pub tag_pattern: TagPattern,
+    /// Half size of the box around the point-source estimate in which the
+    /// `--reflectors` model is searched, m (0.01-1). Wider catches tags the
+    /// point source put further off, at the square of the cost, and finds
+    /// more false maxima when the trajectory drifts.
+    #[arg(long, default_value_t = 0.2)]
+    pub reflector_search_m: f64,
     /// Use RSSI as well as reads and non-reads.
     #[arg(long)]
     pub use_rssi: bool,
@@ -178,6 +184,13 @@ impl BayesArgs {
         pos("--grid-cell-m", self.grid_cell_m)?;
         pos("--grid-fine-m", self.grid_fine_m)?;
         pos("--fallback-round-s", self.fallback_round_s)?;
+        if !(self.reflector_search_m.is_finite() && (0.01..=1.0).contains(&self.reflector_search_m))
+        {
+            bail!(
+                "--reflector-search-m must be within 0.01..1 m, got {}",
+                self.reflector_search_m
+            );
+        }
         if let Some(r) = self.round_s {
             pos("--round-s", r)?;
         }
@@ -274,6 +287,7 @@ fn phase_sar(b: &BayesArgs) -> PhaseSar {
         region: b.region.map(Region::from_array),
         reflectors: b.reflector_list.clone(),
         fit_tag_axis: b.tag_pattern == TagPattern::Dipole,
+        reflector_search_m: b.reflector_search_m,
         ..SarConfig::default()
     })
 }

@@ -25,7 +25,8 @@
 //! `H_scene(x) = Σ_f |Σ_i w_i exp(j(phi_i − s·(−arg h_i(x)²)))| / Σ w`.
 //!
 //! It is maximised in a box of [`super::SarConfig::reflector_search_m`]
-//! around the point-source estimate: a grid of 11 points per free axis on
+//! around the point-source estimate: a grid of 4 cm cells (11 points per
+//! free axis in the default box) on
 //! a few hundred reads, then a compass search from the best grid peaks
 //! on about a thousand reads down to 0.1 mm, then Gauss-Newton on every
 //! read (Jacobian by central differences, offsets eliminated) with each
@@ -43,8 +44,16 @@ use tagtwin_rf::{DipolePattern, PatchPattern, Reflector, rays_into};
 use super::ReadSet;
 use crate::steps::Region;
 
-/// Grid points per free axis of the coarse stage.
-const GRID_POINTS: i32 = 11;
+/// Cell of the coarse grid, m (11 points per axis over the default 0.4 m
+/// box).
+const GRID_CELL_M: f64 = 0.04;
+
+/// Half the number of grid cells per axis for a box of half size `search_m`
+/// (at least one), and the cell that spans it exactly.
+fn grid(search_m: f64) -> (i32, f64) {
+    let half = ((search_m / GRID_CELL_M).round() as i32).clamp(1, 50);
+    (half, search_m / f64::from(half))
+}
 /// Reads (over all channels) of the coarse stage and of the compass search.
 const COARSE_READS: usize = 160;
 const FINE_READS: usize = 960;
@@ -200,7 +209,7 @@ impl SceneModel<'_> {
         // Alternate: the whole search with the axis, the axis again there.
         let mut axis = axis;
         let mut x = best.0;
-        let cell = 2.0 * search_m / f64::from(GRID_POINTS - 1);
+        let (_, cell) = grid(search_m);
         for round in 0..ROUNDS {
             let m = self.with_axis(axis);
             // The grid once; later rounds only move locally.
@@ -221,7 +230,7 @@ impl SceneModel<'_> {
         self.with_axis(axis).polish(set, s, x, free, region)
     }
 
-    /// Grid of [`GRID_POINTS`] per free axis over the box on `coarse`, then
+    /// Grid of [`GRID_CELL_M`] cells over the box on `coarse`, then
     /// a compass search on `fine` from `x0` and the best grid peaks.
     #[allow(clippy::too_many_arguments)]
     fn grid_and_compass(
@@ -234,8 +243,7 @@ impl SceneModel<'_> {
         region: &Region,
         search_m: f64,
     ) -> (Vector3<f64>, f64) {
-        let cell = 2.0 * search_m / f64::from(GRID_POINTS - 1);
-        let half = (GRID_POINTS - 1) / 2;
+        let (half, cell) = grid(search_m);
         let span = |a: usize| if free[a] { -half..=half } else { 0..=0 };
         let mut grid: Vec<(f64, Vector3<f64>)> = Vec::new();
         for i in span(0) {
