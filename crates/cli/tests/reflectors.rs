@@ -141,5 +141,21 @@ fn bad_reflectors_input_is_named() {
         "{\"reflectors\": [\n  {\"origin\": [0, 0, 0],\n",
     );
     localize(&broken, "sar").stderr_has(&["broken.json:3:", "not a reflectors file"]);
+    let r = fails([
+        "localize",
+        "--reads",
+        s(&reads),
+        "--device",
+        s(&device),
+        "--method",
+        "sar",
+        "--out",
+        s(&out),
+        "--reflectors",
+        s(&good),
+        "--reflector-search-m",
+        "3",
+    ]);
+    r.stderr_has(&["--reflector-search-m must be within 0.01..1 m"]);
     assert!(!out.exists(), "a failed localize wrote {}", out.display());
 }
