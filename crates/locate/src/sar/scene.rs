@@ -47,6 +47,25 @@ use crate::steps::Region;
 /// Cell of the coarse grid, m (11 points per axis over the default 0.4 m
 /// box).
 const GRID_CELL_M: f64 = 0.04;
+/// Reads (over all channels) of the coarse stage and of the compass search.
+const COARSE_READS: usize = 160;
+const FINE_READS: usize = 960;
+/// Grid peaks the compass search starts from.
+const STARTS: usize = 3;
+/// Smallest compass step, m.
+const MIN_STEP_M: f64 = 1e-4;
+/// Most Gauss-Newton iterations of the final polish.
+const POLISH_ITERATIONS: usize = 8;
+/// Dipole axes tried (a hemisphere: an axis and its opposite are the same).
+const AXES: usize = 48;
+/// Rounds of position search and axis fit.
+const ROUNDS: usize = 2;
+/// The tag's antenna: a half-wave dipole floored 20 dB under its peak
+/// (`DipolePattern::default()`, what the simulator's tags have too).
+const TAG: DipolePattern = DipolePattern {
+    gain_dbi: 2.0,
+    null_floor_db: 20.0,
+};
 
 /// Half the number of grid cells per axis for a box of half size `search_m`
 /// (at least one), and the cell that spans it exactly.
@@ -54,22 +73,6 @@ fn grid(search_m: f64) -> (i32, f64) {
     let half = ((search_m / GRID_CELL_M).round() as i32).clamp(1, 50);
     (half, search_m / f64::from(half))
 }
-/// Reads (over all channels) of the coarse stage and of the compass search.
-const COARSE_READS: usize = 160;
-const FINE_READS: usize = 960;
-/// Grid peaks the compass search starts from.
-const STARTS: usize = 3;
-/// Most Gauss-Newton iterations of the final polish.
-const POLISH_ITERATIONS: usize = 8;
-/// Dipole axes tried (a hemisphere: an axis and its opposite are the same).
-const AXES: usize = 48;
-/// Rounds of position search and axis fit.
-const ROUNDS: usize = 2;
-/// The tag's antenna: a half-wave dipole, floored 20 dB under its peak.
-const TAG: DipolePattern = DipolePattern {
-    gain_dbi: 2.0,
-    null_floor_db: 20.0,
-};
 
 /// `n` axes spread evenly over the upper hemisphere (a Fibonacci spiral).
 fn axes(n: usize) -> impl Iterator<Item = Vector3<f64>> {
@@ -81,9 +84,6 @@ fn axes(n: usize) -> impl Iterator<Item = Vector3<f64>> {
         Vector3::new(r * phi.cos(), r * phi.sin(), z)
     })
 }
-
-/// Smallest compass step, m.
-const MIN_STEP_M: f64 = 1e-4;
 
 /// The scene around one tag.
 pub(super) struct SceneModel<'a> {
@@ -412,5 +412,38 @@ impl SceneModel<'_> {
             }
         }
         (x, h)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tag_pattern_is_the_rf_default_and_axes_cover_the_hemisphere() {
+        assert_eq!(TAG, DipolePattern::default());
+        let a: Vec<Vector3<f64>> = axes(AXES).collect();
+        assert!(
+            a.iter()
+                .all(|v| (v.norm() - 1.0).abs() < 1e-12 && v.z > 0.0)
+        );
+        // Every direction of the hemisphere is within 20 degrees of an axis
+        // (up to sign: a dipole's pattern is the same both ways).
+        for i in 0..200 {
+            let v = axes(200).nth(i).unwrap();
+            let best = a.iter().map(|q| q.dot(&v).abs()).fold(0.0, f64::max);
+            assert!(best > 20f64.to_radians().cos(), "{v:?}: {best}");
+        }
+    }
+
+    #[test]
+    fn grid_cells_stay_near_4_cm() {
+        assert_eq!(grid(0.2), (5, 0.04));
+        let (h, c) = grid(0.01);
+        assert_eq!(h, 1);
+        assert!((c - 0.01).abs() < 1e-15);
+        let (h, c) = grid(0.43);
+        assert_eq!(h, 11);
+        assert!((c * 11.0 - 0.43).abs() < 1e-12);
     }
 }
