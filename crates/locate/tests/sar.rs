@@ -301,6 +301,29 @@ fn retail_rack_sar_meets_three_cm_on_true_poses() {
     assert!(on_est <= 0.06, "estimated poses: {on_est:.4} m > 0.06 m");
 }
 
+/// `shelf-markers` with its multipath but noise-free phase (no noise, no
+/// fading, 24-bit phase), aligned on the true poses; `isotropic_tags`
+/// floors the tags' dipole pattern at 0 dB, which makes it isotropic.
+fn noise_free_multipath_shelf(
+    isotropic_tags: bool,
+) -> (tagtwin_sim::Dataset, tagtwin_core::Alignment) {
+    let mut sc = tagtwin_sim::preset("shelf-markers", 1).unwrap();
+    sc.config.phase_noise_rad = 0.0;
+    sc.config.phase_bits = 24;
+    sc.config.fading_sigma_db = 0.0;
+    if isotropic_tags {
+        sc.config.link.tag_antenna.null_floor_db = 0.0;
+    }
+    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
+    let al = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_true),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    (ds, al)
+}
+
 /// Noise-free `shelf-markers` *with* its multipath (boards, back panel,
 /// floor, wall) and an isotropic tag antenna, so that the reflector model
 /// of `SarConfig::reflectors` is the simulator's physics exactly.
@@ -310,19 +333,7 @@ fn retail_rack_sar_meets_three_cm_on_true_poses() {
 /// off) and the mean error drops to 1.9 mm.
 #[test]
 fn known_reflectors_remove_the_multipath_bias_of_noise_free_phase() {
-    let mut sc = tagtwin_sim::preset("shelf-markers", 1).unwrap();
-    sc.config.phase_noise_rad = 0.0;
-    sc.config.phase_bits = 24;
-    sc.config.fading_sigma_db = 0.0;
-    // Floor at 0 dB: the dipole pattern becomes isotropic.
-    sc.config.link.tag_antenna.null_floor_db = 0.0;
-    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
-    let al = align_reads(
-        &ds.reads,
-        Some(&ds.trajectory_true),
-        &ds.device,
-        &AlignOptions::default(),
-    );
+    let (ds, al) = noise_free_multipath_shelf(true);
     let base = tagtwin_locate::sar::SarConfig {
         region: Some(tagtwin_locate::steps::Region::from_array([
             -0.8, -0.1, 0.2, 0.8, 0.5, 1.9,
@@ -380,17 +391,7 @@ fn known_reflectors_remove_the_multipath_bias_of_noise_free_phase() {
 /// isotropic tag 0.075 m, fitted axis 0.063 m).
 #[test]
 fn fitting_the_tag_axis_beats_an_isotropic_tag_on_dipole_tags() {
-    let mut sc = tagtwin_sim::preset("shelf-markers", 1).unwrap();
-    sc.config.phase_noise_rad = 0.0;
-    sc.config.phase_bits = 24;
-    sc.config.fading_sigma_db = 0.0;
-    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
-    let al = align_reads(
-        &ds.reads,
-        Some(&ds.trajectory_true),
-        &ds.device,
-        &AlignOptions::default(),
-    );
+    let (ds, al) = noise_free_multipath_shelf(false);
     let cfg = |reflectors: bool, fit_tag_axis: bool| tagtwin_locate::sar::SarConfig {
         region: Some(tagtwin_locate::steps::Region::from_array([
             -0.8, -0.1, 0.2, 0.8, 0.5, 1.9,
