@@ -103,8 +103,8 @@ fn bad_reflectors_input_is_named() {
         "[reader]\nphase_period_rad = 6.283185307179586\n\n[[antenna]]\nport = 1\n",
     );
     let out = dir.join("tags.csv");
-    let localize = |refl: &Path, method: &str| {
-        fails([
+    let localize_with = |refl: &Path, method: &str, extra: &[&str]| {
+        let mut args = vec![
             "localize",
             "--reads",
             s(&reads),
@@ -116,8 +116,11 @@ fn bad_reflectors_input_is_named() {
             s(&out),
             "--reflectors",
             s(refl),
-        ])
+        ];
+        args.extend_from_slice(extra);
+        fails(args)
     };
+    let localize = |refl: &Path, method: &str| localize_with(refl, method, &[]);
     let good = write(
         dir,
         "good.json",
@@ -141,21 +144,7 @@ fn bad_reflectors_input_is_named() {
         "{\"reflectors\": [\n  {\"origin\": [0, 0, 0],\n",
     );
     localize(&broken, "sar").stderr_has(&["broken.json:3:", "not a reflectors file"]);
-    let r = fails([
-        "localize",
-        "--reads",
-        s(&reads),
-        "--device",
-        s(&device),
-        "--method",
-        "sar",
-        "--out",
-        s(&out),
-        "--reflectors",
-        s(&good),
-        "--reflector-search-m",
-        "3",
-    ]);
-    r.stderr_has(&["--reflector-search-m must be within 0.01..1 m"]);
+    localize_with(&good, "sar", &["--reflector-search-m", "3"])
+        .stderr_has(&["--reflector-search-m must be within 0.01..1 m"]);
     assert!(!out.exists(), "a failed localize wrote {}", out.display());
 }
