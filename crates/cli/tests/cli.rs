@@ -1223,7 +1223,7 @@ fn auto_without_phase_uses_pf() {
         assert_eq!(row.method, "pf", "{row:?}");
         assert!(row.position.is_some(), "{row:?}");
         assert!(
-            !row.note.as_deref().unwrap_or("").contains("auto:"),
+            !row.note().as_deref().unwrap_or("").contains("auto:"),
             "no phase at all needs no auto note: {row:?}"
         );
     }
@@ -1266,7 +1266,7 @@ fn auto_on_a_mixed_log_uses_both_in_tag_order() {
     .map(|(e, m)| ((*e).to_string(), (*m).to_string()))
     .collect();
     assert_eq!(got, want, "{}", r.describe());
-    let note = |i: usize| rows[i].note.clone().unwrap_or_default();
+    let note = |i: usize| rows[i].note().clone().unwrap_or_default();
     assert!(!note(1).contains("auto:"), "{:?}", rows[1]);
     assert!(
         note(2).starts_with("auto: sar failed: "),

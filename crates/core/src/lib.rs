@@ -46,7 +46,7 @@ pub use epc::{Epc, EpcError};
 pub use image::{DepthImage, GrayImage, RgbImage};
 pub use marker::{FrameObservations, Marker, MarkerObservation};
 pub use read::{Frame, Read, ReadLog, TagId};
-pub use tags::{TagEstimate, TruthTag};
+pub use tags::{Flag, TagEstimate, TruthTag};
 pub use trajectory::{Pose, Trajectory, TrajectoryError};
 pub use zone::{InventoryItem, Zone};
 

@@ -28,6 +28,136 @@ impl TruthTag {
     }
 }
 
+/// A typed outcome or caveat of one tag's estimate. Estimators decide with
+/// these, never with text; the tags.csv writer renders them (their
+/// `Display`) into the `note` column, joined by `; `, so the column reads as
+/// it always has. A note read back from a file is [`Flag::Note`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Flag {
+    /// No read of the tag could be placed in the world.
+    NoReads,
+    /// The tag was never read in an inventory round with a known antenna
+    /// pose (the Bayesian methods' evidence).
+    NoRoundPose,
+    /// None of the tag's rounds has a known antenna pose.
+    NoPlacedRead,
+    /// The user's search region excludes every position the tag could
+    /// have been read from.
+    RegionExcludesReads,
+    /// No read was taken from where the search region can be seen.
+    OutsideRegion,
+    /// The posterior has non-finite moments.
+    Degenerate,
+    /// Localized from fewer reads than the method trusts.
+    WeakEvidence {
+        /// Reads used.
+        reads: usize,
+    },
+    /// Too few reads for the method.
+    TooFewReads {
+        /// Reads the tag has (with phase, for sar).
+        n: usize,
+        /// Reads the method needs.
+        need: usize,
+    },
+    /// No read has a usable RSSI or weight.
+    NoUsableReads,
+    /// No read carries phase.
+    NoPhase,
+    /// Sar's best fit explains the phase poorly: multipath, a wrong
+    /// trajectory or a wrong phase sign.
+    LowCoherence {
+        /// The fit's phase coherence, 0..1.
+        coherence: f64,
+    },
+    /// A straight-line aperture: the position is ambiguous about the line.
+    AmbiguousAperture,
+    /// `auto` gave the tag to pf because sar failed (sar's own flags).
+    SarFailed(Vec<Flag>),
+    /// `auto` kept sar's row because pf failed too (pf's own flags).
+    PfFailedToo(Vec<Flag>),
+    /// `auto` gave the tag to pf: too few reads with phase for sar.
+    FewPhaseReads {
+        /// Reads with phase.
+        n: usize,
+        /// Reads sar needs.
+        need: usize,
+    },
+    /// A placeholder row while `auto` hands the tag to pf.
+    LeftToPf,
+    /// Free text: a diagnostic, or a note read back from a file.
+    Note(String),
+}
+
+impl Flag {
+    /// Whether the flag says the position is not to be trusted (as opposed
+    /// to a diagnostic).
+    pub fn is_warning(&self) -> bool {
+        !matches!(self, Flag::Note(_))
+    }
+}
+
+/// The flags joined as the `note` column writes them.
+fn join(flags: &[Flag]) -> String {
+    flags
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+impl std::fmt::Display for Flag {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Flag::NoReads => f.write_str("no reads inside the trajectory"),
+            Flag::NoRoundPose => f.write_str("never read in a round with a known antenna pose"),
+            Flag::NoPlacedRead => f.write_str("no read has a known antenna pose"),
+            Flag::RegionExcludesReads => f.write_str(
+                "the --region excludes every position it could have been read from",
+            ),
+            Flag::OutsideRegion => f.write_str("no read inside the search region"),
+            Flag::Degenerate => f.write_str("the posterior is degenerate (non-finite)"),
+            Flag::WeakEvidence { reads } => write!(f, "only {reads} read(s): weak estimate"),
+            Flag::TooFewReads { n, need } => {
+                write!(f, "only {n} reads with phase (need at least {need})")
+            }
+            Flag::NoUsableReads => f.write_str("no usable reads"),
+            Flag::NoPhase => f.write_str("no phase"),
+            Flag::LowCoherence { coherence } => write!(
+                f,
+                "low phase coherence {coherence:.2}: multipath, a wrong trajectory or a wrong phase_sign"
+            ),
+            Flag::AmbiguousAperture => f.write_str(
+                "straight-line aperture: position is ambiguous about the rail; give --region with zero extent",
+            ),
+            Flag::SarFailed(why) if why.is_empty() => f.write_str("auto: sar failed: no position"),
+            Flag::SarFailed(why) => write!(f, "auto: sar failed: {}", join(why)),
+            Flag::PfFailedToo(why) if why.is_empty() => {
+                f.write_str("auto: pf failed too (no position)")
+            }
+            Flag::PfFailedToo(why) => write!(f, "auto: pf failed too ({})", join(why)),
+            Flag::FewPhaseReads { n, need } => {
+                write!(f, "auto: only {n} read(s) with phase (sar needs {need})")
+            }
+            Flag::LeftToPf => f.write_str("localized by pf"),
+            Flag::Note(s) => f.write_str(s),
+        }
+    }
+}
+
+impl From<String> for Flag {
+    fn from(s: String) -> Self {
+        Flag::Note(s)
+    }
+}
+
+impl From<&str> for Flag {
+    fn from(s: &str) -> Self {
+        Flag::Note(s.to_string())
+    }
+}
+
+/// A localized tag (a row of tags.csv).
 /// A localized tag (a row of tags.csv).
 #[derive(Clone, Debug, PartialEq)]
 pub struct TagEstimate {
@@ -42,20 +172,31 @@ pub struct TagEstimate {
     pub n_reads: usize,
     /// The estimator that produced the row.
     pub method: String,
-    /// Why the tag was not localized, or a caveat.
-    pub note: Option<String>,
+    /// Why the tag was not localized, caveats and diagnostics, typed; the
+    /// `note` column renders them ([`TagEstimate::note`]).
+    pub flags: Vec<Flag>,
 }
 
 impl TagEstimate {
     /// A row for a tag that could not be localized.
-    pub fn unlocalized(epc: Epc, n_reads: usize, method: &str, why: impl Into<String>) -> Self {
+    pub fn unlocalized(epc: Epc, n_reads: usize, method: &str, why: impl Into<Flag>) -> Self {
         TagEstimate {
             epc,
             position: None,
             sigma: None,
             n_reads,
             method: method.to_string(),
-            note: Some(why.into()),
+            flags: vec![why.into()],
         }
+    }
+
+    /// The `note` column: the flags joined by `; `, `None` without flags.
+    pub fn note(&self) -> Option<String> {
+        (!self.flags.is_empty()).then(|| join(&self.flags))
+    }
+
+    /// Whether a flag says the position is not to be trusted.
+    pub fn is_flagged(&self) -> bool {
+        self.flags.iter().any(Flag::is_warning)
     }
 }

@@ -67,17 +67,20 @@ pub fn parse_tags(bytes: &[u8], name: &str) -> Result<Vec<TagEstimate>, IoError>
         let sigma = triple(&t, c_sig, "the uncertainty sigma_x, sigma_y, sigma_z")?;
         let n_reads = t.u64_opt(c_n)?.unwrap_or(0) as usize;
         let method = c_m.map(|i| t.cell(i).to_string()).unwrap_or_default();
-        let note = c_note
+        // A note read back is free text: the writer's rendering of the
+        // estimator's flags, or whatever another tool wrote.
+        let flags = c_note
             .map(|i| t.cell(i))
             .filter(|s| !s.is_empty())
-            .map(str::to_string);
+            .map(|s| vec![tagtwin_core::Flag::Note(s.to_string())])
+            .unwrap_or_default();
         out.push(TagEstimate {
             epc,
             position,
             sigma,
             n_reads,
             method,
-            note,
+            flags,
         });
     }
     Ok(out)
@@ -102,7 +105,7 @@ pub fn write_tags(mut w: impl Write, tags: &[TagEstimate]) -> std::io::Result<()
         line.push(',');
         push_cell(&mut line, &t.method);
         line.push(',');
-        push_cell(&mut line, t.note.as_deref().unwrap_or(""));
+        push_cell(&mut line, t.note().as_deref().unwrap_or(""));
         line.push('\n');
         w.write_all(line.as_bytes())?;
     }

@@ -258,7 +258,7 @@ fn tags_round_trip_with_quotes_and_unlocalized() {
             sigma: Some(Vector3::new(0.01, 0.02, 0.5)),
             n_reads: 412,
             method: "hologram".into(),
-            note: Some("caveat: \"weak\", multipath".into()),
+            flags: vec!["caveat: \"weak\", multipath".into()],
         },
         TagEstimate::unlocalized(epc("00ff"), 3, "hologram", "too few reads, need 10"),
         TagEstimate {
@@ -267,7 +267,7 @@ fn tags_round_trip_with_quotes_and_unlocalized() {
             sigma: None,
             n_reads: 0,
             method: String::new(),
-            note: None,
+            flags: Vec::new(),
         },
     ];
     let mut out = Vec::new();

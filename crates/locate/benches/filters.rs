@@ -7,9 +7,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use tagtwin_core::{AlignOptions, TagId};
 use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig};
+use tagtwin_locate::bayes_driver::{BayesOptions, localize_tag, prepare};
 use tagtwin_locate::empirical::{CalibrationOptions, calibrate};
 use tagtwin_locate::rounds::{RoundSource, round_table};
-use tagtwin_locate::turner::{BayesOptions, localize_tag, prepare};
 
 fn filters(c: &mut Criterion) {
     let cal_sc = tagtwin_sim::preset("rack-calibration", 1).unwrap();

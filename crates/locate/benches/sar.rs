@@ -44,7 +44,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use tagtwin_core::{Device, Epc, PhaseSign, Read, TagId, wavelength_m};
 use tagtwin_locate::sar::{PhaseSar, SarConfig};
 use tagtwin_locate::steps::Region;
-use tagtwin_locate::{Localizer, TagObservations};
+use tagtwin_locate::{Localizer, ScanEvidence, TagEvidence};
 use tagtwin_rf::phase;
 use tagtwin_sim::noise;
 
@@ -166,7 +166,8 @@ fn sar(c: &mut Criterion) {
             region,
             ..Default::default()
         });
-        let obs = TagObservations {
+        let obs = TagEvidence {
+            id: tagtwin_core::TagId(0),
             epc: &epc,
             reads: sw
                 .reads
@@ -183,7 +184,12 @@ fn sar(c: &mut Criterion) {
                 (lo.min(d), hi.max(d))
             });
         let t0 = Instant::now();
-        let est = pool.install(|| m.localize(&obs, &device));
+        let est = pool.install(|| {
+            m.localize(
+                &obs,
+                &ScanEvidence::new(&Default::default(), None, &device, &Default::default()),
+            )
+        });
         let once_ms = t0.elapsed().as_secs_f64() * 1e3;
         let err = est.position.map_or_else(
             || "unlocalized".to_string(),
@@ -204,10 +210,17 @@ fn sar(c: &mut Criterion) {
             range.0,
             range.1,
             sigma,
-            est.note,
+            est.note(),
         );
         g.bench_function(name, |b| {
-            b.iter(|| pool.install(|| m.localize(&obs, &device)));
+            b.iter(|| {
+                pool.install(|| {
+                    m.localize(
+                        &obs,
+                        &ScanEvidence::new(&Default::default(), None, &device, &Default::default()),
+                    )
+                })
+            });
         });
     }
     // A multipath-rich tag from the simulator.
@@ -230,7 +243,12 @@ fn sar(c: &mut Criterion) {
         .expect("a tag with reads and truth");
     let m = PhaseSar::default();
     let t0 = Instant::now();
-    let est = pool.install(|| m.localize(&obs, &ds.device));
+    let est = pool.install(|| {
+        m.localize(
+            &obs,
+            &ScanEvidence::new(&Default::default(), None, &ds.device, &Default::default()),
+        )
+    });
     eprintln!(
         "sar/retail_rack_multipath: {} reads, error {}, note {:?}; first run {:.1} ms",
         obs.reads.len(),
@@ -238,17 +256,29 @@ fn sar(c: &mut Criterion) {
             || "unlocalized".into(),
             |p| format!("{:.1} mm", (p - truth).norm() * 1e3)
         ),
-        est.note,
+        est.note(),
         t0.elapsed().as_secs_f64() * 1e3
     );
     g.bench_function("retail_rack_multipath", |b| {
-        b.iter(|| pool.install(|| m.localize(&obs, &ds.device)));
+        b.iter(|| {
+            pool.install(|| {
+                m.localize(
+                    &obs,
+                    &ScanEvidence::new(&Default::default(), None, &ds.device, &Default::default()),
+                )
+            })
+        });
     });
     let m = PhaseSar::new(SarConfig {
         global_search: true,
         ..SarConfig::default()
     });
-    let est = pool.install(|| m.localize(&obs, &ds.device));
+    let est = pool.install(|| {
+        m.localize(
+            &obs,
+            &ScanEvidence::new(&Default::default(), None, &ds.device, &Default::default()),
+        )
+    });
     eprintln!(
         "sar/retail_rack_global: error {}",
         est.position.map_or_else(
@@ -257,24 +287,43 @@ fn sar(c: &mut Criterion) {
         ),
     );
     g.bench_function("retail_rack_global", |b| {
-        b.iter(|| pool.install(|| m.localize(&obs, &ds.device)));
+        b.iter(|| {
+            pool.install(|| {
+                m.localize(
+                    &obs,
+                    &ScanEvidence::new(&Default::default(), None, &ds.device, &Default::default()),
+                )
+            })
+        });
     });
     // The same tag with the scene's reflectors modelled (`--reflectors`).
     let m = PhaseSar::new(SarConfig {
         reflectors: ds.scene.reflectors.clone(),
         ..SarConfig::default()
     });
-    let est = pool.install(|| m.localize(&obs, &ds.device));
+    let est = pool.install(|| {
+        m.localize(
+            &obs,
+            &ScanEvidence::new(&Default::default(), None, &ds.device, &Default::default()),
+        )
+    });
     eprintln!(
         "sar/retail_rack_reflectors: error {}, note {:?}",
         est.position.map_or_else(
             || "unlocalized".into(),
             |p| format!("{:.1} mm", (p - truth).norm() * 1e3)
         ),
-        est.note
+        est.note()
     );
     g.bench_function("retail_rack_reflectors", |b| {
-        b.iter(|| pool.install(|| m.localize(&obs, &ds.device)));
+        b.iter(|| {
+            pool.install(|| {
+                m.localize(
+                    &obs,
+                    &ScanEvidence::new(&Default::default(), None, &ds.device, &Default::default()),
+                )
+            })
+        });
     });
     g.finish();
 }

@@ -5,9 +5,9 @@ use std::time::Instant;
 use tagtwin_core::{AlignOptions, TagId};
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig};
+use tagtwin_locate::bayes_driver::{BayesOptions, localize_tag, prepare};
 use tagtwin_locate::rounds::{RoundSource, round_table};
 use tagtwin_locate::steps::{default_region, tag_steps};
-use tagtwin_locate::turner::{BayesOptions, localize_tag, prepare};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -124,12 +124,14 @@ fn main() {
             let per = t.elapsed().as_secs_f64() / ds.truth.len() as f64;
             let steps: usize = (0..ds.truth.len())
                 .map(|i| {
-                    tagtwin_locate::turner::tag_evidence(TagId(i as u32), &table, &prep, &o)
+                    tagtwin_locate::bayes_driver::tag_evidence(TagId(i as u32), &table, &prep, &o)
                         .map_or(0, |e| e.0.steps.len())
                 })
                 .sum();
             println!("  mean steps per tag {}", steps / ds.truth.len());
-            if let Ok((_, r)) = tagtwin_locate::turner::tag_evidence(TagId(5), &table, &prep, &o) {
+            if let Ok((_, r)) =
+                tagtwin_locate::bayes_driver::tag_evidence(TagId(5), &table, &prep, &o)
+            {
                 println!("  tag 5 region size {:?}", r.size().as_slice());
             }
             let mean = errs.iter().sum::<f64>() / errs.len() as f64;

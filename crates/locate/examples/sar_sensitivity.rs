@@ -70,9 +70,9 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 use tagtwin_core::{AlignOptions, TagId, align_reads};
-use tagtwin_locate::localize_all;
 use tagtwin_locate::sar::{PhaseSar, SarConfig};
 use tagtwin_locate::steps::Region;
+use tagtwin_locate::{ScanEvidence, localize_all};
 use tagtwin_rf::ChannelPlan;
 use tagtwin_sim::{Dataset, Scenario, TrajectoryNoise};
 
@@ -142,7 +142,11 @@ impl Study {
         al.reads
             .retain(|a| keep[ds.reads.reads[a.read].tag.0 as usize]);
         let t0 = Instant::now();
-        let rows = localize_all(&ds.reads, &al, &device, &self.sar, &|| {});
+        let rows = localize_all(
+            &ScanEvidence::new(&ds.reads, None, &device, &al),
+            &self.sar,
+            &|| {},
+        );
         let secs = t0.elapsed().as_secs_f64();
         let positions: Vec<Option<Vector3<f64>>> = ids
             .iter()

@@ -253,9 +253,7 @@ pub fn particle_filter(
             resamples += 1;
         }
     }
-    if std::env::var_os("TAGTWIN_DEBUG_PF").is_some() {
-        eprintln!("pf: {} steps, {resamples} resamples", steps.len());
-    }
+    log::debug!("pf: {} steps, {resamples} resamples", steps.len());
     let lw64: Vec<f64> = lw.iter().map(|l| f64::from(*l)).collect();
     summarize(&x, &weights(&lw64))
 }

@@ -12,10 +12,10 @@
 //! (it puts them on the boresight) and multipath.
 
 use nalgebra::{Point3, Vector3};
-use tagtwin_core::{Device, TagEstimate, wavelength_m};
+use tagtwin_core::{TagEstimate, wavelength_m};
 use tagtwin_rf::LinkBudget;
 
-use crate::{Localizer, TagObservations};
+use crate::{Localizer, ScanEvidence, TagEvidence};
 
 /// Settings of the centroid baseline.
 #[derive(Clone, Debug, PartialEq)]
@@ -61,7 +61,11 @@ impl Localizer for RssiCentroid {
         "centroid"
     }
 
-    fn localize(&self, obs: &TagObservations<'_>, device: &Device) -> TagEstimate {
+    fn localize(&self, obs: &TagEvidence<'_>, scan: &ScanEvidence<'_>) -> TagEstimate {
+        if obs.reads.is_empty() {
+            return crate::no_reads_row(obs, self.name());
+        }
+        let device = scan.device;
         let mut sw = 0.0;
         let mut sum = Vector3::zeros();
         let mut sum2 = Vector3::zeros();
@@ -83,7 +87,7 @@ impl Localizer for RssiCentroid {
                 obs.epc.clone(),
                 obs.reads.len(),
                 self.name(),
-                "no usable reads",
+                tagtwin_core::Flag::NoUsableReads,
             );
         }
         let mean = sum / sw;
@@ -95,7 +99,7 @@ impl Localizer for RssiCentroid {
             sigma: Some(sigma),
             n_reads: obs.reads.len(),
             method: self.name().to_string(),
-            note: None,
+            flags: Vec::new(),
         }
     }
 }

@@ -1,15 +1,24 @@
 //! # tagtwin-locate
 //!
-//! Tag localization estimators behind one trait, [`Localizer`], run per tag
-//! in parallel by [`localize_all`]. Estimators take reads already placed in
-//! the world ([`tagtwin_core::Alignment`]) and never touch files.
+//! Tag localization: every estimator behind one trait, [`Localizer`], over
+//! the same evidence ([`ScanEvidence`]: a scan's reads placed in the world
+//! and its inventory rounds, so non-reads count too; [`TagEvidence`]: one
+//! tag's reads), and the localize pipeline as one call,
+//! [`pipeline::run`], which is what `tagtwin localize` runs. Estimators
+//! never touch files, the environment or the clock (the pipeline times its
+//! own stages).
 //!
-//! Methods so far:
+//! Methods:
 //! - [`centroid::RssiCentroid`] (`centroid`): the RSSI-ranging weighted
-//!   centroid baseline: each read votes for the point along the antenna's
-//!   boresight at the range its RSSI implies under the free-space link
-//!   budget, weighted by received power. Fast, model-light, and the floor
-//!   every other method must beat.
+//!   centroid baseline.
+//! - [`bayes_driver::BayesLocalizer`] (`pf`, `grid`): Turner et al.'s
+//!   particle filter and the BFVP grid filter over a read-probability
+//!   model ([`model::ReadModel`]: [`empirical`] from a calibration, or
+//!   [`analytic`] from the link budget).
+//! - [`sar::PhaseSar`] (`sar`): phase synthetic aperture (hologram search,
+//!   Levenberg-Marquardt on the wrapped phase; known reflectors optional).
+//! - `auto` ([`pipeline::Method::Auto`]): per tag, sar where the reads
+//!   carry phase and sar's fit is coherent, pf for the rest.
 //!
 //! ```
 //! use tagtwin_locate::{centroid::RssiCentroid, Localizer};
@@ -19,78 +28,51 @@
 
 pub mod analytic;
 pub mod bayes;
+pub mod bayes_driver;
 pub mod centroid;
 pub mod empirical;
+pub mod evidence;
 pub mod lut;
 pub mod model;
+pub mod pipeline;
 pub mod rounds;
 pub mod sar;
 pub mod steps;
-pub mod turner;
 
-use nalgebra::Isometry3;
+pub use evidence::{ScanEvidence, TagEvidence, group_by_tag};
+pub use pipeline::{Localized, Method, PipelineConfig};
+
 use rayon::prelude::*;
-use tagtwin_core::{Alignment, Device, Epc, Read, ReadLog, TagEstimate, TagId};
+use tagtwin_core::TagEstimate;
 
-/// The reads of one tag, each with the antenna pose `T_WA` at the read.
-pub struct TagObservations<'a> {
-    /// The tag.
-    pub epc: &'a Epc,
-    /// Its reads, in log order.
-    pub reads: Vec<(&'a Read, Isometry3<f64>)>,
-}
-
-/// A tag localization method.
+/// A tag localization method: every estimator (centroid, sar, the Bayesian
+/// filters) sees the same evidence, one tag's reads plus the scan they
+/// belong to (device, trajectory, inventory rounds with the non-reads).
 pub trait Localizer: Sync {
     /// The name written in tags.csv's `method` column.
     fn name(&self) -> &str;
-    /// Localize one tag. Must not panic; a tag that cannot be localized is
-    /// returned with `position: None` and a note.
-    fn localize(&self, obs: &TagObservations<'_>, device: &Device) -> TagEstimate;
+    /// Localize one tag (also a tag with no placed read). Must not panic; a
+    /// tag that cannot be localized is returned with `position: None` and a
+    /// flag saying why.
+    fn localize(&self, tag: &TagEvidence<'_>, scan: &ScanEvidence<'_>) -> TagEstimate;
 }
 
-/// Group aligned reads by tag, in tag-id order (tags with no placed read
-/// get an empty list).
-pub fn group_by_tag<'a>(log: &'a ReadLog, alignment: &Alignment) -> Vec<TagObservations<'a>> {
-    let mut groups: Vec<TagObservations<'a>> = log
-        .epcs
-        .iter()
-        .map(|epc| TagObservations {
-            epc,
-            reads: Vec::new(),
-        })
-        .collect();
-    for a in &alignment.reads {
-        let r = &log.reads[a.read];
-        let TagId(id) = r.tag;
-        groups[id as usize].reads.push((r, a.world_from_antenna));
-    }
-    groups
+/// The row of a tag with no placed read.
+pub(crate) fn no_reads_row(tag: &TagEvidence<'_>, method: &str) -> TagEstimate {
+    TagEstimate::unlocalized(tag.epc.clone(), 0, method, "no reads inside the trajectory")
 }
 
-/// Localize every tag of the log with `method`, in parallel; rows come back
-/// in tag-id order whatever the thread count.
+/// Localize every tag of the scan with `method`, in parallel; rows come
+/// back in tag-id order whatever the thread count.
 pub fn localize_all(
-    log: &ReadLog,
-    alignment: &Alignment,
-    device: &Device,
+    scan: &ScanEvidence<'_>,
     method: &dyn Localizer,
     progress: &(dyn Fn() + Sync),
 ) -> Vec<TagEstimate> {
-    let groups = group_by_tag(log, alignment);
-    groups
+    scan.tags()
         .par_iter()
         .map(|g| {
-            let est = if g.reads.is_empty() {
-                TagEstimate::unlocalized(
-                    g.epc.clone(),
-                    0,
-                    method.name(),
-                    "no reads inside the trajectory",
-                )
-            } else {
-                method.localize(g, device)
-            };
+            let est = method.localize(g, scan);
             progress();
             est
         })

@@ -97,11 +97,11 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::ops::Range;
 
 use nalgebra::{Matrix3, Vector3};
-use tagtwin_core::{Device, TagEstimate, wavelength_m};
+use tagtwin_core::{Flag, TagEstimate, wavelength_m};
 use tagtwin_rf::{PatchPattern, Reflector};
 
 use crate::steps::Region;
-use crate::{Localizer, TagObservations};
+use crate::{Localizer, ScanEvidence, TagEvidence};
 
 mod scene;
 
@@ -1098,15 +1098,21 @@ impl Localizer for PhaseSar {
         "sar"
     }
 
-    fn localize(&self, obs: &TagObservations<'_>, device: &Device) -> TagEstimate {
+    fn localize(&self, obs: &TagEvidence<'_>, scan: &ScanEvidence<'_>) -> TagEstimate {
+        if obs.reads.is_empty() {
+            return crate::no_reads_row(obs, self.name());
+        }
+        let device = scan.device;
         let cfg = &self.config;
         let fail =
-            |n: usize, why: String| TagEstimate::unlocalized(obs.epc.clone(), n, self.name(), why);
+            |n: usize, why: Flag| TagEstimate::unlocalized(obs.epc.clone(), n, self.name(), why);
         let period = device.reader.phase_period_rad;
         if !(period.is_finite() && period > 0.0) {
             return fail(
                 obs.reads.len(),
-                format!("phase period {period} rad in device.toml is not positive"),
+                Flag::Note(format!(
+                    "phase period {period} rad in device.toml is not positive"
+                )),
             );
         }
         let scale = TAU / period;
@@ -1120,14 +1126,17 @@ impl Localizer for PhaseSar {
             if !(ph.is_finite() && ph >= 0.0 && ph < period + 1e-6) {
                 return fail(
                     n_phase,
-                    format!(
+                    Flag::Note(format!(
                         "phase {ph} rad outside the declared period [0, {period:.4}) rad; check phase_period_rad in device.toml"
-                    ),
+                    )),
                 );
             }
             let f = r.frequency_hz.unwrap_or(device.reader.frequency_hz);
             if !(f.is_finite() && f > 0.0) {
-                return fail(n_phase, format!("carrier frequency {f} Hz is not positive"));
+                return fail(
+                    n_phase,
+                    Flag::Note(format!("carrier frequency {f} Hz is not positive")),
+                );
             }
             channels
                 .entry((r.antenna, (f / 1e3).round() as i64))
@@ -1135,15 +1144,15 @@ impl Localizer for PhaseSar {
                 .push(i);
         }
         if n_phase == 0 {
-            return fail(obs.reads.len(), "no phase".into());
+            return fail(obs.reads.len(), Flag::NoPhase);
         }
         if n_phase < cfg.min_reads {
             return fail(
                 n_phase,
-                format!(
-                    "only {n_phase} reads with phase (need at least {})",
-                    cfg.min_reads
-                ),
+                Flag::TooFewReads {
+                    n: n_phase,
+                    need: cfg.min_reads,
+                },
             );
         }
         let mut set = ReadSet::default();
@@ -1195,7 +1204,7 @@ impl Localizer for PhaseSar {
             set.k.push(scale * 4.0 * PI / lambda);
         }
         if set.pos.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
-            return fail(n_phase, "non-finite antenna position".into());
+            return fail(n_phase, Flag::Note("non-finite antenna position".into()));
         }
 
         // Aperture.
@@ -1211,10 +1220,10 @@ impl Localizer for PhaseSar {
         if extent < lambda_max / 4.0 {
             return fail(
                 n_phase,
-                format!(
+                Flag::Note(format!(
                     "all reads from one spot (aperture {extent:.3} m < lambda/4 = {:.3} m): phase cannot localize",
                     lambda_max / 4.0
-                ),
+                )),
             );
         }
         let ap = Aperture::of(&set.pos);
@@ -1231,12 +1240,9 @@ impl Localizer for PhaseSar {
         };
         let size = region.size();
         let free = [size.x > 1e-9, size.y > 1e-9, size.z > 1e-9];
-        let mut notes = Vec::new();
+        let mut notes: Vec<Flag> = Vec::new();
         if rank == 1 && free.iter().all(|f| *f) {
-            notes.push(
-                "straight-line aperture: position is ambiguous about the rail; give --region with zero extent"
-                    .to_string(),
-            );
+            notes.push(Flag::AmbiguousAperture);
         }
         let coarse = set.subsample(
             cfg.coarse_reads_per_channel
@@ -1259,26 +1265,26 @@ impl Localizer for PhaseSar {
             .unwrap_or(0);
         let s = signs[best];
         if signs.len() == 2 {
-            notes.push(format!(
+            notes.push(Flag::Note(format!(
                 "phase_sign auto: chose {} (coherence {:.2} vs {:.2})",
                 if s > 0.0 { "positive" } else { "negative" },
                 tried[best].coherence,
                 tried[1 - best].coherence
-            ));
+            )));
         }
         let sol = tried.swap_remove(best);
-        notes.extend(sol.notes);
+        notes.extend(sol.notes.into_iter().map(Flag::Note));
         let mut position = sol.fit.position;
         if !position.iter().all(|v| v.is_finite()) {
-            return fail(n_phase, "refinement diverged".into());
+            return fail(n_phase, Flag::Note("refinement diverged".into()));
         }
         if !cfg.reflectors.is_empty() {
             let near = scene::nearby(&cfg.reflectors, &position, cfg.reflector_reach_m);
             if near.is_empty() {
-                notes.push(format!(
+                notes.push(Flag::Note(format!(
                     "no reflector within {} m and no unbounded plane: point-source model only",
                     cfg.reflector_reach_m
-                ));
+                )));
             } else {
                 let model = scene::SceneModel {
                     reflectors: near,
@@ -1295,21 +1301,20 @@ impl Localizer for PhaseSar {
                     cfg.reflector_search_m,
                     cfg.fit_tag_axis,
                 );
-                notes.push(format!(
+                notes.push(Flag::Note(format!(
                     "multipath of {} reflectors modelled: moved {:.3} m, coherence {:.2} (point source {:.2})",
                     model.reflectors.len(),
                     (x - position).norm(),
                     h,
                     sol.coherence
-                ));
+                )));
                 position = x;
             }
         }
         if sol.coherence < cfg.low_coherence {
-            notes.push(format!(
-                "low phase coherence {:.2}: multipath, a wrong trajectory or a wrong phase_sign",
-                sol.coherence
-            ));
+            notes.push(Flag::LowCoherence {
+                coherence: sol.coherence,
+            });
         }
         TagEstimate {
             epc: obs.epc.clone(),
@@ -1317,7 +1322,7 @@ impl Localizer for PhaseSar {
             sigma: sol.fit.sigma,
             n_reads: n_phase,
             method: self.name().to_string(),
-            note: (!notes.is_empty()).then(|| notes.join("; ")),
+            flags: notes,
         }
     }
 }

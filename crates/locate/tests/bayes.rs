@@ -7,11 +7,11 @@ use rand::SeedableRng;
 use tagtwin_core::{Antenna, Device, Epc, Read, ReadLog, TagId, Trajectory};
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig, grid_filter, particle_filter};
+use tagtwin_locate::bayes_driver::{BayesOptions, localize_bayes, localize_tag, prepare};
 use tagtwin_locate::lut::{Lut, LutOptions};
 use tagtwin_locate::model::ReadModel;
 use tagtwin_locate::rounds::{RoundSource, round_table};
 use tagtwin_locate::steps::{Region, Step};
-use tagtwin_locate::turner::{BayesOptions, localize_bayes, localize_tag, prepare};
 
 fn device() -> Device {
     Device {
@@ -206,21 +206,21 @@ fn thin_and_bad_evidence_get_notes_not_nans() {
     let prep = prepare(&model, &table, &opts);
     let often = localize_tag(&log.epcs[0], TagId(0), &table, &prep, &opts);
     let p = often.position.unwrap();
-    assert!(p.iter().all(|v| v.is_finite()) && often.note.is_none());
+    assert!(p.iter().all(|v| v.is_finite()) && often.note().is_none());
     // In front of the walk (y > -1), near its middle.
     assert!(p.y > -1.0 && (p.x - 0.0).abs() < 0.6, "{p:?}");
     let once = localize_tag(&log.epcs[1], TagId(1), &table, &prep, &opts);
     assert!(once.position.is_some());
     assert!(
-        once.note.as_deref().unwrap().contains("only 1 read"),
+        once.note().as_deref().unwrap().contains("only 1 read"),
         "{:?}",
-        once.note
+        once.note()
     );
     // A region far from every read position.
     let mut far = opts;
     far.region = Some(Region::from_array([50.0, 50.0, 0.0, 51.0, 51.0, 1.0]));
     let r = localize_tag(&log.epcs[0], TagId(0), &table, &prep, &far);
-    assert!(r.position.is_none() && r.note.unwrap().contains("--region"));
+    assert!(r.position.is_none() && r.note().unwrap().contains("--region"));
     // A zero-extent axis is held fixed.
     let mut flat = opts;
     flat.region = Some(Region::from_array([-3.0, -3.0, 1.25, 3.0, 3.0, 1.25]));
@@ -237,7 +237,7 @@ fn thin_and_bad_evidence_get_notes_not_nans() {
     );
     let prep = prepare(&model, &empty, &opts);
     let r = localize_tag(&log.epcs[0], TagId(0), &empty, &prep, &opts);
-    assert!(r.position.is_none() && r.note.is_some());
+    assert!(r.position.is_none() && r.note().is_some());
 }
 
 #[test]

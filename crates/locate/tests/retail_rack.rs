@@ -6,9 +6,9 @@
 
 use tagtwin_core::AlignOptions;
 use tagtwin_locate::bayes::{BayesMethod, PfConfig};
+use tagtwin_locate::bayes_driver::{BayesOptions, localize_bayes, prepare};
 use tagtwin_locate::empirical::{CalibrationOptions, calibrate};
 use tagtwin_locate::rounds::{RoundSource, round_table};
-use tagtwin_locate::turner::{BayesOptions, localize_bayes, prepare};
 
 #[test]
 fn calibrated_particle_filter_meets_the_paper_on_the_simulated_rack() {

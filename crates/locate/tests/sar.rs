@@ -6,7 +6,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use tagtwin_core::{AlignOptions, Device, Epc, PhaseSign, Read, TagEstimate, TagId, align_reads};
 use tagtwin_locate::sar::PhaseSar;
-use tagtwin_locate::{Localizer, TagObservations, localize_all};
+use tagtwin_locate::{Localizer, ScanEvidence, TagEvidence, localize_all};
 
 /// Noise-free `shelf-markers` with the given sign; errors per tag (m).
 fn shelf_errors(sim_sign: i8, device_sign: PhaseSign) -> (Vec<f64>, Vec<TagEstimate>) {
@@ -33,7 +33,11 @@ fn shelf_errors(sim_sign: i8, device_sign: PhaseSign) -> (Vec<f64>, Vec<TagEstim
         ])),
         ..Default::default()
     });
-    let rows = localize_all(&ds.reads, &al, &ds.device, &m, &|| {});
+    let rows = localize_all(
+        &ScanEvidence::new(&ds.reads, None, &ds.device, &al),
+        &m,
+        &|| {},
+    );
     let errs = ds
         .truth
         .iter()
@@ -42,7 +46,7 @@ fn shelf_errors(sim_sign: i8, device_sign: PhaseSign) -> (Vec<f64>, Vec<TagEstim
             assert_eq!(r.method, "sar");
             let p = r
                 .position
-                .unwrap_or_else(|| panic!("{:?} unlocalized: {:?}", t.epc, r.note));
+                .unwrap_or_else(|| panic!("{:?} unlocalized: {:?}", t.epc, r.note()));
             (p - t.position).norm()
         })
         .collect();
@@ -84,7 +88,7 @@ fn auto_sign_picks_the_sign_of_the_data() {
     let (errs, rows) = shelf_errors(-1, PhaseSign::Auto);
     check(&errs, "auto");
     for r in &rows {
-        let note = r.note.as_deref().unwrap_or("");
+        let note = r.note().unwrap_or_default();
         assert!(note.contains("chose negative"), "{note}");
     }
 }
@@ -111,7 +115,8 @@ fn synthetic(positions: &[Vector3<f64>], tag: Vector3<f64>) -> Vec<Read> {
 fn run(reads: &[Read], positions: &[Vector3<f64>], device: &Device, m: &PhaseSar) -> TagEstimate {
     let epc: Epc = "3034000000000000000000aa".parse().unwrap();
     let rot = UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2, 0.0, 0.0);
-    let obs = TagObservations {
+    let obs = TagEvidence {
+        id: tagtwin_core::TagId(0),
         epc: &epc,
         reads: reads
             .iter()
@@ -119,7 +124,10 @@ fn run(reads: &[Read], positions: &[Vector3<f64>], device: &Device, m: &PhaseSar
             .map(|(r, p)| (r, Isometry3::from_parts(Translation3::from(*p), rot)))
             .collect(),
     };
-    let est = m.localize(&obs, device);
+    let est = m.localize(
+        &obs,
+        &ScanEvidence::new(&Default::default(), None, device, &Default::default()),
+    );
     if let Some(p) = est.position {
         assert!(p.iter().all(|v| v.is_finite()));
     }
@@ -142,7 +150,7 @@ fn no_phase_gives_a_note() {
     reads.iter_mut().for_each(|r| r.phase_rad = None);
     let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
     assert!(e.position.is_none());
-    assert_eq!(e.note.as_deref(), Some("no phase"));
+    assert_eq!(e.note().as_deref(), Some("no phase"));
 }
 
 #[test]
@@ -151,7 +159,7 @@ fn three_reads_give_a_note() {
     let reads = synthetic(&pos, Vector3::new(0.5, 0.7, 0.0));
     let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
     assert!(e.position.is_none());
-    assert!(e.note.unwrap().contains("only 3 reads with phase"));
+    assert!(e.note().unwrap().contains("only 3 reads with phase"));
 }
 
 #[test]
@@ -163,7 +171,7 @@ fn phases_outside_the_period_give_a_note() {
     // Half of these phases exceed pi.
     let e = run(&reads, &pos, &device, &PhaseSar::default());
     assert!(e.position.is_none());
-    let note = e.note.unwrap();
+    let note = e.note().unwrap();
     assert!(
         note.contains("outside the declared period") && note.contains("3.1416"),
         "{note}"
@@ -178,7 +186,7 @@ fn one_spot_gives_a_note() {
     let reads = synthetic(&pos, Vector3::new(0.5, 0.7, 0.0));
     let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
     assert!(e.position.is_none());
-    assert!(e.note.unwrap().contains("one spot"));
+    assert!(e.note().unwrap().contains("one spot"));
 }
 
 #[test]
@@ -193,10 +201,10 @@ fn straight_rail_with_a_fixed_axis_recovers_the_tag_and_without_says_so() {
     let e = run(&reads, &pos, &Device::default(), &m);
     let p = e.position.unwrap();
     assert!((p - tag).norm() < 1e-4, "{p:?}");
-    assert!(e.note.is_none(), "{:?}", e.note);
+    assert!(e.note().is_none(), "{:?}", e.note());
 
     let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
-    assert!(e.note.unwrap().contains("straight-line aperture"));
+    assert!(e.note().unwrap().contains("straight-line aperture"));
     let p = e.position.unwrap();
     // Right distance from the rail and right place along it.
     assert!((p.x - tag.x).abs() < 1e-3, "{p:?}");
@@ -216,7 +224,7 @@ fn sparse_reads_say_unwrapping_is_unreliable_and_still_localize() {
         -1.0, 0.3, -0.3, 1.0, 1.3, 0.4,
     ]));
     let e = run(&reads, &pos, &Device::default(), &m);
-    let note = e.note.unwrap_or_default();
+    let note = e.note().unwrap_or_default();
     assert!(note.contains("unwrapping unreliable"), "{note}");
     let p = e.position.unwrap();
     assert!((p - tag).norm() < 1e-3, "{p:?}");
@@ -240,7 +248,7 @@ fn stop_and_go_reads_are_merged_and_recovered() {
     let e = run(&reads, &pos, &Device::default(), &PhaseSar::default());
     assert_eq!(e.n_reads, 600);
     let p = e.position.unwrap();
-    assert!((p - tag).norm() < 1e-3, "{p:?} note {:?}", e.note);
+    assert!((p - tag).norm() < 1e-3, "{p:?} note {:?}", e.note());
 }
 
 /// Mean 3D error of sar on a simulated preset, on the true or the
@@ -255,7 +263,11 @@ fn preset_errors(name: &str, true_poses: bool) -> (f64, f64) {
         &ds.trajectory_est
     };
     let al = align_reads(&ds.reads, Some(traj), &ds.device, &AlignOptions::default());
-    let rows = localize_all(&ds.reads, &al, &ds.device, &PhaseSar::default(), &|| {});
+    let rows = localize_all(
+        &ScanEvidence::new(&ds.reads, None, &ds.device, &al),
+        &PhaseSar::default(),
+        &|| {},
+    );
     let mut within = 0;
     let errs: Vec<f64> = ds
         .truth
@@ -341,9 +353,7 @@ fn known_reflectors_remove_the_multipath_bias_of_noise_free_phase() {
         ..Default::default()
     };
     let point = localize_all(
-        &ds.reads,
-        &al,
-        &ds.device,
+        &ScanEvidence::new(&ds.reads, None, &ds.device, &al),
         &PhaseSar::new(base.clone()),
         &|| {},
     );
@@ -351,7 +361,11 @@ fn known_reflectors_remove_the_multipath_bias_of_noise_free_phase() {
         reflectors: ds.scene.reflectors.clone(),
         ..base
     });
-    let modelled = localize_all(&ds.reads, &al, &ds.device, &scene, &|| {});
+    let modelled = localize_all(
+        &ScanEvidence::new(&ds.reads, None, &ds.device, &al),
+        &scene,
+        &|| {},
+    );
     let error = |rows: &[TagEstimate], t: &tagtwin_core::TruthTag| {
         rows.iter()
             .find(|r| r.epc == t.epc)
@@ -377,7 +391,7 @@ fn known_reflectors_remove_the_multipath_bias_of_noise_free_phase() {
     );
     assert!(mean_scene < 0.01, "{mean_scene} m");
     for r in &modelled {
-        let note = r.note.as_deref().unwrap_or("");
+        let note = r.note().unwrap_or_default();
         assert!(
             note.contains("multipath of 9 reflectors modelled"),
             "{note}"
@@ -405,7 +419,11 @@ fn fitting_the_tag_axis_beats_an_isotropic_tag_on_dipole_tags() {
         ..Default::default()
     };
     let mean = |c| {
-        let rows = localize_all(&ds.reads, &al, &ds.device, &PhaseSar::new(c), &|| {});
+        let rows = localize_all(
+            &ScanEvidence::new(&ds.reads, None, &ds.device, &al),
+            &PhaseSar::new(c),
+            &|| {},
+        );
         ds.truth
             .iter()
             .map(|t| {

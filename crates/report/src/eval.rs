@@ -242,7 +242,7 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
                 epc: est.epc.clone(),
                 method: est.method.clone(),
                 n_reads: est.n_reads,
-                note: est.note.clone(),
+                note: est.note(),
             });
             continue;
         };
@@ -449,7 +449,7 @@ mod tests {
             sigma: None,
             n_reads: 10,
             method: method.to_string(),
-            note: None,
+            flags: Vec::new(),
         }
     }
 

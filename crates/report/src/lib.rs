@@ -39,7 +39,7 @@
 //!     sigma: None,
 //!     n_reads: 12,
 //!     method: "phase".into(),
-//!     note: None,
+//!     flags: Vec::new(),
 //! };
 //! // Tag 01 is 0.3 m off in x and 0.4 m in z; tag 02 is 0.1 m off in y.
 //! let estimates = vec![at("01", 0.3, 0.0, 0.4), at("02", 1.0, 0.1, 0.0)];

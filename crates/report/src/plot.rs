@@ -893,7 +893,7 @@ mod tests {
                     sigma: None,
                     n_reads: 5,
                     method: m.into(),
-                    note: None,
+                    flags: Vec::new(),
                 });
             }
         }

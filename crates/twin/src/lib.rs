@@ -290,7 +290,7 @@ impl Twin {
                 n_reads: t.n_reads,
                 method: t.method.clone(),
                 in_twin: false,
-                note: t.note.clone(),
+                note: t.note(),
             };
             if !seen.insert(epc.clone()) {
                 skipped.push(Skipped {
@@ -300,7 +300,7 @@ impl Twin {
                 continue;
             }
             let Some(p) = t.position else {
-                let why = t.note.clone().unwrap_or_else(|| "no position".into());
+                let why = t.note().unwrap_or_else(|| "no position".into());
                 skipped.push(Skipped {
                     what: format!("tag {epc}"),
                     reason: format!("not localized: {why}"),
@@ -319,7 +319,7 @@ impl Twin {
                         what: format!("tag {epc}"),
                         reason: why.clone(),
                     });
-                    item.note = Some(match &t.note {
+                    item.note = Some(match &t.note() {
                         Some(n) => format!("{why}; {n}"),
                         None => why,
                     });
@@ -346,7 +346,7 @@ impl Twin {
                 method: t.method.clone(),
                 zone: a.as_ref().map(|a| a.zone),
                 confidence: a.map(|a| a.confidence),
-                note: t.note.clone(),
+                note: t.note(),
             });
         }
 

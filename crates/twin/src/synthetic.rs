@@ -53,7 +53,7 @@ pub fn store(n_points: u32, n_tags: u32) -> (PointCloud, Vec<TagEstimate>, Vec<Z
                 sigma: Some(Vector3::new(0.1 + 0.2 * u, 0.15, 0.08)),
                 n_reads: 100,
                 method: "pf".into(),
-                note: None,
+                flags: Vec::new(),
             }
         })
         .collect();

@@ -18,7 +18,7 @@ fn tag(i: u32, p: Option<[f64; 3]>, s: f64) -> TagEstimate {
         sigma: p.map(|_| Vector3::new(s, s, s)),
         n_reads: 10 + i as usize,
         method: "pf".into(),
-        note: None,
+        flags: Vec::new(),
     }
 }
 

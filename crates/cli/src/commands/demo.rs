@@ -9,7 +9,8 @@ use anyhow::Result;
 use tagtwin_core::{AlignOptions, align_reads};
 
 use super::Loaded;
-use super::localize::{BayesArgs, Efficiency, Method, TagPattern, localize};
+use super::localize::{BayesArgs, Efficiency, TagPattern, localize};
+use tagtwin_locate::Method;
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::empirical::{CalibrationOptions, calibrate_with_stats};
 use tagtwin_locate::model::ReadModel;
@@ -112,6 +113,7 @@ pub fn run(a: Args) -> Result<()> {
         trajectory: Some(ds.trajectory_est),
         device: ds.device,
         alignment,
+        align: AlignOptions::default(),
     };
     // The observation model, calibrated as the paper does: the same reader
     // fixed, a tag in every 10 cm cell, 20 rounds each.
@@ -189,6 +191,7 @@ pub fn run(a: Args) -> Result<()> {
         log: shelf_ds.reads,
         trajectory: Some(shelf_ds.trajectory_est),
         device: shelf_ds.device,
+        align: AlignOptions::default(),
     };
     let analytic = AnalyticModel::from_device(&loaded.device);
     let mut bayes = BayesArgs {
@@ -221,7 +224,8 @@ pub fn run(a: Args) -> Result<()> {
     for (m, rssi, calibrated) in runs {
         bayes.use_rssi = rssi;
         let used: &dyn ReadModel = if calibrated { &model } else { &analytic };
-        let (mut rows, secs, _setup, eta) = localize(&loaded, m, &bayes, used)?;
+        let run = localize(&loaded, m, &bayes, used, 0.0);
+        let (mut rows, secs, eta) = (run.rows, run.timings.tags_s, run.efficiency);
         if !calibrated && m != Method::Centroid {
             for r in &mut rows {
                 r.method.push_str("/analytic");
@@ -244,32 +248,28 @@ pub fn run(a: Args) -> Result<()> {
     // and the error CDF; shelf-markers (another scene, another truth) gets
     // files of its own.
     bayes.use_rssi = false;
-    let (rack_sar, rack_secs, _, _) = localize(&loaded, Method::Sar, &bayes, &analytic)?;
+    let (rack_sar, rack_secs) = sar(&loaded, &bayes, &analytic);
     tagtwin_io::write_tags_file(a.out.join("tags_sar.csv"), &rack_sar)?;
     let rack_true = with_poses(&loaded, rack_true_poses);
-    let (rack_sar_true, rack_true_secs, _, _) =
-        localize(&rack_true, Method::Sar, &bayes, &analytic)?;
-    let (shelf_sar, shelf_secs, _, _) = localize(&shelf, Method::Sar, &bayes, &analytic)?;
+    let (rack_sar_true, rack_true_secs) = sar(&rack_true, &bayes, &analytic);
+    let (shelf_sar, shelf_secs) = sar(&shelf, &bayes, &analytic);
     tagtwin_io::write_tags_file(a.out.join("tags_sar_shelf-markers.csv"), &shelf_sar)?;
     let shelf_true = with_poses(&shelf, shelf_true_poses);
-    let (shelf_sar_true, shelf_true_secs, _, _) =
-        localize(&shelf_true, Method::Sar, &bayes, &analytic)?;
+    let (shelf_sar_true, shelf_true_secs) = sar(&shelf_true, &bayes, &analytic);
     // The same with the shelf's reflectors modelled (`--reflectors`).
     let mut with_reflectors = bayes.clone();
     with_reflectors.reflector_list = shelf_reflectors;
-    let (shelf_refl, shelf_refl_secs, _, _) =
-        localize(&shelf, Method::Sar, &with_reflectors, &analytic)?;
+    let (shelf_refl, shelf_refl_secs) = sar(&shelf, &with_reflectors, &analytic);
     tagtwin_io::write_tags_file(
         a.out.join("tags_sar_shelf-markers_reflectors.csv"),
         &shelf_refl,
     )?;
-    let (shelf_refl_true, shelf_refl_true_secs, _, _) =
-        localize(&shelf_true, Method::Sar, &with_reflectors, &analytic)?;
+    let (shelf_refl_true, shelf_refl_true_secs) = sar(&shelf_true, &with_reflectors, &analytic);
     let tracked = match shelf_tracked {
         Some(t) => {
             let l = with_poses(&shelf, t);
-            let (rows, secs, _, _) = localize(&l, Method::Sar, &bayes, &analytic)?;
-            let (rrows, rsecs, _, _) = localize(&l, Method::Sar, &with_reflectors, &analytic)?;
+            let (rows, secs) = sar(&l, &bayes, &analytic);
+            let (rrows, rsecs) = sar(&l, &with_reflectors, &analytic);
             Some((rows, secs, rrows, rsecs))
         }
         None => None,
@@ -487,6 +487,12 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
+/// `sar` on a loaded scan: the rows and the wall time of the per-tag work.
+fn sar(l: &Loaded, b: &BayesArgs, model: &dyn ReadModel) -> (Vec<tagtwin_core::TagEstimate>, f64) {
+    let run = localize(l, Method::Sar, b, model, 0.0);
+    (run.rows, run.timings.tags_s)
+}
+
 /// The same log and device with the reads placed along other poses.
 fn with_poses(l: &Loaded, poses: tagtwin_core::Trajectory) -> Loaded {
     Loaded {
@@ -494,6 +500,7 @@ fn with_poses(l: &Loaded, poses: tagtwin_core::Trajectory) -> Loaded {
         log: l.log.clone(),
         trajectory: Some(poses),
         device: l.device.clone(),
+        align: l.align,
     }
 }
 
@@ -536,7 +543,7 @@ impl PhaseRun {
             poses,
             rows: rows.len(),
             localized: rows.iter().filter(|r| r.position.is_some()).count(),
-            noted: rows.iter().filter(|r| r.note.is_some()).count(),
+            noted: rows.iter().filter(|r| !r.flags.is_empty()).count(),
             mean_m: e3.map(|e| e.mean_m),
             median_m: e3.map(|e| e.median_m),
             secs,

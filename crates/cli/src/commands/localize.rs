@@ -1,22 +1,15 @@
 //! `tagtwin localize`.
 
-use std::borrow::Cow;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use rayon::prelude::*;
-use tagtwin_core::{AlignOptions, TagEstimate, TagId};
 use tagtwin_locate::analytic::AnalyticModel;
-use tagtwin_locate::bayes::{BayesMethod, GridConfig, PfConfig, StepOrder};
 use tagtwin_locate::model::ReadModel;
-use tagtwin_locate::rounds::{RoundSource, round_table};
-use tagtwin_locate::sar::{PhaseSar, SarConfig};
+use tagtwin_locate::pipeline::{self, BayesConfig, Localized, PipelineConfig};
+use tagtwin_locate::rounds::RoundSource;
+use tagtwin_locate::sar::SarConfig;
 use tagtwin_locate::steps::Region;
-use tagtwin_locate::turner::{
-    BayesOptions, Prepared, estimate_efficiency, localize_bayes, localize_tag, prepare,
-};
-use tagtwin_locate::{Localizer, centroid::RssiCentroid, group_by_tag, localize_all};
+use tagtwin_locate::{Method, ScanEvidence};
 use tagtwin_rf::Reflector;
 
 use super::Loaded;
@@ -35,8 +28,8 @@ pub struct Args {
     #[arg(long)]
     pub device: PathBuf,
     /// Estimator.
-    #[arg(long, value_enum, default_value_t = Method::Pf)]
-    pub method: Method,
+    #[arg(long, value_enum, default_value_t = MethodArg::Pf)]
+    pub method: MethodArg,
     /// Output tags.csv.
     #[arg(long)]
     pub out: PathBuf,
@@ -129,14 +122,7 @@ pub enum TagPattern {
     Isotropic,
 }
 
-/// `--efficiency`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Efficiency {
-    /// Estimate from a first pass.
-    Auto,
-    /// A fixed share.
-    Fixed(f64),
-}
+pub use tagtwin_locate::pipeline::Efficiency;
 
 fn parse_efficiency(s: &str) -> Result<Efficiency, String> {
     if s.eq_ignore_ascii_case("auto") {
@@ -148,9 +134,9 @@ fn parse_efficiency(s: &str) -> Result<Efficiency, String> {
     }
 }
 
-/// Localization methods.
+/// `--method`: the library's [`Method`], as a flag.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
+pub enum MethodArg {
     /// Particle filter over reads and non-reads (Turner et al., Algorithm 1).
     Pf,
     /// Recursive grid Bayes filter (BFVP), the baseline of Turner's Table I.
@@ -166,6 +152,18 @@ pub enum Method {
     /// localize or explains poorly (low phase coherence; the row's note
     /// keeps sar's reason). The `method` column says which one each row used.
     Auto,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Pf => Method::Pf,
+            MethodArg::Grid => Method::Grid,
+            MethodArg::Centroid => Method::Centroid,
+            MethodArg::Sar => Method::Sar,
+            MethodArg::Auto => Method::Auto,
+        }
+    }
 }
 
 impl BayesArgs {
@@ -241,7 +239,7 @@ fn tx_levels(l: &Loaded) -> Vec<f64> {
         .reads
         .iter()
         .map(|r| {
-            tagtwin_locate::turner::power_level(
+            tagtwin_locate::bayes_driver::power_level(
                 r.tx_power_dbm.unwrap_or(l.device.reader.tx_power_dbm),
             )
         })
@@ -251,298 +249,92 @@ fn tx_levels(l: &Loaded) -> Vec<f64> {
     v
 }
 
-/// Localize with a progress bar; returns the rows, the wall time of the
-/// per-tag work, that of the setup (model tables, rounds), and the read
-/// efficiency used (estimated with `auto`).
+impl BayesArgs {
+    /// The pipeline's settings for `method` from these flags.
+    pub fn config(&self, method: Method, pose_sigma_m: f64) -> PipelineConfig {
+        PipelineConfig {
+            method,
+            region: self.region.map(Region::from_array),
+            bayes: BayesConfig {
+                use_rssi: self.use_rssi,
+                particles: self.particles,
+                seed: self.seed,
+                grid_cell_m: self.grid_cell_m,
+                grid_fine_m: self.grid_fine_m,
+                efficiency: self.efficiency,
+                temper: self.temper,
+            },
+            sar: SarConfig {
+                reflectors: self.reflector_list.clone(),
+                fit_tag_axis: self.tag_pattern == TagPattern::Dipole,
+                reflector_search_m: self.reflector_search_m,
+                ..SarConfig::default()
+            },
+            pose_sigma_m,
+        }
+    }
+
+    /// Where the rounds come from.
+    pub fn round_source(&self) -> RoundSource {
+        match self.round_s {
+            Some(w) => RoundSource::TimeBins(w),
+            None => RoundSource::Column {
+                fallback_round_s: self.fallback_round_s,
+            },
+        }
+    }
+}
+
+/// Progress bars for the pipeline's passes (hidden off a terminal).
+#[derive(Default)]
+pub struct Bars(std::sync::Mutex<Option<indicatif::ProgressBar>>);
+
+impl pipeline::Progress for Bars {
+    fn start(&self, stage: &str, total: usize) {
+        if let Ok(mut g) = self.0.lock() {
+            *g = Some(progress::bar(total as u64, stage));
+        }
+    }
+    fn inc(&self) {
+        if let Ok(g) = self.0.lock()
+            && let Some(pb) = g.as_ref()
+        {
+            pb.inc(1);
+        }
+    }
+    fn finish(&self) {
+        if let Ok(mut g) = self.0.lock()
+            && let Some(pb) = g.take()
+        {
+            pb.finish_and_clear();
+        }
+    }
+}
+
+/// Run the library's pipeline on a loaded scan, with progress bars.
 pub fn localize(
     l: &Loaded,
     method: Method,
     b: &BayesArgs,
     model: &dyn ReadModel,
-) -> Result<(Vec<TagEstimate>, f64, f64, f64)> {
-    let t0 = Instant::now();
-    match method {
-        Method::Centroid => {
-            let m = RssiCentroid::default();
-            let pb = progress::bar(l.log.epcs.len() as u64, m.name());
-            let rows = localize_all(&l.log, &l.alignment, &l.device, &m, &|| pb.inc(1));
-            pb.finish_and_clear();
-            Ok((rows, t0.elapsed().as_secs_f64(), 0.0, 1.0))
-        }
-        Method::Sar => {
-            let m = phase_sar(b);
-            let pb = progress::bar(l.log.epcs.len() as u64, m.name());
-            let rows = localize_all(&l.log, &l.alignment, &l.device, &m, &|| pb.inc(1));
-            pb.finish_and_clear();
-            Ok((rows, t0.elapsed().as_secs_f64(), 0.0, 1.0))
-        }
-        Method::Auto => localize_auto(l, b, model),
-        Method::Pf | Method::Grid => bayes(l, method, b, model, None),
-    }
-}
-
-/// The phase localizer with `--region` and `--reflectors`.
-fn phase_sar(b: &BayesArgs) -> PhaseSar {
-    PhaseSar::new(SarConfig {
-        region: b.region.map(Region::from_array),
-        reflectors: b.reflector_list.clone(),
-        fit_tag_axis: b.tag_pattern == TagPattern::Dipole,
-        reflector_search_m: b.reflector_search_m,
-        ..SarConfig::default()
-    })
-}
-
-/// Tags of a Bayesian pass restricted to some of the log's tags.
-struct Subset<'a> {
-    /// Tag ids to localize, ascending.
-    ids: &'a [usize],
-    /// A row per tag of the log (index = tag id); the rows of the other tags
-    /// (those with a position) join the read-efficiency estimate.
-    others: &'a [TagEstimate],
-}
-
-/// A Bayesian filter (`pf` or `grid`) over every tag, or over `subset`
-/// (rows then in the order of its ids); the tuple of [`localize`].
-fn bayes(
-    l: &Loaded,
-    method: Method,
-    b: &BayesArgs,
-    model: &dyn ReadModel,
-    subset: Option<&Subset<'_>>,
-) -> Result<(Vec<TagEstimate>, f64, f64, f64)> {
-    let t0 = Instant::now();
-    let source = match b.round_s {
-        Some(w) => RoundSource::TimeBins(w),
-        None => RoundSource::Column {
-            fallback_round_s: b.fallback_round_s,
-        },
-    };
-    let table = round_table(
-        &l.log,
-        l.trajectory.as_ref(),
-        &l.device,
-        source,
-        &AlignOptions::default(),
-    );
-    let mut opts = BayesOptions::new(match method {
-        Method::Grid => BayesMethod::Grid(GridConfig {
-            coarse_m: b.grid_cell_m,
-            fine_m: b.grid_fine_m.min(b.grid_cell_m),
-        }),
-        _ => BayesMethod::Pf(PfConfig {
-            particles: b.particles,
-            order: StepOrder::Interleaved,
-            ..PfConfig::default()
-        }),
-    });
-    opts.use_rssi = b.use_rssi;
-    opts.seed = b.seed;
-    opts.region = b.region.map(Region::from_array);
-    opts.temper = b.temper;
-    opts.lut.efficiency = match b.efficiency {
-        Efficiency::Fixed(e) => e,
-        Efficiency::Auto => 1.0,
-    };
-    let n_tags = subset.map_or(l.log.epcs.len(), |s| s.ids.len());
-    let pass = |prep: &Prepared, opts: &BayesOptions| -> Vec<TagEstimate> {
-        let pb = progress::bar(n_tags as u64, opts.method.name(b.use_rssi));
-        let rows = match subset {
-            None => localize_bayes(&l.log, &table, prep, opts, &|| pb.inc(1)),
-            // Each tag draws from its own stream of the seed, so a tag's row
-            // is the same as in a pass over every tag.
-            Some(s) => s
-                .ids
-                .par_iter()
-                .map(|&i| {
-                    let e = localize_tag(&l.log.epcs[i], TagId(i as u32), &table, prep, opts);
-                    pb.inc(1);
-                    e
-                })
-                .collect(),
-        };
-        pb.finish_and_clear();
-        rows
-    };
-    let mut prep = prepare(model, &table, &opts);
-    let setup = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let mut rows = pass(&prep, &opts);
-    if b.efficiency == Efficiency::Auto {
-        // The efficiency is a property of the scan: estimate it at every
-        // position known, this pass's and the other tags'.
-        let all: Cow<'_, [TagEstimate]> = match subset {
-            None => Cow::Borrowed(&rows),
-            Some(s) => {
-                let mut all = s.others.to_vec();
-                for (&i, r) in s.ids.iter().zip(&rows) {
-                    if let Some(slot) = all.get_mut(i) {
-                        *slot = r.clone();
-                    }
-                }
-                Cow::Owned(all)
-            }
-        };
-        // A second pass only when the scan loses clearly more replies than
-        // the model expects (within 5 % the first pass stands).
-        if let Some(eta) =
-            estimate_efficiency(&l.log, &table, &prep, &opts, model, &all).filter(|eta| *eta < 0.95)
-        {
-            opts.lut.efficiency = eta;
-            prep = prepare(model, &table, &opts);
-            rows = pass(&prep, &opts);
-        }
-    }
-    Ok((rows, t1.elapsed().as_secs_f64(), setup, opts.lut.efficiency))
-}
-
-/// The prefix of the note of a row that `auto` gave to pf after sar.
-const AUTO_SAR_FAILED: &str = "auto: sar failed: ";
-
-/// Whether `auto` keeps a sar row: it has a position and sar does not call
-/// its phase incoherent.
-fn sar_row_is_good(r: &TagEstimate) -> bool {
-    r.position.is_some()
-        && !r
-            .note
-            .as_deref()
-            .is_some_and(|n| n.contains("low phase coherence"))
-}
-
-/// Append `more` to a row's note.
-fn add_note(r: &mut TagEstimate, more: &str) {
-    r.note = Some(match r.note.take() {
-        Some(n) if !n.is_empty() => format!("{more}; {n}"),
-        _ => more.to_string(),
-    });
-}
-
-/// `--method auto` (see [`Method::Auto`]): sar over the tags with enough
-/// reads with phase, then pf over the rest and over the tags sar failed on;
-/// pf runs only when some tag needs it, and only over those tags.
-fn localize_auto(
-    l: &Loaded,
-    b: &BayesArgs,
-    model: &dyn ReadModel,
-) -> Result<(Vec<TagEstimate>, f64, f64, f64)> {
-    let t0 = Instant::now();
-    let sar = phase_sar(b);
-    let min_phase = sar.config.min_reads;
-    let groups = group_by_tag(&l.log, &l.alignment);
-    let n_phase: Vec<usize> = groups
-        .iter()
-        .map(|g| {
-            g.reads
-                .iter()
-                .filter(|(r, _)| r.phase_rad.is_some())
-                .count()
-        })
-        .collect();
-    let sar_ids: Vec<usize> = (0..groups.len())
-        .filter(|&i| n_phase[i] >= min_phase)
-        .collect();
-    let pb = progress::bar(sar_ids.len() as u64, sar.name());
-    let sar_rows: Vec<TagEstimate> = sar_ids
-        .par_iter()
-        .map(|&i| {
-            let e = sar.localize(&groups[i], &l.device);
-            pb.inc(1);
-            e
-        })
-        .collect();
-    pb.finish_and_clear();
-    let sar_secs = t0.elapsed().as_secs_f64();
-
-    // One slot per tag; `None` until a method has given the row.
-    let mut rows: Vec<Option<TagEstimate>> = vec![None; groups.len()];
-    let mut failed: Vec<Option<TagEstimate>> = vec![None; groups.len()];
-    for (&i, r) in sar_ids.iter().zip(sar_rows) {
-        if sar_row_is_good(&r) {
-            rows[i] = Some(r);
-        } else {
-            failed[i] = Some(r);
-        }
-    }
-    let pf_ids: Vec<usize> = (0..groups.len()).filter(|&i| rows[i].is_none()).collect();
-    if pf_ids.is_empty() {
-        let rows = rows.into_iter().flatten().collect();
-        return Ok((rows, sar_secs, 0.0, 1.0));
-    }
-    let others: Vec<TagEstimate> = rows
-        .iter()
-        .zip(&groups)
-        .map(|(r, g)| {
-            r.clone().unwrap_or_else(|| {
-                TagEstimate::unlocalized(g.epc.clone(), 0, "auto", "localized by pf")
-            })
-        })
-        .collect();
-    let subset = Subset {
-        ids: &pf_ids,
-        others: &others,
-    };
-    let (pf_rows, pf_secs, setup, eta) = bayes(l, Method::Pf, b, model, Some(&subset))?;
-    for (&i, mut r) in pf_ids.iter().zip(pf_rows) {
-        if let Some(s) = failed[i].take() {
-            let why = s.note.clone().unwrap_or_else(|| "no position".into());
-            if r.position.is_none() && s.position.is_some() {
-                // pf could not do better: keep sar's row, with its warning.
-                let mut s = s;
-                add_note(
-                    &mut s,
-                    &format!(
-                        "auto: pf failed too ({})",
-                        r.note.as_deref().unwrap_or("no position")
-                    ),
-                );
-                rows[i] = Some(s);
-                continue;
-            }
-            add_note(&mut r, &format!("{AUTO_SAR_FAILED}{why}"));
-        } else if n_phase[i] > 0 {
-            add_note(
-                &mut r,
-                &format!(
-                    "auto: only {} read(s) with phase (sar needs {min_phase})",
-                    n_phase[i]
-                ),
-            );
-        }
-        rows[i] = Some(r);
-    }
-    let rows = rows.into_iter().flatten().collect();
-    Ok((rows, sar_secs + pf_secs, setup, eta))
-}
-
-/// `name: count` per value of the method column, in order of first
-/// appearance.
-fn method_counts(rows: &[TagEstimate]) -> Vec<(String, usize)> {
-    let mut v: Vec<(String, usize)> = Vec::new();
-    for r in rows {
-        match v.iter_mut().find(|(m, _)| *m == r.method) {
-            Some((_, n)) => *n += 1,
-            None => v.push((r.method.clone(), 1)),
-        }
-    }
-    v
-}
-
-/// Every localized tag's sigma with the trajectory's `pose_sigma_m` added
-/// in quadrature per axis (a rigid shift of the trajectory shifts the tag
-/// by as much).
-fn add_pose_sigma(rows: &mut [TagEstimate], pose_sigma_m: f64) {
-    if pose_sigma_m == 0.0 {
-        return;
-    }
-    for s in rows.iter_mut().filter_map(|r| r.sigma.as_mut()) {
-        *s = s.map(|v| v.hypot(pose_sigma_m));
-    }
+    pose_sigma_m: f64,
+) -> Localized {
+    let scan = ScanEvidence::new(&l.log, l.trajectory.as_ref(), &l.device, &l.alignment)
+        .with_round_source(b.round_source())
+        .with_align_options(l.align);
+    pipeline::run(
+        &scan,
+        model,
+        &b.config(method, pose_sigma_m),
+        &Bars::default(),
+    )
 }
 
 /// Run `localize`.
 pub fn run(mut a: Args) -> Result<()> {
     a.bayes.validate()?;
     if let Some(path) = &a.bayes.reflectors {
-        if !matches!(a.method, Method::Sar | Method::Auto) {
+        if !matches!(a.method, MethodArg::Sar | MethodArg::Auto) {
             use clap::ValueEnum;
             let name = a
                 .method
@@ -566,53 +358,48 @@ pub fn run(mut a: Args) -> Result<()> {
         a.max_gap_s,
     )?;
     let model = load_model(a.bayes.model.as_deref(), &l)?;
-    let (mut rows, secs, setup, eta) = localize(&l, a.method, &a.bayes, model.as_ref())?;
-    add_pose_sigma(&mut rows, a.pose_sigma_m);
-    tagtwin_io::write_tags_file(&a.out, &rows)?;
-    let ok = rows.iter().filter(|r| r.position.is_some()).count();
-    let counts = method_counts(&rows);
+    let method = Method::from(a.method);
+    let out = localize(&l, method, &a.bayes, model.as_ref(), a.pose_sigma_m);
+    tagtwin_io::write_tags_file(&a.out, &out.rows)?;
+    let rows = &out.rows;
+    let secs = out.timings.tags_s;
     outln!(
-        "localized {ok} of {} tags with {} in {:.3} s ({:.3} ms per tag; setup {:.3} s); {} reads placed, {} dropped",
+        "localized {} of {} tags with {} in {:.3} s ({:.3} ms per tag; setup {:.3} s); {} reads placed, {} dropped",
+        out.localized(),
         rows.len(),
-        if a.method == Method::Auto {
+        if method == Method::Auto {
             "auto"
         } else {
             rows.first().map_or("-", |r| r.method.as_str())
         },
         secs,
         1e3 * secs / rows.len().max(1) as f64,
-        setup,
+        out.timings.setup_s,
         l.alignment.reads.len(),
         l.alignment.dropped.total()
     );
-    if a.method == Method::Auto {
-        let after_sar = rows
-            .iter()
-            .filter(|r| {
-                r.note
-                    .as_deref()
-                    .is_some_and(|n| n.starts_with(AUTO_SAR_FAILED))
-            })
-            .count();
+    if method == Method::Auto {
         outln!(
-            "  auto: {} ({after_sar} of them after sar failed)",
-            counts
+            "  auto: {} ({} of them after sar failed)",
+            out.method_counts()
                 .iter()
                 .map(|(m, n)| format!("{n} tag(s) by {m}"))
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", "),
+            out.after_sar_failed()
         );
     }
-    let used_bayes = counts
-        .iter()
-        .any(|(m, _)| m.starts_with("pf") || m.starts_with("grid"));
-    if used_bayes {
-        outln!("  model: {}; read efficiency {eta:.2}", model.describe());
+    if out.used_model {
+        outln!(
+            "  model: {}; read efficiency {:.2}",
+            model.describe(),
+            out.efficiency
+        );
     }
     for (why, n) in l.alignment.dropped.nonzero() {
         outln!("  dropped {n} reads: {why}");
     }
-    let notes = rows.iter().filter(|r| r.note.is_some()).count();
+    let notes = rows.iter().filter(|r| !r.flags.is_empty()).count();
     if notes > 0 {
         outln!("  {notes} tag(s) carry a note (see the note column)");
     }

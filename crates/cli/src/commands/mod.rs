@@ -31,6 +31,8 @@ pub struct Loaded {
     pub device: Device,
     /// Reads placed in the world.
     pub alignment: Alignment,
+    /// The options they were placed with.
+    pub align: AlignOptions,
 }
 
 /// Load reads (+ trajectory, device) and align them; a log that needs a
@@ -51,12 +53,11 @@ pub fn load_and_align(
             ..Device::default()
         },
     };
-    let alignment = align_reads(
-        &log,
-        trajectory.as_ref(),
-        &device,
-        &AlignOptions { max_gap_s },
-    );
+    let align = AlignOptions {
+        max_gap_s,
+        ..AlignOptions::default()
+    };
+    let alignment = align_reads(&log, trajectory.as_ref(), &device, &align);
     if alignment.reads.is_empty() && !log.reads.is_empty() {
         let d = alignment.dropped;
         if d.no_pose_source == log.reads.len() {
@@ -94,6 +95,7 @@ pub fn load_and_align(
         trajectory,
         device,
         alignment,
+        align,
     })
 }
 

@@ -1,11 +1,15 @@
-//! Driving the Bayesian filters over every tag of a log: lookup tables per
-//! transmit power, per-tag steps and search regions, parallel and
-//! deterministic per seed.
+//! The Bayes driver: runs the particle filter and the grid filter
+//! ([`crate::bayes`]) over every tag of a scan: lookup tables per transmit
+//! power, per-tag steps (reads and non-reads of the round table) and search
+//! regions, parallel and deterministic per seed. [`BayesLocalizer`] is the
+//! [`Localizer`] the pipeline runs.
 
 use rayon::prelude::*;
-use tagtwin_core::{Epc, ReadLog, TagEstimate, TagId};
+use tagtwin_core::{Epc, Flag, ReadLog, TagEstimate, TagId};
 
+use crate::Localizer;
 use crate::bayes::{BayesMethod, Posterior, grid_filter, particle_filter};
+use crate::evidence::{ScanEvidence, TagEvidence};
 use crate::lut::{Lut, LutOptions};
 use crate::model::ReadModel;
 use crate::rounds::RoundTable;
@@ -142,10 +146,10 @@ pub fn tag_evidence(
     table: &RoundTable,
     prep: &Prepared,
     opts: &BayesOptions,
-) -> Result<(TagSteps, Region), &'static str> {
+) -> Result<(TagSteps, Region), Flag> {
     let n_reads = table.reads_of_tag.get(tag.0 as usize).map_or(0, Vec::len);
     if n_reads == 0 {
-        return Err("never read in a round with a known antenna pose");
+        return Err(Flag::NoRoundPose);
     }
     let region = default_region(
         table,
@@ -155,9 +159,9 @@ pub fn tag_evidence(
         opts.region.as_ref(),
     )
     .ok_or(if opts.region.is_some() {
-        "the --region excludes every position it could have been read from"
+        Flag::RegionExcludesReads
     } else {
-        "no read has a known antenna pose"
+        Flag::NoPlacedRead
     })?;
     let mut ts = tag_steps(&prep.bins, table, tag, &region, prep.range_m);
     let region = shrink_region(
@@ -183,7 +187,7 @@ pub fn tag_evidence(
         s.weight = opts.temper as f32;
     }
     if ts.reads == 0 {
-        return Err("no read inside the search region");
+        return Err(Flag::OutsideRegion);
     }
     Ok((ts, region))
 }
@@ -211,22 +215,57 @@ pub fn localize_tag(
     };
     let sigma = post.cov.diagonal().map(|v| v.max(0.0).sqrt());
     if !(post.mean.iter().all(|v| v.is_finite()) && sigma.iter().all(|v| v.is_finite())) {
-        return TagEstimate::unlocalized(
-            epc.clone(),
-            n_reads,
-            name,
-            "the posterior is degenerate (non-finite)",
-        );
+        return TagEstimate::unlocalized(epc.clone(), n_reads, name, Flag::Degenerate);
     }
-    let note =
-        (ts.reads < opts.min_reads).then(|| format!("only {} read(s): weak estimate", ts.reads));
+    let flags = if ts.reads < opts.min_reads {
+        vec![Flag::WeakEvidence {
+            reads: ts.reads as usize,
+        }]
+    } else {
+        Vec::new()
+    };
     TagEstimate {
         epc: epc.clone(),
         position: Some(post.mean),
         sigma: Some(sigma),
         n_reads: ts.reads as usize,
         method: name.to_string(),
-        note,
+        flags,
+    }
+}
+
+/// A Bayesian filter over a read-probability model, as a [`Localizer`]:
+/// the lookup tables are built once for the scan's power levels, each tag
+/// is filtered over the steps of the scan's round table.
+pub struct BayesLocalizer {
+    /// The filter's settings.
+    pub opts: BayesOptions,
+    /// The model tabulated for the scan.
+    pub prepared: Prepared,
+    name: &'static str,
+}
+
+impl BayesLocalizer {
+    /// Tabulate `model` for the power levels of `scan`'s rounds.
+    pub fn new(model: &dyn ReadModel, scan: &ScanEvidence<'_>, opts: BayesOptions) -> Self {
+        let prepared = prepare(model, scan.rounds(), &opts);
+        BayesLocalizer {
+            name: opts.method.name(opts.use_rssi),
+            opts,
+            prepared,
+        }
+    }
+}
+
+impl Localizer for BayesLocalizer {
+    fn name(&self) -> &str {
+        self.name
+    }
+
+    fn localize(&self, tag: &TagEvidence<'_>, scan: &ScanEvidence<'_>) -> TagEstimate {
+        // The round table places reads by itself (a tag without placed
+        // reads gets the filter's own reason).
+        localize_tag(tag.epc, tag.id, scan.rounds(), &self.prepared, &self.opts)
     }
 }
 

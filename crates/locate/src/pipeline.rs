@@ -1,0 +1,507 @@
+//! The localize pipeline as one library call: what `tagtwin localize`
+//! runs, so a user of the crate gets what the CLI gets.
+//!
+//! [`run`] takes one scan's evidence ([`ScanEvidence`]), a read-probability
+//! model for the Bayesian methods and a [`PipelineConfig`], and returns a
+//! row per tag of the log with the method that produced it, the timings of
+//! its stages and the read efficiency it used ([`Localized`]):
+//!
+//! - `centroid`, `sar`: one [`Localizer`] over every tag.
+//! - `pf`, `grid`: the model tabulated once ([`BayesLocalizer`]), a pass over
+//!   every tag, and with [`Efficiency::Auto`] the scan's read efficiency
+//!   estimated from the first pass's positions (every tag's) and a second
+//!   pass when the scan loses clearly more replies than the model expects.
+//! - `auto`: sar over the tags with enough reads with phase, then pf over
+//!   the rest and over the tags sar could not localize or calls incoherent
+//!   ([`Flag::LowCoherence`]); pf runs only over those tags, with the other
+//!   tags' positions joining its efficiency estimate.
+//!
+//! Last, the trajectory's own uncertainty ([`PipelineConfig::pose_sigma_m`])
+//! is added in quadrature to every sigma.
+
+use std::borrow::Cow;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use tagtwin_core::{Flag, TagEstimate};
+
+use crate::bayes::{BayesMethod, GridConfig, PfConfig, StepOrder};
+use crate::bayes_driver::{BayesLocalizer, BayesOptions, estimate_efficiency};
+use crate::centroid::RssiCentroid;
+use crate::evidence::ScanEvidence;
+use crate::model::ReadModel;
+use crate::sar::{PhaseSar, SarConfig};
+use crate::steps::Region;
+use crate::{Localizer, localize_all};
+
+/// Localization methods.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Particle filter over reads and non-reads (Turner et al., Algorithm 1).
+    Pf,
+    /// Recursive grid Bayes filter (BFVP), the baseline of Turner's Table I.
+    Grid,
+    /// RSSI-ranging weighted centroid along the antenna boresight (baseline).
+    Centroid,
+    /// Phase: coherent hologram search, then Levenberg-Marquardt on the
+    /// wrapped phase with per-channel offsets (needs a phase column).
+    Sar,
+    /// Per tag, from what its reads carry: `sar` for tags with enough reads
+    /// with phase, `pf` for the others and for tags sar could not localize
+    /// or explains poorly (low phase coherence).
+    Auto,
+}
+
+impl Method {
+    /// Every method, in the order the CLI lists them.
+    pub const ALL: [Method; 5] = [
+        Method::Pf,
+        Method::Grid,
+        Method::Centroid,
+        Method::Sar,
+        Method::Auto,
+    ];
+
+    /// The method's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Pf => "pf",
+            Method::Grid => "grid",
+            Method::Centroid => "centroid",
+            Method::Sar => "sar",
+            Method::Auto => "auto",
+        }
+    }
+
+    /// Whether the method reads a read-probability model.
+    pub fn uses_model(self) -> bool {
+        matches!(self, Method::Pf | Method::Grid | Method::Auto)
+    }
+}
+
+/// The read efficiency of a scan relative to the model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Efficiency {
+    /// Estimated from a first pass.
+    Auto,
+    /// A fixed share in (0, 1].
+    Fixed(f64),
+}
+
+/// Settings of the Bayesian methods (`pf`, `grid`, and the pf of `auto`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BayesConfig {
+    /// Use RSSI as well as reads and non-reads.
+    pub use_rssi: bool,
+    /// Particles (pf).
+    pub particles: usize,
+    /// Seed (pf): each tag draws from its own stream of it.
+    pub seed: u64,
+    /// Grid cell over the whole search region (grid), m.
+    pub grid_cell_m: f64,
+    /// Refinement cell around a compact posterior (grid), m.
+    pub grid_fine_m: f64,
+    /// Read efficiency of the scan relative to the model.
+    pub efficiency: Efficiency,
+    /// Power of the likelihood (see [`BayesOptions::temper`]).
+    pub temper: f64,
+}
+
+impl Default for BayesConfig {
+    fn default() -> Self {
+        BayesConfig {
+            use_rssi: false,
+            particles: 256,
+            seed: 1,
+            grid_cell_m: 0.2,
+            grid_fine_m: 0.1,
+            efficiency: Efficiency::Auto,
+            temper: 0.02,
+        }
+    }
+}
+
+/// Settings of one pipeline run.
+#[derive(Clone, Debug)]
+pub struct PipelineConfig {
+    /// The method.
+    pub method: Method,
+    /// Search region limit for every method (world frame); an axis with
+    /// zero extent is fixed.
+    pub region: Option<Region>,
+    /// The Bayesian methods.
+    pub bayes: BayesConfig,
+    /// The phase method (its `region` is replaced by [`Self::region`]).
+    pub sar: SarConfig,
+    /// The trajectory's own position uncertainty, m, one sigma per axis:
+    /// the part that does not average out over a tag's reads. Added in
+    /// quadrature to every sigma; positions are unchanged.
+    pub pose_sigma_m: f64,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        PipelineConfig {
+            method: Method::Auto,
+            region: None,
+            bayes: BayesConfig::default(),
+            sar: SarConfig::default(),
+            pose_sigma_m: 0.0,
+        }
+    }
+}
+
+impl PipelineConfig {
+    /// The defaults with `method`.
+    pub fn with_method(method: Method) -> Self {
+        PipelineConfig {
+            method,
+            ..PipelineConfig::default()
+        }
+    }
+}
+
+/// Where the time of a run went, seconds of wall time.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timings {
+    /// Model tables and rounds (the Bayesian methods).
+    pub setup_s: f64,
+    /// The per-tag work, every pass.
+    pub tags_s: f64,
+}
+
+/// The result of [`run`].
+#[derive(Clone, Debug)]
+pub struct Localized {
+    /// A row per tag of the log, in tag-id order.
+    pub rows: Vec<TagEstimate>,
+    /// Where the time went.
+    pub timings: Timings,
+    /// The read efficiency the Bayesian methods used (1 when none ran).
+    pub efficiency: f64,
+    /// Whether a Bayesian method localized any row.
+    pub used_model: bool,
+}
+
+impl Localized {
+    /// `(method, rows)` per value of the method column, in order of first
+    /// appearance.
+    pub fn method_counts(&self) -> Vec<(String, usize)> {
+        let mut v: Vec<(String, usize)> = Vec::new();
+        for r in &self.rows {
+            match v.iter_mut().find(|(m, _)| *m == r.method) {
+                Some((_, n)) => *n += 1,
+                None => v.push((r.method.clone(), 1)),
+            }
+        }
+        v
+    }
+
+    /// Rows with a position.
+    pub fn localized(&self) -> usize {
+        self.rows.iter().filter(|r| r.position.is_some()).count()
+    }
+
+    /// Rows `auto` gave to pf after sar failed on them.
+    pub fn after_sar_failed(&self) -> usize {
+        self.rows
+            .iter()
+            .filter(|r| r.flags.iter().any(|f| matches!(f, Flag::SarFailed(_))))
+            .count()
+    }
+}
+
+/// Progress of the per-tag passes (a bar on a terminal, nothing in a
+/// library call).
+pub trait Progress: Sync {
+    /// A pass over `total` tags starts.
+    fn start(&self, _stage: &str, _total: usize) {}
+    /// One tag done.
+    fn inc(&self) {}
+    /// The pass is over.
+    fn finish(&self) {}
+}
+
+/// No progress output.
+pub struct NoProgress;
+
+impl Progress for NoProgress {}
+
+/// Localize every tag of `scan` with `cfg.method`; `model` is used by the
+/// Bayesian methods (pf, grid, and the pf of auto).
+pub fn run(
+    scan: &ScanEvidence<'_>,
+    model: &dyn ReadModel,
+    cfg: &PipelineConfig,
+    progress: &dyn Progress,
+) -> Localized {
+    let t0 = Instant::now();
+    let mut out = match cfg.method {
+        Method::Centroid => single(scan, &RssiCentroid::default(), progress),
+        Method::Sar => single(scan, &phase_sar(cfg), progress),
+        Method::Pf | Method::Grid => bayes(scan, cfg.method, cfg, model, None, progress),
+        Method::Auto => auto(scan, cfg, model, progress),
+    };
+    if cfg.method == Method::Centroid || cfg.method == Method::Sar {
+        out.timings.tags_s = t0.elapsed().as_secs_f64();
+    }
+    add_pose_sigma(&mut out.rows, cfg.pose_sigma_m);
+    out
+}
+
+/// One localizer over every tag.
+fn single(scan: &ScanEvidence<'_>, m: &dyn Localizer, progress: &dyn Progress) -> Localized {
+    progress.start(m.name(), scan.n_tags());
+    let rows = localize_all(scan, m, &|| progress.inc());
+    progress.finish();
+    Localized {
+        rows,
+        timings: Timings::default(),
+        efficiency: 1.0,
+        used_model: false,
+    }
+}
+
+/// The phase localizer of `cfg`, with the pipeline's region.
+fn phase_sar(cfg: &PipelineConfig) -> PhaseSar {
+    PhaseSar::new(SarConfig {
+        region: cfg.region,
+        ..cfg.sar.clone()
+    })
+}
+
+/// Tags of a Bayesian pass restricted to some of the scan's tags.
+struct Subset<'a> {
+    /// Tag ids to localize, ascending.
+    ids: &'a [usize],
+    /// A row per tag of the log (index = tag id); the rows of the other tags
+    /// (those with a position) join the read-efficiency estimate.
+    others: &'a [TagEstimate],
+}
+
+/// The filter settings of a Bayesian method.
+fn bayes_options(method: Method, cfg: &PipelineConfig) -> BayesOptions {
+    let b = &cfg.bayes;
+    let mut opts = BayesOptions::new(match method {
+        Method::Grid => BayesMethod::Grid(GridConfig {
+            coarse_m: b.grid_cell_m,
+            fine_m: b.grid_fine_m.min(b.grid_cell_m),
+        }),
+        _ => BayesMethod::Pf(PfConfig {
+            particles: b.particles,
+            order: StepOrder::Interleaved,
+            ..PfConfig::default()
+        }),
+    });
+    opts.use_rssi = b.use_rssi;
+    opts.seed = b.seed;
+    opts.region = cfg.region;
+    opts.temper = b.temper;
+    opts.lut.efficiency = match b.efficiency {
+        Efficiency::Fixed(e) => e,
+        Efficiency::Auto => 1.0,
+    };
+    opts
+}
+
+/// A Bayesian filter (`pf` or `grid`) over every tag, or over `subset`
+/// (rows then in the order of its ids).
+fn bayes(
+    scan: &ScanEvidence<'_>,
+    method: Method,
+    cfg: &PipelineConfig,
+    model: &dyn ReadModel,
+    subset: Option<&Subset<'_>>,
+    progress: &dyn Progress,
+) -> Localized {
+    let t0 = Instant::now();
+    let mut opts = bayes_options(method, cfg);
+    let tags = scan.tags();
+    let pass = |m: &BayesLocalizer| -> Vec<TagEstimate> {
+        let n = subset.map_or(tags.len(), |s| s.ids.len());
+        progress.start(m.name(), n);
+        let rows = match subset {
+            None => localize_all(scan, m, &|| progress.inc()),
+            // Each tag draws from its own stream of the seed, so a tag's row
+            // is the same as in a pass over every tag.
+            Some(s) => s
+                .ids
+                .par_iter()
+                .map(|&i| {
+                    let e = m.localize(&tags[i], scan);
+                    progress.inc();
+                    e
+                })
+                .collect(),
+        };
+        progress.finish();
+        rows
+    };
+    let mut m = BayesLocalizer::new(model, scan, opts);
+    let setup_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let mut rows = pass(&m);
+    if cfg.bayes.efficiency == Efficiency::Auto {
+        // The efficiency is a property of the scan: estimate it at every
+        // position known, this pass's and the other tags'.
+        let all: Cow<'_, [TagEstimate]> = match subset {
+            None => Cow::Borrowed(&rows),
+            Some(s) => {
+                let mut all = s.others.to_vec();
+                for (&i, r) in s.ids.iter().zip(&rows) {
+                    if let Some(slot) = all.get_mut(i) {
+                        *slot = r.clone();
+                    }
+                }
+                Cow::Owned(all)
+            }
+        };
+        // A second pass only when the scan loses clearly more replies than
+        // the model expects (within 5 % the first pass stands).
+        if let Some(eta) =
+            estimate_efficiency(scan.log, scan.rounds(), &m.prepared, &m.opts, model, &all)
+                .filter(|eta| *eta < 0.95)
+        {
+            opts.lut.efficiency = eta;
+            m = BayesLocalizer::new(model, scan, opts);
+            rows = pass(&m);
+        }
+    }
+    Localized {
+        rows,
+        timings: Timings {
+            setup_s,
+            tags_s: t1.elapsed().as_secs_f64(),
+        },
+        efficiency: opts.lut.efficiency,
+        used_model: true,
+    }
+}
+
+/// Whether `auto` keeps a sar row: it has a position and sar does not call
+/// its phase incoherent.
+fn sar_row_is_good(r: &TagEstimate) -> bool {
+    r.position.is_some()
+        && !r
+            .flags
+            .iter()
+            .any(|f| matches!(f, Flag::LowCoherence { .. }))
+}
+
+/// `auto` (see [`Method::Auto`]).
+fn auto(
+    scan: &ScanEvidence<'_>,
+    cfg: &PipelineConfig,
+    model: &dyn ReadModel,
+    progress: &dyn Progress,
+) -> Localized {
+    let t0 = Instant::now();
+    let sar = phase_sar(cfg);
+    let min_phase = sar.config.min_reads;
+    let tags = scan.tags();
+    let n_phase: Vec<usize> = tags
+        .iter()
+        .map(|g| {
+            g.reads
+                .iter()
+                .filter(|(r, _)| r.phase_rad.is_some())
+                .count()
+        })
+        .collect();
+    let sar_ids: Vec<usize> = (0..tags.len())
+        .filter(|&i| n_phase[i] >= min_phase)
+        .collect();
+    progress.start(sar.name(), sar_ids.len());
+    let sar_rows: Vec<TagEstimate> = sar_ids
+        .par_iter()
+        .map(|&i| {
+            let e = sar.localize(&tags[i], scan);
+            progress.inc();
+            e
+        })
+        .collect();
+    progress.finish();
+    let sar_s = t0.elapsed().as_secs_f64();
+
+    // One slot per tag; `None` until a method has given the row.
+    let mut rows: Vec<Option<TagEstimate>> = vec![None; tags.len()];
+    let mut failed: Vec<Option<TagEstimate>> = vec![None; tags.len()];
+    for (&i, r) in sar_ids.iter().zip(sar_rows) {
+        if sar_row_is_good(&r) {
+            rows[i] = Some(r);
+        } else {
+            failed[i] = Some(r);
+        }
+    }
+    let pf_ids: Vec<usize> = (0..tags.len()).filter(|&i| rows[i].is_none()).collect();
+    if pf_ids.is_empty() {
+        return Localized {
+            rows: rows.into_iter().flatten().collect(),
+            timings: Timings {
+                setup_s: 0.0,
+                tags_s: sar_s,
+            },
+            efficiency: 1.0,
+            used_model: false,
+        };
+    }
+    let others: Vec<TagEstimate> = rows
+        .iter()
+        .zip(tags)
+        .map(|(r, g)| {
+            r.clone().unwrap_or_else(|| {
+                TagEstimate::unlocalized(g.epc.clone(), 0, "auto", Flag::LeftToPf)
+            })
+        })
+        .collect();
+    let subset = Subset {
+        ids: &pf_ids,
+        others: &others,
+    };
+    let pf = bayes(scan, Method::Pf, cfg, model, Some(&subset), progress);
+    for (&i, mut r) in pf_ids.iter().zip(pf.rows) {
+        if let Some(mut s) = failed[i].take() {
+            if r.position.is_none() && s.position.is_some() {
+                // pf could not do better: keep sar's row, with its warning.
+                s.flags.insert(0, Flag::PfFailedToo(r.flags));
+                rows[i] = Some(s);
+                continue;
+            }
+            r.flags.insert(0, Flag::SarFailed(s.flags));
+        } else if n_phase[i] > 0 {
+            r.flags.insert(
+                0,
+                Flag::FewPhaseReads {
+                    n: n_phase[i],
+                    need: min_phase,
+                },
+            );
+        }
+        rows[i] = Some(r);
+    }
+    let rows: Vec<TagEstimate> = rows.into_iter().flatten().collect();
+    let used_model = rows
+        .iter()
+        .any(|r| r.method.starts_with("pf") || r.method.starts_with("grid"));
+    Localized {
+        rows,
+        timings: Timings {
+            setup_s: pf.timings.setup_s,
+            tags_s: sar_s + pf.timings.tags_s,
+        },
+        efficiency: pf.efficiency,
+        used_model,
+    }
+}
+
+/// Every localized tag's sigma with the trajectory's `pose_sigma_m` added
+/// in quadrature per axis (a rigid shift of the trajectory shifts the tag
+/// by as much).
+pub fn add_pose_sigma(rows: &mut [TagEstimate], pose_sigma_m: f64) {
+    if pose_sigma_m == 0.0 {
+        return;
+    }
+    for s in rows.iter_mut().filter_map(|r| r.sigma.as_mut()) {
+        *s = s.map(|v| v.hypot(pose_sigma_m));
+    }
+}
