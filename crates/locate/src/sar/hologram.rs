@@ -1,0 +1,230 @@
+//! Step 0 and the lobe search of step 4 of [`super`]: the hologram `H(x)`,
+//! the per-channel offsets it maximises out, and its peaks on a grid.
+
+use std::f64::consts::TAU;
+
+use nalgebra::Vector3;
+
+use super::ReadSet;
+use crate::steps::Region;
+
+impl ReadSet {
+    /// `H(x)` of the module doc with sign `s`.
+    pub(super) fn hologram(&self, s: f64, x: &Vector3<f64>) -> f64 {
+        let mut total = 0.0;
+        for (r, k) in self.ranges.iter().zip(&self.k) {
+            let sk = s * k;
+            let (mut re, mut im) = (0.0, 0.0);
+            for i in r.clone() {
+                let d = (x - self.pos[i]).norm();
+                let (sn, cs) = (self.phase[i] - sk * d).sin_cos();
+                re += self.w[i] * cs;
+                im += self.w[i] * sn;
+            }
+            total += re.hypot(im);
+        }
+        total / self.total_w.max(1e-300)
+    }
+
+    /// [`ReadSet::hologram`] with a polynomial `sin_cos` (error ~5e-5), for
+    /// the coarse stages.
+    pub(super) fn hologram_fast(&self, s: f64, x: &Vector3<f64>) -> f64 {
+        let mut total = 0.0;
+        for (r, k) in self.ranges.iter().zip(&self.k) {
+            let sk = s * k;
+            let (mut re, mut im) = (0.0, 0.0);
+            for i in r.clone() {
+                let d = (x - self.pos[i]).norm();
+                let (sn, cs) = fast_sin_cos(self.phase[i] - sk * d);
+                re += self.w[i] * cs;
+                im += self.w[i] * sn;
+            }
+            total += re.hypot(im);
+        }
+        total / self.total_w.max(1e-300)
+    }
+
+    /// Per-channel phase of the coherent sum at `x` (the offsets `c_f`).
+    pub(super) fn offsets(&self, s: f64, x: &Vector3<f64>) -> Vec<f64> {
+        self.ranges
+            .iter()
+            .zip(&self.k)
+            .map(|(r, k)| {
+                let (mut re, mut im) = (0.0, 0.0);
+                for i in r.clone() {
+                    let d = (x - self.pos[i]).norm();
+                    let (sn, cs) = (self.phase[i] - s * k * d).sin_cos();
+                    re += self.w[i] * cs;
+                    im += self.w[i] * sn;
+                }
+                im.atan2(re)
+            })
+            .collect()
+    }
+}
+
+/// `(sin a, cos a)` to about 5e-5: reduce to `[−π, π]`, Taylor series at
+/// `a / 2`, double angle.
+fn fast_sin_cos(a: f64) -> (f64, f64) {
+    // Round to nearest by the 1.5·2^52 trick (plain adds, which vectorize
+    // on baseline x86-64, where `f64::round` is a libm call); exact for
+    // |a| < 2^50 rad.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let turns = (a * (1.0 / TAU) + MAGIC) - MAGIC;
+    let t = a - TAU * turns;
+    let h = 0.5 * t;
+    let h2 = h * h;
+    let sh = h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0 * (1.0 - h2 / 72.0))));
+    let ch = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)));
+    (2.0 * sh * ch, 1.0 - 2.0 * sh * sh)
+}
+
+/// A regular grid over a box: points per axis and spacing.
+pub(super) struct Grid {
+    min: Vector3<f64>,
+    step: Vector3<f64>,
+    n: [usize; 3],
+}
+
+impl Grid {
+    pub(super) fn new(region: &Region, cell: f64) -> Grid {
+        let size = region.size();
+        let mut n = [1usize; 3];
+        let mut step = Vector3::zeros();
+        for a in 0..3 {
+            if size[a] > 1e-9 {
+                n[a] = (size[a] / cell).ceil() as usize + 1;
+                step[a] = size[a] / (n[a] - 1) as f64;
+            }
+        }
+        Grid {
+            min: region.min,
+            step,
+            n,
+        }
+    }
+
+    pub(super) fn count(&self) -> usize {
+        self.n[0] * self.n[1] * self.n[2]
+    }
+
+    fn point(&self, i: [usize; 3]) -> Vector3<f64> {
+        Vector3::new(
+            self.min.x + self.step.x * i[0] as f64,
+            self.min.y + self.step.y * i[1] as f64,
+            self.min.z + self.step.z * i[2] as f64,
+        )
+    }
+
+    fn index(&self, i: [usize; 3]) -> usize {
+        (i[2] * self.n[1] + i[1]) * self.n[0] + i[0]
+    }
+}
+
+/// Evaluate the hologram on a grid; local maxima (face neighbours), best
+/// first, at most `keep`.
+fn grid_peaks(set: &ReadSet, s: f64, grid: &Grid, keep: usize) -> Vec<(f64, Vector3<f64>)> {
+    let mut h = vec![0.0; grid.count()];
+    for iz in 0..grid.n[2] {
+        for iy in 0..grid.n[1] {
+            for ix in 0..grid.n[0] {
+                let i = [ix, iy, iz];
+                h[grid.index(i)] = set.hologram_fast(s, &grid.point(i));
+            }
+        }
+    }
+    let mut peaks = Vec::new();
+    for iz in 0..grid.n[2] {
+        for iy in 0..grid.n[1] {
+            for ix in 0..grid.n[0] {
+                let i = [ix, iy, iz];
+                let v = h[grid.index(i)];
+                let mut is_max = true;
+                for a in 0..3 {
+                    for delta in [-1i64, 1] {
+                        let j = i[a] as i64 + delta;
+                        if j < 0 || j >= grid.n[a] as i64 {
+                            continue;
+                        }
+                        let mut nb = i;
+                        nb[a] = j as usize;
+                        if h[grid.index(nb)] > v {
+                            is_max = false;
+                        }
+                    }
+                }
+                if is_max {
+                    peaks.push((v, grid.point(i)));
+                }
+            }
+        }
+    }
+    peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
+    peaks.truncate(keep);
+    peaks
+}
+
+/// Best point of a local grid of `2 half + 1` points per free axis around
+/// `c`, kept inside `region`.
+fn local_best(
+    set: &ReadSet,
+    s: f64,
+    c: &Vector3<f64>,
+    step: f64,
+    half: i64,
+    region: &Region,
+) -> (f64, Vector3<f64>) {
+    let size = region.size();
+    let free = [size.x > 1e-9, size.y > 1e-9, size.z > 1e-9];
+    let r = |a: usize| if free[a] { -half..=half } else { 0..=0 };
+    let mut best = (f64::NEG_INFINITY, *c);
+    for dz in r(2) {
+        for dy in r(1) {
+            for dx in r(0) {
+                let p = region.clamp(&(c + Vector3::new(dx as f64, dy as f64, dz as f64) * step));
+                let v = set.hologram_fast(s, &p);
+                if v > best.0 {
+                    best = (v, p);
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Hologram peaks over `region` (module doc, step 4): local maxima of a
+/// grid at `cell`, each refined on a local grid a quarter of the cell, best
+/// first, at most `keep`.
+pub(super) fn hologram_peaks(
+    coarse: &ReadSet,
+    s: f64,
+    region: &Region,
+    cell: f64,
+    keep: usize,
+) -> Vec<(f64, Vector3<f64>)> {
+    let grid = Grid::new(region, cell);
+    let peaks = grid_peaks(coarse, s, &grid, keep.max(1));
+    let mut mid: Vec<(f64, Vector3<f64>)> = peaks
+        .iter()
+        .map(|(_, p)| local_best(coarse, s, p, cell / 4.0, 2, region))
+        .collect();
+    mid.sort_by(|a, b| b.0.total_cmp(&a.0));
+    mid
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_sin_cos_is_close() {
+        for i in -2000..2000 {
+            let a = f64::from(i) * 0.01;
+            let (s, c) = fast_sin_cos(a);
+            assert!(
+                (s - a.sin()).abs() < 1e-4 && (c - a.cos()).abs() < 1e-4,
+                "{a}"
+            );
+        }
+    }
+}
