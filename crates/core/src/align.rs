@@ -13,14 +13,92 @@ use crate::trajectory::{Pose, Trajectory};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AlignOptions {
     /// A read between two poses further apart than this (seconds) is in a
-    /// tracking gap and is not placed.
+    /// tracking gap and is not placed, unless the gap is static (below).
     pub max_gap_s: f64,
+    /// A gap whose two end poses lie within this distance of each other
+    /// (and within [`AlignOptions::static_rotation_deg`]) is static: the
+    /// device stood still, nothing was missed, and a read inside it gets
+    /// that (constant) pose. Metres.
+    pub static_position_m: f64,
+    /// Rotation between the end poses of a static gap, at most, degrees.
+    pub static_rotation_deg: f64,
 }
 
 impl Default for AlignOptions {
     fn default() -> Self {
-        AlignOptions { max_gap_s: 1.0 }
+        AlignOptions {
+            max_gap_s: 1.0,
+            static_position_m: 1e-3,
+            static_rotation_deg: 0.1,
+        }
     }
+}
+
+/// What lies between two consecutive poses of a trajectory.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SegmentKind {
+    /// Poses at most [`AlignOptions::max_gap_s`] apart: interpolated.
+    Tracked,
+    /// Further apart in time, but the end poses agree
+    /// ([`AlignOptions::static_position_m`], `static_rotation_deg`): the
+    /// device stood still, so the gap is bridged with that pose.
+    StaticGap,
+    /// Further apart in time and the device moved: not placed.
+    Gap,
+}
+
+impl AlignOptions {
+    /// Whether segment `i` of `traj` (between poses `i` and `i + 1`) is
+    /// tracked, a static gap or a gap.
+    pub fn segment_kind(&self, traj: &Trajectory, i: usize) -> SegmentKind {
+        let (ts, poses) = (traj.times_s(), traj.poses());
+        if ts[i + 1] - ts[i] <= self.max_gap_s {
+            return SegmentKind::Tracked;
+        }
+        let (a, b) = (&poses[i], &poses[i + 1]);
+        let moved_m = (b.translation.vector - a.translation.vector).norm();
+        let turned_deg = a.rotation.angle_to(&b.rotation).to_degrees();
+        if moved_m <= self.static_position_m && turned_deg <= self.static_rotation_deg {
+            SegmentKind::StaticGap
+        } else {
+            SegmentKind::Gap
+        }
+    }
+}
+
+/// `traj` with every static gap ([`SegmentKind::StaticGap`]) filled with
+/// poses interpolated between its ends at most `max_gap_s / 2` apart, so
+/// that code testing only the time gap places reads in it; and the number
+/// of gaps filled. None when there is no static gap.
+pub fn bridge_static_gaps(traj: &Trajectory, opts: &AlignOptions) -> Option<(Trajectory, usize)> {
+    if !(opts.max_gap_s.is_finite() && opts.max_gap_s > 0.0) {
+        return None;
+    }
+    let n = traj.len();
+    let statics: Vec<usize> = (0..n.saturating_sub(1))
+        .filter(|&i| opts.segment_kind(traj, i) == SegmentKind::StaticGap)
+        .collect();
+    if statics.is_empty() {
+        return None;
+    }
+    let (ts, poses) = (traj.times_s(), traj.poses());
+    let (mut times, mut out) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let mut next = statics.iter().peekable();
+    for i in 0..n {
+        times.push(ts[i]);
+        out.push(poses[i]);
+        if next.next_if(|&&s| s == i).is_some() {
+            let steps = ((ts[i + 1] - ts[i]) / (0.5 * opts.max_gap_s))
+                .ceil()
+                .max(1.0) as usize;
+            for k in 1..steps {
+                let t = ts[i] + (ts[i + 1] - ts[i]) * k as f64 / steps as f64;
+                times.push(t);
+                out.push(traj.interpolate_in(i, t));
+            }
+        }
+    }
+    Trajectory::new(times, out).ok().map(|t| (t, statics.len()))
 }
 
 /// A read placed in the world.
@@ -39,7 +117,7 @@ pub struct DropCounts {
     pub before_trajectory: usize,
     /// After the trajectory's last pose.
     pub after_trajectory: usize,
-    /// In a gap longer than `max_gap_s`.
+    /// In a gap longer than `max_gap_s` across which the device moved.
     pub in_gap: usize,
     /// Antenna port not in the device file.
     pub unknown_antenna: usize,
@@ -83,6 +161,11 @@ pub struct Alignment {
     pub reads: Vec<AlignedRead>,
     /// What was dropped and why.
     pub dropped: DropCounts,
+    /// Static gaps ([`SegmentKind::StaticGap`]) that held at least one
+    /// placed read: the device stood still through them.
+    pub bridged_static_gaps: usize,
+    /// Reads placed inside those gaps.
+    pub reads_in_static_gaps: usize,
 }
 
 /// Place every read of `log` in the world.
@@ -101,7 +184,10 @@ pub fn align_reads(
     let mut out = Alignment {
         reads: Vec::with_capacity(log.reads.len()),
         dropped: DropCounts::default(),
+        bridged_static_gaps: 0,
+        reads_in_static_gaps: 0,
     };
+    let mut bridged = std::collections::BTreeSet::new();
     let span = trajectory.and_then(|t| t.span_s());
     let offset = device.reader.time_offset_s;
     // Antenna lookup: ports are few; cache the last one.
@@ -155,10 +241,16 @@ pub fn align_reads(
                 out.dropped.non_finite += 1;
                 continue;
             };
-            let ts = traj.times_s();
-            if ts[seg + 1] - ts[seg] > opts.max_gap_s {
-                out.dropped.in_gap += 1;
-                continue;
+            match opts.segment_kind(traj, seg) {
+                SegmentKind::Tracked => {}
+                SegmentKind::StaticGap => {
+                    bridged.insert(seg);
+                    out.reads_in_static_gaps += 1;
+                }
+                SegmentKind::Gap => {
+                    out.dropped.in_gap += 1;
+                    continue;
+                }
             }
             traj.interpolate_in(seg, t)
         };
@@ -167,6 +259,7 @@ pub fn align_reads(
             world_from_antenna: world_from_device * device_from_antenna,
         });
     }
+    out.bridged_static_gaps = bridged.len();
     out
 }
 
@@ -222,8 +315,10 @@ mod tests {
 
     #[test]
     fn counts_every_drop_reason() {
+        // The device moves 0.1 m across the gap 1..5 s: a real gap.
         let p = Isometry3::identity();
-        let traj = Trajectory::new(vec![0.0, 1.0, 5.0, 6.0], vec![p, p, p, p]).unwrap();
+        let q = Isometry3::translation(0.1, 0.0, 0.0);
+        let traj = Trajectory::new(vec![0.0, 1.0, 5.0, 6.0], vec![p, p, q, q]).unwrap();
         let d = device();
         let mut log = ReadLog::new();
         let e: Epc = "01".parse().unwrap();
@@ -261,5 +356,65 @@ mod tests {
         assert_eq!(a.reads.len(), 1);
         let o = a.reads[0].world_from_antenna * Point3::origin();
         assert_relative_eq!(o.coords, Vector3::new(0.5, 0.0, 0.0));
+    }
+
+    #[test]
+    fn a_gap_where_the_device_stood_still_is_bridged() {
+        // Poses 30 s apart, the device still (within 0.5 mm and 0.05 deg).
+        let p = Isometry3::identity();
+        let q = Isometry3::from_parts(
+            Translation3::new(0.0005, 0.0, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.05_f64.to_radians()),
+        );
+        let traj = Trajectory::new(vec![0.0, 30.0], vec![p, q]).unwrap();
+        let d = device();
+        let mut log = ReadLog::new();
+        let e: Epc = "01".parse().unwrap();
+        for t in [1.0, 10.0, 20.0] {
+            log.push(&e, Read::new(t, TagId(0)));
+        }
+        let opts = AlignOptions::default();
+        assert_eq!(opts.segment_kind(&traj, 0), SegmentKind::StaticGap);
+        let a = align_reads(&log, Some(&traj), &d, &opts);
+        assert_eq!(a.reads.len(), 3);
+        assert_eq!((a.bridged_static_gaps, a.reads_in_static_gaps), (1, 3));
+        assert_eq!(a.dropped.total(), 0);
+        // The filled trajectory has no gap left and the same poses.
+        let (filled, n) = bridge_static_gaps(&traj, &opts).unwrap();
+        assert_eq!(n, 1);
+        assert!(filled.gaps(opts.max_gap_s).is_empty());
+        let at = |tr: &Trajectory, t: f64| tr.interpolate(t).unwrap().translation.vector;
+        assert_relative_eq!(at(&filled, 12.3), at(&traj, 12.3), epsilon = 1e-12);
+        // A tighter tolerance makes the same gap a real one.
+        let strict = AlignOptions {
+            static_position_m: 1e-4,
+            ..opts
+        };
+        let a = align_reads(&log, Some(&traj), &d, &strict);
+        assert_eq!((a.reads.len(), a.dropped.in_gap), (0, 3));
+        assert!(bridge_static_gaps(&traj, &strict).is_none());
+    }
+
+    #[test]
+    fn a_gap_across_which_the_device_moved_still_drops_its_reads() {
+        let p = Isometry3::identity();
+        let turned = Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 1.0_f64.to_radians()),
+        );
+        for q in [Isometry3::translation(0.01, 0.0, 0.0), turned] {
+            let traj = Trajectory::new(vec![0.0, 1.0, 31.0, 32.0], vec![p, p, q, q]).unwrap();
+            let mut log = ReadLog::new();
+            let e: Epc = "01".parse().unwrap();
+            for t in [0.2, 10.0, 20.0, 31.0] {
+                log.push(&e, Read::new(t, TagId(0)));
+            }
+            let opts = AlignOptions::default();
+            assert_eq!(opts.segment_kind(&traj, 1), SegmentKind::Gap);
+            let a = align_reads(&log, Some(&traj), &device(), &opts);
+            assert_eq!((a.reads.len(), a.dropped.in_gap), (2, 2));
+            assert_eq!(a.bridged_static_gaps, 0);
+            assert!(bridge_static_gaps(&traj, &opts).is_none());
+        }
     }
 }

@@ -366,3 +366,61 @@ fn simulated_calibration_is_plausible() {
     let r = m.max_range_m(tx);
     assert!((2.0..30.0).contains(&r), "max range {r}");
 }
+
+/// The synthetic recording with the reader's (constant) pose given only
+/// every 30 s, as a tracker reports a device that does not move.
+#[test]
+fn a_reader_standing_still_with_poses_30_s_apart_calibrates() {
+    let mut s = synthetic(12.0);
+    let end = *s.trajectory.times_s().last().unwrap();
+    let times: Vec<f64> = (0..=((end + 1.0) / 30.0).ceil() as usize)
+        .map(|i| -1.0 + 30.0 * i as f64)
+        .collect();
+    let poses = vec![Isometry3::identity(); times.len()];
+    s.trajectory = Trajectory::new(times, poses).unwrap();
+    let (model, stats) = calibrate_with_stats(
+        &s.log,
+        Some(&s.trajectory),
+        &s.device,
+        &s.truth,
+        &CalibrationOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(stats.rounds_placed, stats.rounds);
+    assert_eq!(stats.bridged_static_gaps, s.trajectory.len() - 1);
+    let base = fit(&synthetic(12.0));
+    let (a, b) = (&model.levels[0], &base.levels[0]);
+    assert_eq!(
+        (a.trials, a.reads, &a.n, &a.k),
+        (b.trials, b.reads, &b.n, &b.k)
+    );
+}
+
+/// A 30 s tracking gap across which the reader moved 1 cm: its rounds
+/// stay unplaced.
+#[test]
+fn a_gap_across_which_the_reader_moved_still_drops_its_rounds() {
+    let mut s = synthetic(12.0);
+    let (times, poses): (Vec<f64>, Vec<Isometry3<f64>>) = s
+        .trajectory
+        .times_s()
+        .iter()
+        .filter(|t| !(**t > 100.0 && **t < 130.0))
+        .map(|&t| {
+            let x = if t >= 130.0 { 0.01 } else { 0.0 };
+            (t, Isometry3::translation(x, 0.0, 0.0))
+        })
+        .unzip();
+    s.trajectory = Trajectory::new(times, poses).unwrap();
+    let (_, stats) = calibrate_with_stats(
+        &s.log,
+        Some(&s.trajectory),
+        &s.device,
+        &s.truth,
+        &CalibrationOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(stats.bridged_static_gaps, 0);
+    let unplaced = stats.rounds - stats.rounds_placed;
+    assert!((590..=600).contains(&unplaced), "{unplaced}");
+}

@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::{Isometry3, Point3};
+use tagtwin_core::align::bridge_static_gaps;
 use tagtwin_core::{AlignOptions, Device, ReadLog, Trajectory, TruthTag};
 
 use super::fit::{LevelAcc, fit_level};
@@ -22,7 +23,9 @@ pub struct CalibrationOptions {
     pub smoothing_sigma_cells: f64,
     /// How inventory rounds are found.
     pub round_source: RoundSource,
-    /// Rounds in a trajectory gap longer than this (s) have no pose.
+    /// Rounds in a trajectory gap longer than this (s) have no pose, unless
+    /// the reader stood still across it (see
+    /// [`CalibrationStats::bridged_static_gaps`]).
     pub max_gap_s: f64,
 }
 
@@ -154,6 +157,11 @@ pub struct CalibrationStats {
     /// near 1 when every tag was present throughout, small when tags were
     /// placed one after another.
     pub median_read_span_fraction: Option<f64>,
+    /// Trajectory gaps longer than `max_gap_s` whose end poses agree (the
+    /// reader stood still, [`AlignOptions::static_position_m`] and
+    /// `static_rotation_deg`), bridged with that pose so that the rounds
+    /// inside them are placed.
+    pub bridged_static_gaps: usize,
 }
 
 /// Consecutive placed rounds (time order) with the same antenna pose and
@@ -214,14 +222,19 @@ pub fn calibrate_with_stats(
     if truth.is_empty() {
         return Err(CalibrationError::NoTruth);
     }
+    let align = AlignOptions {
+        max_gap_s: opts.max_gap_s,
+        ..AlignOptions::default()
+    };
+    // A reader standing still has poses far apart in time: those gaps are
+    // filled with its pose (the round table tests only the time gap).
+    let bridged = trajectory.and_then(|t| bridge_static_gaps(t, &align));
     let table = round_table(
         log,
-        trajectory,
+        bridged.as_ref().map(|b| &b.0).or(trajectory),
         device,
         opts.round_source,
-        &AlignOptions {
-            max_gap_s: opts.max_gap_s,
-        },
+        &align,
     );
     let rounds = &table.rounds;
     if rounds.is_empty() {
@@ -236,6 +249,7 @@ pub fn calibrate_with_stats(
         from_time_bins: table.from_time_bins,
         truth_tags: truth.len(),
         truth_tags_with_window: truth.iter().filter(|t| t.present_s.is_some()).count(),
+        bridged_static_gaps: bridged.as_ref().map_or(0, |b| b.1),
         ..CalibrationStats::default()
     };
     if stats.rounds_placed == 0 {
