@@ -170,8 +170,9 @@ pub fn round_table(
         let traj = trajectory?;
         let t = time_s + device.reader.time_offset_s;
         let seg = traj.segment(t)?;
-        let ts = traj.times_s();
-        if ts[seg + 1] - ts[seg] > align.max_gap_s {
+        // A gap across which the device moved places nothing; one whose
+        // ends agree (the device stood still) is bridged, as align_reads does.
+        if align.segment_kind(traj, seg) == tagtwin_core::align::SegmentKind::Gap {
             return None;
         }
         Some(traj.interpolate_in(seg, t) * ant.device_from_antenna)

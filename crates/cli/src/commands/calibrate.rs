@@ -197,6 +197,14 @@ fn print_summary(
         t_fit,
         t_load
     );
+    if stats.bridged_static_gaps > 0 {
+        outln!(
+            "  bridged {} pose gap(s) longer than --max-gap-s where the device stood still (their ends agree within {} m and {} deg)",
+            stats.bridged_static_gaps,
+            tagtwin_core::AlignOptions::default().static_position_m,
+            tagtwin_core::AlignOptions::default().static_rotation_deg
+        );
+    }
     if stats.synthesized_trials > 0 {
         outln!(
             "  {} non-read trials added for presence windows before the first / after the last read of the log",

@@ -51,6 +51,7 @@ pub fn run(a: Args) -> Result<()> {
             d,
             &AlignOptions {
                 max_gap_s: a.max_gap_s,
+                ..AlignOptions::default()
             },
         )),
         (Some(_), None) => {
@@ -64,6 +65,7 @@ pub fn run(a: Args) -> Result<()> {
                 &d,
                 &AlignOptions {
                     max_gap_s: a.max_gap_s,
+                    ..AlignOptions::default()
                 },
             ))
         }
