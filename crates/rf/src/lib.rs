@@ -5,7 +5,9 @@
 //! backscatter link budget ([`link`]), image-source multipath summed
 //! coherently ([`multipath`]), the reader's phase model with wrapping and
 //! quantization ([`phase`]) and frequency-hopping channel plans
-//! ([`channels`]).
+//! ([`channels`]). [`scatter`] has what only the simulator uses: Fresnel
+//! reflection coefficients, second-order images and paths with complex
+//! coefficients (the estimators' first-order model stays in [`multipath`]).
 //!
 //! All quantities are SI with powers in dBm and gains in dBi.
 //!
@@ -25,6 +27,7 @@ pub mod link;
 pub mod multipath;
 pub mod pattern;
 pub mod phase;
+pub mod scatter;
 
 pub use channels::ChannelPlan;
 pub use link::LinkBudget;
