@@ -3,6 +3,7 @@
 
 use std::collections::HashMap;
 
+use nalgebra::Complex;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::RngExt;
 use rand::seq::SliceRandom;
@@ -12,9 +13,13 @@ use tagtwin_core::{
     Antenna, Camera, Device, Epc, FrameObservations, Marker, PhaseSign, PointCloud, Pose, Read,
     ReadLog, ReaderConfig, TagId, Trajectory, TruthTag,
 };
+use tagtwin_rf::scatter::{self, Path};
 use tagtwin_rf::{Reflector, multipath, phase, propagation, rays_into};
 
-use crate::config::{HopOrder, SimConfig};
+use crate::config::{
+    Diffuse, DiffuseModel, HopOrder, LinkTruth, MultipathOrder, Reflection, ReflectionModel,
+    SimConfig,
+};
 use crate::noise;
 use crate::scene::{Motion, Scenario, Scene, SegmentEnd, TagSet};
 
@@ -80,6 +85,9 @@ pub struct Dataset {
     pub observations: Vec<FrameObservations>,
     /// The world.
     pub scene: Scene,
+    /// The link constants the scan was simulated with (drawn or nominal):
+    /// ground truth for scene.json's `link`.
+    pub link: LinkTruth,
     /// The 3D map a depth camera along the true trajectory builds
     /// ([`crate::mapping`]), with colour; empty when `map.enabled` is off.
     pub cloud: PointCloud,
@@ -96,8 +104,187 @@ struct TagState {
     pos: Point3<f64>,
     axis: Vector3<f64>,
     reflectors: Vec<Reflector>,
+    /// What each of `reflectors` is made of (the extended physics only).
+    surfaces: Vec<Surface>,
+    /// Ordered pairs of `reflectors` that can make a second-order path to
+    /// this tag (the extended physics with second order only).
+    pairs: Vec<(u16, u16)>,
     offset_rad: f64,
     amp_margin: f64,
+}
+
+/// A reflector's material, for its reflection coefficient at an angle.
+#[derive(Clone, Copy, Debug)]
+enum Surface {
+    /// The stated coefficient at every angle.
+    Constant(f64),
+    /// A lossy dielectric half-space.
+    Dielectric { eps_r: f64, sigma: f64 },
+    /// Metal, its Fresnel coefficient scaled by the stated magnitude.
+    Metal { scale: f64, sigma: f64 },
+}
+
+impl Surface {
+    fn of(r: &Reflector, cfg: &Reflection) -> Surface {
+        let c = r.coefficient.abs();
+        match cfg.model {
+            ReflectionModel::Constant => Surface::Constant(r.coefficient),
+            ReflectionModel::Fresnel if c >= cfg.metal_above => Surface::Metal {
+                scale: c,
+                sigma: cfg.metal_conductivity_s_per_m,
+            },
+            ReflectionModel::Fresnel => Surface::Dielectric {
+                eps_r: scatter::permittivity_for_normal_coefficient(c),
+                sigma: cfg.dielectric_conductivity_s_per_m,
+            },
+        }
+    }
+
+    /// The amplitude reflection coefficient at `cos_incidence`, `freq_hz`.
+    fn coefficient(&self, cos_incidence: f64, freq_hz: f64) -> Complex<f64> {
+        match *self {
+            Surface::Constant(c) => Complex::new(c, 0.0),
+            Surface::Dielectric { eps_r, sigma } => scatter::fresnel_te(
+                scatter::complex_permittivity(eps_r, sigma, freq_hz),
+                cos_incidence,
+            ),
+            Surface::Metal { scale, sigma } => {
+                scatter::fresnel_te(
+                    scatter::complex_permittivity(1.0, sigma, freq_hz),
+                    cos_incidence,
+                ) * scale
+            }
+        }
+    }
+
+    /// An upper bound of the magnitude at the angles that matter for the
+    /// culling radius (incidence up to about 73 degrees, `cos >= 0.3`).
+    fn magnitude_bound(&self) -> f64 {
+        match self {
+            Surface::Constant(c) => c.abs(),
+            s => s.coefficient(0.3, 915e6).norm(),
+        }
+    }
+}
+
+/// Second-order paths are only traced when the last plane is within this
+/// distance of the tag (the first may be anywhere among its reflectors)
+/// and the product of the two stated magnitudes is at least
+/// [`SECOND_ORDER_MIN_PRODUCT`]: weaker double bounces are below the
+/// diffuse floor, and the pruning keeps a 10,000-tag store fast.
+const SECOND_ORDER_NEAR_M: f64 = 1.0;
+/// See [`SECOND_ORDER_NEAR_M`].
+const SECOND_ORDER_MIN_PRODUCT: f64 = 0.1;
+
+/// The ordered pairs of `rs` that can make a double bounce to a tag at `p`:
+/// different planes not facing the same way, the tag in front of the
+/// second, which is near it.
+fn second_order_pairs(rs: &[Reflector], p: &Point3<f64>) -> Vec<(u16, u16)> {
+    let mut out = Vec::new();
+    for (j, rj) in rs.iter().enumerate() {
+        let near = match rj.half_extent {
+            None => rj.side(p) <= SECOND_ORDER_NEAR_M,
+            Some([hu, hv]) => {
+                (p - Point3::from(rj.origin)).norm()
+                    <= (hu * hu + hv * hv).sqrt() + SECOND_ORDER_NEAR_M
+            }
+        };
+        if rj.side(p) <= 0.0 || !near {
+            continue;
+        }
+        for (i, ri) in rs.iter().enumerate() {
+            let same_way = Vector3::from(ri.normal).dot(&Vector3::from(rj.normal)) > 1.0 - 1e-9;
+            if i == j
+                || same_way
+                || (ri.coefficient * rj.coefficient).abs() < SECOND_ORDER_MIN_PRODUCT
+            {
+                continue;
+            }
+            out.push((i as u16, j as u16));
+        }
+    }
+    out
+}
+
+/// The paths of the extended physics from antenna `a` to `tag`: direct,
+/// first order with angle-dependent coefficients, and (with
+/// [`MultipathOrder::Second`]) the tag's second-order pairs, each ray
+/// attenuated by the panels it passes through.
+fn paths_into(
+    a: &Point3<f64>,
+    tag: &TagState,
+    freq_hz: f64,
+    order: MultipathOrder,
+    out: &mut Vec<Path>,
+) {
+    out.clear();
+    let rs = &tag.reflectors;
+    let b = &tag.pos;
+    let cos_at = |from: &Point3<f64>, to: &Point3<f64>, r: &Reflector| {
+        (to - from)
+            .try_normalize(1e-12)
+            .map_or(1.0, |d| d.dot(&Vector3::from(r.normal)).abs())
+    };
+    out.push(Path::through(
+        a,
+        &[],
+        b,
+        Complex::new(scatter::transmission(rs, a, b, &[]), 0.0),
+    ));
+    for (i, r) in rs.iter().enumerate() {
+        if let Some(p) = r.specular_point(a, b) {
+            let t = scatter::transmission(rs, a, &p, &[i]) * scatter::transmission(rs, &p, b, &[i]);
+            let g = tag.surfaces[i].coefficient(cos_at(a, &p, r), freq_hz);
+            out.push(Path::through(a, &[p], b, g * t));
+        }
+    }
+    if order == MultipathOrder::Second {
+        for &(i, j) in &tag.pairs {
+            let (i, j) = (usize::from(i), usize::from(j));
+            let (ri, rj) = (&rs[i], &rs[j]);
+            if let Some((p1, p2)) = scatter::double_specular(a, b, ri, rj) {
+                let t = scatter::transmission(rs, a, &p1, &[i])
+                    * scatter::transmission(rs, &p1, &p2, &[i, j])
+                    * scatter::transmission(rs, &p2, b, &[j]);
+                let g = tag.surfaces[i].coefficient(cos_at(a, &p1, ri), freq_hz)
+                    * tag.surfaces[j].coefficient(cos_at(&p1, &p2, rj), freq_hz);
+                out.push(Path::through(a, &[p1, p2], b, g * t));
+            }
+        }
+    }
+}
+
+/// The diffuse component of [`Diffuse`] for tag `tag` at `freq_hz` with the
+/// antenna at `antenna`, relative to the direct path's amplitude:
+/// `z / sqrt(K)`, `E|z|^2 = 1`, `|z| <= 3`. Zero with the model off.
+pub fn diffuse_component(
+    cfg: &Diffuse,
+    seed: u64,
+    tag: u32,
+    freq_hz: f64,
+    antenna: &Point3<f64>,
+) -> Complex<f64> {
+    if cfg.model == DiffuseModel::Off {
+        return Complex::new(0.0, 0.0);
+    }
+    let band = (freq_hz / cfg.coherence_bandwidth_hz).floor() as u64;
+    let (re, im) = noise::smooth_complex_normal(
+        seed,
+        [0xd1f, u64::from(tag), band],
+        [antenna.x, antenna.y, antenna.z],
+        cfg.coherence_m,
+    );
+    let z = Complex::new(re, im);
+    let m = z.norm();
+    let z = if m > 3.0 { z * (3.0 / m) } else { z };
+    z * 10f64.powf(-cfg.k_factor_db / 20.0)
+}
+
+/// Scratch buffers of one link evaluation.
+#[derive(Default)]
+struct Buffers {
+    rays: Vec<multipath::Ray>,
+    paths: Vec<Path>,
 }
 
 struct HopSchedule {
@@ -209,6 +396,15 @@ pub fn simulate(
                 .map_err(|_| SimError::BadEpc(t.epc.clone()))?,
         );
     }
+    // The physics beyond the estimators' first-order constant-coefficient
+    // model; off, the links are computed exactly as they always were.
+    let extended = cfg.multipath
+        && (cfg.reflection.model != ReflectionModel::Constant
+            || cfg.multipath_order != MultipathOrder::First
+            || cfg.diffuse.model != DiffuseModel::Off);
+    let link_truth = cfg
+        .link_constants
+        .resolve(&cfg.link, cfg.fading_sigma_db, seed);
     let tags: Vec<TagState> = sc
         .scene
         .tags
@@ -221,18 +417,45 @@ pub fn simulate(
             } else {
                 vec![]
             };
+            let (surfaces, pairs) = if extended {
+                let surfaces: Vec<Surface> = reflectors
+                    .iter()
+                    .map(|r| Surface::of(r, &cfg.reflection))
+                    .collect();
+                let pairs = if cfg.multipath_order == MultipathOrder::Second {
+                    second_order_pairs(&reflectors, &pos)
+                } else {
+                    vec![]
+                };
+                (surfaces, pairs)
+            } else {
+                (vec![], vec![])
+            };
             // Culling bound: the direct path plus the two strongest
-            // reflections in phase (more aligning at once does not happen
-            // in practice; the bound only prunes the search).
-            let mut mags: Vec<f64> = reflectors.iter().map(|r| r.coefficient.abs()).collect();
+            // reflections in phase, the strongest double bounce and a
+            // 3-sigma diffuse component (more aligning at once does not
+            // happen in practice; the bound only prunes the search).
+            let mut mags: Vec<f64> = if extended {
+                surfaces.iter().map(Surface::magnitude_bound).collect()
+            } else {
+                reflectors.iter().map(|r| r.coefficient.abs()).collect()
+            };
             mags.sort_by(|a, b| b.total_cmp(a));
-            let amp_margin = 1.0 + mags.iter().take(2).sum::<f64>();
+            let mut amp_margin = 1.0 + mags.iter().take(2).sum::<f64>();
+            if !pairs.is_empty() {
+                amp_margin += mags[0] * mags.get(1).copied().unwrap_or(0.0);
+            }
+            if extended && cfg.diffuse.model == DiffuseModel::Rician {
+                amp_margin += 3.0 * 10f64.powf(-cfg.diffuse.k_factor_db / 20.0);
+            }
             TagState {
                 pos,
                 axis: Vector3::from(t.axis)
                     .try_normalize(1e-9)
                     .unwrap_or_else(Vector3::z),
                 reflectors,
+                surfaces,
+                pairs,
                 offset_rad: noise::uniform(noise::key(seed, &[0x7a6, i as u64]))
                     * std::f64::consts::TAU,
                 amp_margin,
@@ -251,8 +474,8 @@ pub fn simulate(
         seed,
         cache: None,
     };
-    let lb = &cfg.link;
-    let fade_sigma = cfg.fading_sigma_db;
+    let lb = &link_truth.link;
+    let fade_sigma = link_truth.fading_sigma_db;
     // Largest range at which any tag can be powered: free-space peak-gain
     // range at the longest wavelength, times the multipath amplitude bound
     // and the 3-sigma fade.
@@ -284,20 +507,28 @@ pub fn simulate(
         .sum();
     let mut last_progress = -1.0;
 
-    // Forward and received power of a tag at a time and channel.
-    let link = |ti: usize, wa: &Isometry3<f64>, lambda: f64, buf: &mut Vec<multipath::Ray>| {
+    // The one-way channel gain (dB) and channel of a tag at a pose and
+    // channel.
+    let link = |ti: usize, wa: &Isometry3<f64>, ch: usize, buf: &mut Buffers| {
         let tag = &tags[ti];
+        let freq = freqs[ch];
+        let lambda = tagtwin_core::wavelength_m(freq);
         let a = Point3::from(wa.translation.vector);
-        rays_into(&a, &tag.pos, &tag.reflectors, buf);
         let bore = wa.rotation * Vector3::z();
-        let h = propagation(
-            buf,
-            &bore,
-            &tag.axis,
-            &lb.reader_antenna,
-            &lb.tag_antenna,
-            lambda,
-        );
+        let (ra, ta) = (&lb.reader_antenna, &lb.tag_antenna);
+        let h = if extended {
+            paths_into(&a, tag, freq, cfg.multipath_order, &mut buf.paths);
+            let mut h = scatter::propagation_paths(&buf.paths, &bore, &tag.axis, ra, ta, lambda);
+            if cfg.diffuse.model != DiffuseModel::Off {
+                let direct =
+                    scatter::propagation_paths(&buf.paths[..1], &bore, &tag.axis, ra, ta, lambda);
+                h += diffuse_component(&cfg.diffuse, seed, ti as u32, freq, &a) * direct.norm();
+            }
+            h
+        } else {
+            rays_into(&a, &tag.pos, &tag.reflectors, &mut buf.rays);
+            propagation(&buf.rays, &bore, &tag.axis, ra, ta, lambda)
+        };
         (20.0 * h.norm().max(1e-30).log10(), h)
     };
 
@@ -327,7 +558,6 @@ pub fn simulate(
             }
             let wa0 = sc.motion.pose(t) * st.device_from_antenna;
             let ch0 = hops.channel(t);
-            let lambda0 = tagtwin_core::wavelength_m(freqs[ch0]);
             match &st.tags {
                 TagSet::All => grid.within(
                     &tags,
@@ -354,8 +584,8 @@ pub fn simulate(
                 if dn > cull_r * rel.sqrt() {
                     return false;
                 }
-                let mut buf = Vec::new();
-                let (g, _) = link(*ti as usize, &wa0, lambda0, &mut buf);
+                let mut buf = Buffers::default();
+                let (g, _) = link(*ti as usize, &wa0, ch0, &mut buf);
                 lb.forward_power_from_gain_dbm(g) + fade(*ti) >= lb.chip_sensitivity_dbm
             };
             let mut powered: Vec<u32> = if cand.len() > 512 {
@@ -365,7 +595,7 @@ pub fn simulate(
             };
             stats.powered += powered.len() as u64;
             let mut rng = noise::rng(seed, &[0x2d, round]);
-            let mut buf = Vec::new();
+            let mut buf = Buffers::default();
             let mut tr = t;
             for _frame in 0..g2.frames_per_round {
                 if powered.is_empty() {
@@ -403,8 +633,7 @@ pub fn simulate(
                         tr += g2.success_slot_s;
                         let wa = sc.motion.pose(tr) * st.device_from_antenna;
                         let ch = hops.channel(tr);
-                        let lambda = tagtwin_core::wavelength_m(freqs[ch]);
-                        let (g, h) = link(ti as usize, &wa, lambda, &mut buf);
+                        let (g, h) = link(ti as usize, &wa, ch, &mut buf);
                         let prx = lb.received_power_from_gain_dbm(g) + 2.0 * fade(ti);
                         if prx < lb.reader_sensitivity_dbm {
                             stats.reverse_link_failures += 1;
@@ -433,7 +662,8 @@ pub fn simulate(
                             r.rssi_dbm = Some(rssi);
                             r.phase_rad = Some(ph);
                             r.frequency_hz = Some(freqs[ch]);
-                            r.tx_power_dbm = Some(lb.tx_power_dbm);
+                            // The reader reports the set power, not the true one.
+                            r.tx_power_dbm = Some(cfg.link.tx_power_dbm);
                             r.round = Some(round);
                             if let Some([pan, tilt]) = st.pan_tilt_rad {
                                 r.pan_rad = Some(pan);
@@ -476,7 +706,7 @@ pub fn simulate(
                 PhaseSign::Negative
             },
             frequency_hz: freqs.iter().sum::<f64>() / freqs.len() as f64,
-            tx_power_dbm: lb.tx_power_dbm,
+            tx_power_dbm: cfg.link.tx_power_dbm,
             time_offset_s: 0.0,
         },
         antennas,
@@ -559,6 +789,7 @@ pub fn simulate(
         camera: sc.camera.clone(),
         observations,
         scene: sc.scene.clone(),
+        link: link_truth,
         cloud,
         images,
         stats,

@@ -43,8 +43,9 @@ pub mod render;
 pub mod scene;
 
 pub use config::{
-    FixtureShape, FrameRenderConfig, Gen2Config, HopOrder, ImageConfig, MapConfig,
-    MarkerObservationConfig, PanTiltConfig, SimConfig, TrajectoryNoise,
+    Diffuse, DiffuseModel, FixtureShape, FrameRenderConfig, Gen2Config, HopOrder, ImageConfig,
+    LinkConstants, LinkDraw, LinkRanges, LinkTruth, MapConfig, MarkerObservationConfig,
+    MultipathOrder, PanTiltConfig, Reflection, ReflectionModel, SimConfig, TrajectoryNoise,
 };
 pub use engine::{Dataset, SimError, SimStats, simulate};
 pub use frames::{FrameError, FrameRenderer, frame_times};

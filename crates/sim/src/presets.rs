@@ -7,7 +7,7 @@ use rand::RngExt;
 use tagtwin_core::{Camera, Trajectory};
 use tagtwin_rf::{ChannelPlan, PatchPattern, Reflector};
 
-use crate::config::SimConfig;
+use crate::config::{DiffuseModel, LinkDraw, MultipathOrder, ReflectionModel, SimConfig};
 use crate::noise;
 use crate::scene::{
     Fixture, Motion, Scenario, Scene, SceneMarker, Segment, SegmentEnd, SimTag, TagSet,
@@ -155,6 +155,17 @@ fn path(duration_s: f64, f: impl Fn(f64) -> Isometry3<f64>) -> Motion {
     Motion::Path(Trajectory::new(times, poses).expect("sample times strictly increase"))
 }
 
+/// The physics the estimators do not model, on in every preset of this
+/// file: link constants drawn per scan, Fresnel reflection, second-order
+/// bounces and a Rician diffuse component (see [`SimConfig`]). Tests that
+/// need exact recovery turn them back to nominal / constant / first / off.
+fn unmodelled_physics(c: &mut SimConfig) {
+    c.link_constants.draw = LinkDraw::Drawn;
+    c.reflection.model = ReflectionModel::Fresnel;
+    c.multipath_order = MultipathOrder::Second;
+    c.diffuse.model = DiffuseModel::Rician;
+}
+
 /// The handheld reader of the Turner et al. experiments: a Zebra RFD8500
 /// class device, integrated circular patch, at the low fixed power the paper
 /// uses ("reader level of 12 dB").
@@ -167,6 +178,7 @@ fn handheld_config() -> SimConfig {
         beamwidth_deg: 80.0,
         front_to_back_db: 15.0,
     };
+    unmodelled_physics(&mut c);
     c
 }
 
@@ -459,6 +471,7 @@ fn shelf_markers(seed: u64) -> Scenario {
         look_at(p, Point3::new(0.6 * x, 0.3, 0.9 + 0.5 * (z - 0.9)))
     });
     let mut config = SimConfig::default();
+    unmodelled_physics(&mut config);
     config.link.tx_power_dbm = 27.0;
     config.channel_plan = ChannelPlan::Etsi;
     config.phase_period_rad = PI;
