@@ -18,6 +18,10 @@
 //! Physics: the monostatic backscatter link budget with patch and dipole
 //! patterns and polarization loss (`tagtwin-rf`), first-order image-source
 //! multipath summed coherently, panels that attenuate rays through them,
+//! and, on in the presets, what the estimators do not model: link
+//! constants drawn per scan ([`LinkConstants`], the draws returned as
+//! [`Dataset::link`]), Fresnel reflection ([`Reflection`]), second-order
+//! bounces ([`MultipathOrder`]) and Rician diffuse scatter ([`Diffuse`]),
 //! slow fading, RSSI noise and quantization, phase with per-channel and
 //! per-tag offsets wrapped to 2 pi or pi and quantized to 12 bits, FCC/ETSI
 //! hopping with a dwell time and random order, and Gen2 slotted-ALOHA rounds
