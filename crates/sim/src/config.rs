@@ -679,9 +679,10 @@ pub struct LinkRanges {
     /// specify +-1 dB, e.g. Impinj R420). The reads still report the set
     /// power. Default `[-1, 1]`.
     pub tx_power_offset_db: [f64; 2],
-    /// Slow-fading sigma, dB (people and clutter moving: 1 dB in a static
-    /// lab to 4 dB in a busy store). Default `[1, 4]`.
-    pub fading_sigma_db: [f64; 2],
+    /// Factor on the configured slow-fading sigma (people and clutter
+    /// moving: the presets' 2 dB becomes 1 dB, a quiet lab, to 4 dB, a busy
+    /// store; a configured 0, no fading, stays 0). Default `[0.5, 2]`.
+    pub fading_sigma_scale: [f64; 2],
 }
 
 impl Default for LinkRanges {
@@ -693,7 +694,7 @@ impl Default for LinkRanges {
             backscatter_loss_db: [5.0, 10.0],
             extra_loss_db: [0.0, 4.0],
             tx_power_offset_db: [-1.0, 1.0],
-            fading_sigma_db: [1.0, 4.0],
+            fading_sigma_scale: [0.5, 2.0],
         }
     }
 }
@@ -707,7 +708,7 @@ impl LinkRanges {
             ("backscatter_loss_db", self.backscatter_loss_db),
             ("extra_loss_db", self.extra_loss_db),
             ("tx_power_offset_db", self.tx_power_offset_db),
-            ("fading_sigma_db", self.fading_sigma_db),
+            ("fading_sigma_scale", self.fading_sigma_scale),
         ]
     }
 
@@ -719,9 +720,9 @@ impl LinkRanges {
                 ));
             }
         }
-        let [lo, _] = self.fading_sigma_db;
+        let [lo, _] = self.fading_sigma_scale;
         if lo < 0.0 {
-            return Err("link_constants.ranges.fading_sigma_db must not be negative".into());
+            return Err("link_constants.ranges.fading_sigma_scale must not be negative".into());
         }
         Ok(())
     }
@@ -797,7 +798,7 @@ impl LinkConstants {
                     },
                     extra_loss_db: extra,
                     tx_power_offset_db: dtx,
-                    fading_sigma_db: draw(6, r.fading_sigma_db),
+                    fading_sigma_db: fading_sigma_db * draw(6, r.fading_sigma_scale),
                 }
             }
         }

@@ -31,7 +31,7 @@ fn drawn_link_constants_lie_within_their_ranges() {
         assert!(inside(t.link.backscatter_loss_db, r.backscatter_loss_db));
         assert!(inside(t.extra_loss_db, r.extra_loss_db));
         assert!(inside(t.tx_power_offset_db, r.tx_power_offset_db));
-        assert!(inside(t.fading_sigma_db, r.fading_sigma_db));
+        assert!(inside(t.fading_sigma_db / 2.0, r.fading_sigma_scale));
         assert!((t.link.cable_loss_db - nominal.cable_loss_db - t.extra_loss_db).abs() < 1e-12);
         assert!((t.link.tx_power_dbm - nominal.tx_power_dbm - t.tx_power_offset_db).abs() < 1e-12);
         // What is not drawn stays as configured.
@@ -60,6 +60,8 @@ fn drawn_link_constants_are_keyed_by_the_seed() {
     let n = LinkConstants::default().resolve(&nominal, 2.0, 7);
     assert_eq!(n.link, nominal);
     assert_eq!(n.fading_sigma_db, 2.0);
+    // No fading configured, none drawn.
+    assert_eq!(lc.resolve(&nominal, 0.0, 7).fading_sigma_db, 0.0);
 }
 
 #[test]
