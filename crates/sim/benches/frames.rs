@@ -1,5 +1,5 @@
-//! Issue 5: the cost of one camera frame of `shelf-markers`
-//! (`frames::FrameRenderer::render`, 1280 x 720, one thread: the CLI
+//! Issue 5: the cost of one camera image of `shelf-markers`
+//! (`camera_images::ImageRenderer::render`, 1280 x 720, one thread: the CLI
 //! renders frames in parallel), with the default `[frames]` settings and
 //! without supersampling and motion blur. `cargo bench -p tagtwin-sim
 //! --bench frames` (target: at most about 80 ms per frame in release).
@@ -15,7 +15,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use tagtwin_markers::{DetectConfig, Dictionary, detect_poses};
-use tagtwin_sim::frames::{FrameRenderConfig, FrameRenderer};
+use tagtwin_sim::camera_images::{FrameRenderConfig, ImageRenderer};
 use tagtwin_sim::preset;
 
 fn frames(c: &mut Criterion) {
@@ -23,7 +23,7 @@ fn frames(c: &mut Criterion) {
     let mut g = c.benchmark_group("frames");
     g.sample_size(20);
     let t = std::time::Instant::now();
-    let renderer = FrameRenderer::new(&sc, &FrameRenderConfig::default(), 1).expect("renderer");
+    let renderer = ImageRenderer::new(&sc, &FrameRenderConfig::default(), 1).expect("renderer");
     println!("renderer set up in {:.3} s", t.elapsed().as_secs_f64());
     for (name, cfg) in [
         ("default", FrameRenderConfig::default()),
@@ -36,7 +36,7 @@ fn frames(c: &mut Criterion) {
             },
         ),
     ] {
-        let r = FrameRenderer::new(&sc, &cfg, 1).expect("renderer");
+        let r = ImageRenderer::new(&sc, &cfg, 1).expect("renderer");
         // Frames across the sweep: the cost depends on what is in view.
         let times = [6.0, 14.5, 24.8, 33.0, 41.2];
         let mut k = 0usize;
@@ -59,7 +59,7 @@ fn detect_rendered(c: &mut Criterion) {
     (cam.width, cam.height) = (960, 540);
     (cam.fx, cam.fy, cam.cx, cam.cy) = (cam.fx * s, cam.fy * s, cam.cx * s, cam.cy * s);
     let camera = cam.clone();
-    let r = FrameRenderer::new(&sc, &FrameRenderConfig::default(), 1).expect("renderer");
+    let r = ImageRenderer::new(&sc, &FrameRenderConfig::default(), 1).expect("renderer");
     let dict = Dictionary::named(camera.dictionary.as_deref().unwrap_or("DICT_4X4_50"))
         .expect("a predefined dictionary");
     let size = |id: usize| {

@@ -31,23 +31,25 @@
 //! assert_eq!(sc.scene.tags.len(), 40);
 //! ```
 
+pub mod camera_images;
 pub mod config;
 pub mod engine;
-pub mod frames;
 pub mod mapping;
 pub mod noise;
 pub mod observe;
 pub mod pantilt;
 pub mod presets;
+pub mod raycast;
 pub mod render;
 pub mod scene;
+mod textures;
 
+pub use camera_images::{ImageError, ImageRenderer, image_times};
 pub use config::{
     FixtureShape, FrameRenderConfig, Gen2Config, HopOrder, ImageConfig, MapConfig,
     MarkerObservationConfig, PanTiltConfig, SimConfig, TrajectoryNoise,
 };
 pub use engine::{Dataset, SimError, SimStats, simulate};
-pub use frames::{FrameError, FrameRenderer, frame_times};
 pub use observe::observe_markers;
 pub use pantilt::{ObjectTruth, Spread, Trial, paper_trials, random_trial, run_trial};
 pub use presets::{PRESETS, PresetInfo, preset};

@@ -28,7 +28,7 @@
 //! their projected bounding boxes.
 //!
 //! ```
-//! use tagtwin_sim::render::CylinderShape;
+//! use tagtwin_sim::raycast::CylinderShape;
 //! use nalgebra::{Point3, Vector3};
 //! let c = CylinderShape::new([2.0, 0.0, 1.0], 0.1, 0.2);
 //! let hit = c.intersect(&Point3::origin(), &Vector3::new(1.0, 0.0, 0.5), 0.0, 10.0).unwrap();
@@ -41,12 +41,17 @@ use rayon::prelude::*;
 use tagtwin_core::{Camera, DepthImage, Pose, RgbImage};
 
 use crate::config::ImageConfig;
-use crate::mapping::{BoxShape, ClippedPlane, RectShape, ShapeHit, truncated_normal};
+use crate::mapping::truncated_normal;
 use crate::noise;
-use crate::scene::{ObjectShape, Scene, SceneObject};
+use crate::raycast::cull::pixel_rect;
+use crate::raycast::{
+    BoxShape, ClippedPlane, CylinderShape, RectShape, Shape, ShapeHit, box_bounds, pixel_ray, trace,
+};
+use crate::scene::{ObjectShape, Scene, SceneObject, is_up};
+use crate::textures::Pattern;
 
 /// Key stream of the colour noise.
-const STREAM_COLOR: u64 = 0xc01;
+const STREAM_COLOUR: u64 = 0xc01;
 /// Key stream of the depth noise.
 const STREAM_DEPTH: u64 = 0xde9;
 /// The view id of the camera image (object images use 1 + object index).
@@ -58,7 +63,7 @@ const TABLE_TOP_M: f64 = 0.03;
 /// Side of a table's square legs, m.
 const TABLE_LEG_M: f64 = 0.04;
 /// Colour of pixels that see nothing.
-const VOID_COLOR: [u8; 3] = [24, 24, 28];
+const VOID_COLOUR: [u8; 3] = [24, 24, 28];
 /// The neutral background of object-database images (before noise).
 pub const OBJECT_BACKGROUND: [u8; 3] = [200, 200, 200];
 /// Horizontal field of view of the object-database camera, degrees.
@@ -66,84 +71,12 @@ const OBJECT_FOV_DEG: f64 = 30.0;
 /// Share of the half field of view the object's bounding sphere fills.
 const OBJECT_FILL: f64 = 0.7;
 
-const FLOOR_COLOR: [u8; 3] = [128, 128, 126];
-const WALL_COLOR: [u8; 3] = [226, 222, 212];
-const WOOD_COLOR: [u8; 3] = [168, 124, 82];
-const LAMINATE_COLOR: [u8; 3] = [208, 206, 198];
-const CABINET_COLOR: [u8; 3] = [132, 146, 160];
-const LEG_COLOR: [u8; 3] = [60, 60, 64];
-
-/// An upright cylinder (axis along world z), closed by two caps.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CylinderShape {
-    center: Point3<f64>,
-    radius: f64,
-    half_height: f64,
-}
-
-impl CylinderShape {
-    /// A cylinder of `radius_m` and `height_m` centred at `center` (mid-height
-    /// on its axis).
-    pub fn new(center: [f64; 3], radius_m: f64, height_m: f64) -> Self {
-        CylinderShape {
-            center: Point3::from(center),
-            radius: radius_m.abs(),
-            half_height: height_m.abs() / 2.0,
-        }
-    }
-
-    /// The nearest crossing of the ray `origin + t dir`, `t_min < t < t_max`,
-    /// with the side or a cap.
-    pub fn intersect(
-        &self,
-        origin: &Point3<f64>,
-        dir: &Vector3<f64>,
-        t_min: f64,
-        t_max: f64,
-    ) -> Option<ShapeHit> {
-        let o = origin - self.center;
-        let mut best: Option<ShapeHit> = None;
-        let mut t_hi = t_max;
-        // Side: |o_xy + t d_xy|^2 = r^2.
-        let a = dir.x * dir.x + dir.y * dir.y;
-        if a > 1e-300 {
-            let b = o.x * dir.x + o.y * dir.y;
-            let c = o.x * o.x + o.y * o.y - self.radius * self.radius;
-            let disc = b * b - a * c;
-            if disc >= 0.0 {
-                let sq = disc.sqrt();
-                for t in [(-b - sq) / a, (-b + sq) / a] {
-                    if t > t_min && t < t_hi && (o.z + t * dir.z).abs() <= self.half_height {
-                        let p = o + dir * t;
-                        best = Some(ShapeHit {
-                            t,
-                            normal: Vector3::new(p.x, p.y, 0.0) / self.radius.max(1e-12),
-                        });
-                        t_hi = t;
-                        break;
-                    }
-                }
-            }
-        }
-        // Caps.
-        if dir.z.abs() > 1e-300 {
-            for s in [-1.0, 1.0] {
-                let t = (s * self.half_height - o.z) / dir.z;
-                if t > t_min && t < t_hi {
-                    let p = o + dir * t;
-                    if p.x * p.x + p.y * p.y <= self.radius * self.radius {
-                        best = Some(ShapeHit {
-                            t,
-                            normal: Vector3::new(0.0, 0.0, s),
-                        });
-                        t_hi = t;
-                    }
-                }
-            }
-        }
-        best
-    }
-}
+const FLOOR_COLOUR: [u8; 3] = [128, 128, 126];
+const WALL_COLOUR: [u8; 3] = [226, 222, 212];
+const WOOD_COLOUR: [u8; 3] = [168, 124, 82];
+const LAMINATE_COLOUR: [u8; 3] = [208, 206, 198];
+const CABINET_COLOUR: [u8; 3] = [132, 146, 160];
+const LEG_COLOUR: [u8; 3] = [60, 60, 64];
 
 /// Where the ray `origin + t dir`, `t_min < t < t_max`, first meets
 /// `object`'s surface.
@@ -155,58 +88,15 @@ pub fn object_hit(
     t_max: f64,
 ) -> Option<ShapeHit> {
     object_item(object, 1)
-        .form
+        .shape
         .intersect(origin, dir, t_min, t_max)
-}
-
-/// The geometry of a drawn surface.
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) enum Form {
-    Box(BoxShape),
-    Cylinder(CylinderShape),
-    Rect(RectShape),
-    Plane(ClippedPlane),
-}
-
-impl Form {
-    /// The nearest crossing of the ray `origin + t dir`, `t_min < t < t_max`.
-    pub(crate) fn intersect(
-        &self,
-        origin: &Point3<f64>,
-        dir: &Vector3<f64>,
-        t_min: f64,
-        t_max: f64,
-    ) -> Option<ShapeHit> {
-        match self {
-            Form::Box(b) => b.intersect(origin, dir, t_min, t_max),
-            Form::Cylinder(c) => c.intersect(origin, dir, t_min, t_max),
-            Form::Rect(r) => r.intersect(origin, dir, t_min, t_max),
-            Form::Plane(p) => p.intersect(origin, dir, t_min, t_max),
-        }
-    }
-}
-
-/// How a surface's colour varies over it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum Pattern {
-    Plain,
-    /// A floor: tiles a few levels apart and a fine 2 cm variation.
-    Checker {
-        tile_m: f64,
-    },
-    /// Wood: stripes across `across` (a horizontal unit vector), wavy.
-    Grain {
-        across: [f64; 2],
-    },
-    /// A faint per-5 cm variation (paint, plaster).
-    Speckle,
 }
 
 /// A surface to draw.
 #[derive(Clone, Debug, PartialEq)]
 struct Item {
-    form: Form,
-    color: [u8; 3],
+    shape: Shape,
+    colour: [u8; 3],
     pattern: Pattern,
     /// `1 + index` of the scene object it belongs to, 0 for the background.
     label: u16,
@@ -214,26 +104,10 @@ struct Item {
     bounds: Option<([f64; 3], [f64; 3])>,
 }
 
-/// Axis-aligned bounds in `W` of a box turned by `yaw` about world z.
-pub(crate) fn box_bounds(center: [f64; 3], size: [f64; 3], yaw: f64) -> ([f64; 3], [f64; 3]) {
-    let (s, c) = yaw.sin_cos();
-    let (hx, hy, hz) = (
-        size[0].abs() / 2.0,
-        size[1].abs() / 2.0,
-        size[2].abs() / 2.0,
-    );
-    let ex = c.abs() * hx + s.abs() * hy;
-    let ey = s.abs() * hx + c.abs() * hy;
-    (
-        [center[0] - ex, center[1] - ey, center[2] - hz],
-        [center[0] + ex, center[1] + ey, center[2] + hz],
-    )
-}
-
-fn box_item(center: [f64; 3], size: [f64; 3], yaw: f64, color: [u8; 3], pattern: Pattern) -> Item {
+fn box_item(center: [f64; 3], size: [f64; 3], yaw: f64, colour: [u8; 3], pattern: Pattern) -> Item {
     Item {
-        form: Form::Box(BoxShape::new(center, size, yaw, [false; 6])),
-        color,
+        shape: Shape::Box(BoxShape::new(center, size, yaw, [false; 6])),
+        colour,
         pattern,
         label: 0,
         bounds: Some(box_bounds(center, size, yaw)),
@@ -251,8 +125,8 @@ fn object_item(o: &SceneObject, label: u16) -> Item {
             let (r, hh) = (radius_m.abs(), height_m.abs() / 2.0);
             let c = o.center;
             Item {
-                form: Form::Cylinder(CylinderShape::new(c, radius_m, height_m)),
-                color: o.color,
+                shape: Shape::Cylinder(CylinderShape::new(c, radius_m, height_m)),
+                colour: o.color,
                 pattern: Pattern::Plain,
                 label,
                 bounds: Some((
@@ -264,8 +138,6 @@ fn object_item(o: &SceneObject, label: u16) -> Item {
     }
 }
 
-pub(crate) use crate::scene::is_up;
-
 /// Everything drawn of a scene (see the module doc).
 fn scene_items(scene: &Scene) -> Vec<Item> {
     let mut items = Vec::new();
@@ -273,13 +145,13 @@ fn scene_items(scene: &Scene) -> Vec<Item> {
     let [x0, y0, x1, y1] = scene.floor;
     if x1 > x0 && y1 > y0 {
         items.push(Item {
-            form: Form::Rect(RectShape::new(
+            shape: Shape::Rect(RectShape::new(
                 [(x0 + x1) / 2.0, (y0 + y1) / 2.0, floor_z],
                 [0.0, 0.0, 1.0],
                 [1.0, 0.0, 0.0],
                 [(x1 - x0) / 2.0, (y1 - y0) / 2.0],
             )),
-            color: FLOOR_COLOR,
+            colour: FLOOR_COLOUR,
             pattern: Pattern::Checker { tile_m: 0.5 },
             label: 0,
             bounds: None,
@@ -290,13 +162,13 @@ fn scene_items(scene: &Scene) -> Vec<Item> {
             continue;
         }
         items.push(Item {
-            form: Form::Plane(ClippedPlane::new(
+            shape: Shape::Plane(ClippedPlane::new(
                 r.origin,
                 r.normal,
                 [x0, y0, floor_z],
                 [x1, y1, floor_z + WALL_HEIGHT_M],
             )),
-            color: WALL_COLOR,
+            colour: WALL_COLOUR,
             pattern: Pattern::Speckle,
             label: 0,
             bounds: None,
@@ -313,10 +185,10 @@ fn scene_items(scene: &Scene) -> Vec<Item> {
         };
         let wood = Pattern::Grain { across };
         if kind.contains("table") || kind.contains("desk") {
-            let (color, pattern) = if kind.contains("desk") {
-                (LAMINATE_COLOR, Pattern::Speckle)
+            let (colour, pattern) = if kind.contains("desk") {
+                (LAMINATE_COLOUR, Pattern::Speckle)
             } else {
-                (WOOD_COLOR, wood)
+                (WOOD_COLOUR, wood)
             };
             let top_z = f.center[2] + f.size[2].abs() / 2.0;
             let bottom_z = f.center[2] - f.size[2].abs() / 2.0;
@@ -324,7 +196,7 @@ fn scene_items(scene: &Scene) -> Vec<Item> {
                 [f.center[0], f.center[1], top_z - TABLE_TOP_M / 2.0],
                 [f.size[0], f.size[1], TABLE_TOP_M],
                 f.yaw_rad,
-                color,
+                colour,
                 pattern,
             ));
             let leg_h = (top_z - TABLE_TOP_M - bottom_z).max(0.0);
@@ -342,19 +214,19 @@ fn scene_items(scene: &Scene) -> Vec<Item> {
                     ],
                     [TABLE_LEG_M, TABLE_LEG_M, leg_h],
                     f.yaw_rad,
-                    LEG_COLOR,
+                    LEG_COLOUR,
                     Pattern::Plain,
                 ));
             }
         } else {
-            let (color, pattern) = if kind.contains("cabinet") {
-                (CABINET_COLOR, Pattern::Speckle)
+            let (colour, pattern) = if kind.contains("cabinet") {
+                (CABINET_COLOUR, Pattern::Speckle)
             } else if kind.contains("shelf") {
-                (WOOD_COLOR, wood)
+                (WOOD_COLOUR, wood)
             } else {
                 ([150, 150, 150], Pattern::Plain)
             };
-            items.push(box_item(f.center, f.size, f.yaw_rad, color, pattern));
+            items.push(box_item(f.center, f.size, f.yaw_rad, colour, pattern));
         }
     }
     for (i, o) in scene.objects.iter().enumerate() {
@@ -386,102 +258,19 @@ impl SceneGeometry {
         dir: &Vector3<f64>,
         t_max: f64,
     ) -> Option<(Option<usize>, f64)> {
-        let forms = self
-            .items
-            .iter()
-            .enumerate()
-            .map(|(i, it)| (i, &it.form, 0.0));
-        nearest_form(forms, origin, dir, 1e-9, t_max).map(|(h, i)| {
-            let label = self.items[i].label;
+        trace::nearest(
+            0..self.items.len(),
+            |i| &self.items[i].shape,
+            origin,
+            dir,
+            1e-9,
+            t_max,
+        )
+        .map(|h| {
+            let label = self.items[h.surface].label;
             ((label > 0).then(|| usize::from(label) - 1), h.t)
         })
     }
-}
-
-/// `floor(x)` as an integer (saturating far out).
-pub(crate) fn ifloor(x: f64) -> i64 {
-    x.floor() as i64
-}
-
-/// A uniform in `[-0.5, 0.5)` per integer cell (up to three cell indices;
-/// no allocation, it runs per pixel).
-pub(crate) fn cell_noise(stream: u64, cells: &[i64]) -> f64 {
-    let mut parts = [0u64; 3];
-    let n = cells.len().min(parts.len());
-    for (p, c) in parts.iter_mut().zip(cells) {
-        *p = *c as u64;
-    }
-    noise::uniform(noise::key(stream, &parts[..n])) - 0.5
-}
-
-/// The nearest hit among `forms` of the ray `origin + t dir`,
-/// `t_min < t < t_max`: the shared inner loop of the ray casters. Each form
-/// comes with an index (handed back) and a lower bound on the `t` of any
-/// hit on it; forms come in ascending order of that bound, and the search
-/// ends at the first one whose bound is beyond the best hit so far (a bound
-/// of 0 for all: every form is tried).
-pub(crate) fn nearest_form<'a>(
-    forms: impl IntoIterator<Item = (usize, &'a Form, f64)>,
-    origin: &Point3<f64>,
-    dir: &Vector3<f64>,
-    t_min: f64,
-    t_max: f64,
-) -> Option<(ShapeHit, usize)> {
-    let mut best = None;
-    let mut t_hi = t_max;
-    for (i, form, t_lo) in forms {
-        if t_lo >= t_hi {
-            break;
-        }
-        if let Some(hit) = form.intersect(origin, dir, t_min, t_hi) {
-            t_hi = hit.t;
-            best = Some((hit, i));
-        }
-    }
-    best
-}
-
-impl Pattern {
-    /// The change of the base colour at `p`, 8-bit levels.
-    pub(crate) fn delta(&self, p: &Point3<f64>) -> f64 {
-        match *self {
-            Pattern::Plain => 0.0,
-            Pattern::Checker { tile_m } => {
-                let tile = ifloor(p.x / tile_m) + ifloor(p.y / tile_m);
-                let sign = if tile.rem_euclid(2) == 0 { 9.0 } else { -9.0 };
-                sign + 12.0 * cell_noise(0x7e47, &[ifloor(p.x * 50.0), ifloor(p.y * 50.0)])
-            }
-            Pattern::Grain { across } => {
-                let a = across[0] * p.x + across[1] * p.y;
-                let along = -across[1] * p.x + across[0] * p.y;
-                let phase = std::f64::consts::TAU * a / 0.011 + 2.5 * (7.0 * along).sin();
-                9.0 * phase.sin() + 4.0 * cell_noise(0x600d, &[ifloor(a * 400.0)])
-            }
-            Pattern::Speckle => {
-                6.0 * cell_noise(
-                    0x5bec,
-                    &[ifloor(p.x * 20.0), ifloor(p.y * 20.0), ifloor(p.z * 20.0)],
-                )
-            }
-        }
-    }
-}
-
-/// The ray through pixel coordinates `(u, v)` in `C`, scaled to unit depth:
-/// the normalised coordinates, undistorted (fixed-point iteration, as
-/// OpenCV's `undistortPoints`) when the camera has distortion.
-pub fn pixel_ray(cam: &Camera, u: f64, v: f64) -> Vector3<f64> {
-    let (xd, yd) = ((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy);
-    if cam.distortion.iter().all(|k| *k == 0.0) {
-        return Vector3::new(xd, yd, 1.0);
-    }
-    let (mut x, mut y) = (xd, yd);
-    for _ in 0..20 {
-        let (dx, dy) = cam.distort(x, y);
-        x += xd - dx;
-        y += yd - dy;
-    }
-    Vector3::new(x, y, 1.0)
 }
 
 /// What one render gives.
@@ -489,48 +278,6 @@ struct View {
     rgb: RgbImage,
     depth: DepthImage,
     labels: Vec<u16>,
-}
-
-/// Per-surface pixel rows and columns `[u0, v0, u1, v1]` its bounds project
-/// to (the whole image when unbounded or reaching behind the camera).
-fn screen_bounds(item: &Item, cam: &Camera, camera_from_world: &Pose) -> [f64; 4] {
-    let all = [
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::INFINITY,
-    ];
-    let Some((lo, hi)) = item.bounds else {
-        return all;
-    };
-    let mut b = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    for k in 0..8 {
-        let p = Point3::new(
-            if k & 1 == 0 { lo[0] } else { hi[0] },
-            if k & 2 == 0 { lo[1] } else { hi[1] },
-            if k & 4 == 0 { lo[2] } else { hi[2] },
-        );
-        let pc = camera_from_world * p;
-        if pc.z < 1e-3 {
-            return all;
-        }
-        let Some(px) = cam.project(&pc) else {
-            return all;
-        };
-        b = [
-            b[0].min(px.x),
-            b[1].min(px.y),
-            b[2].max(px.x),
-            b[3].max(px.y),
-        ];
-    }
-    // A margin for distortion and rounding.
-    [b[0] - 2.0, b[1] - 2.0, b[2] + 2.0, b[3] + 2.0]
 }
 
 /// Render `items` with `cam` at `world_from_camera`; `background` where no
@@ -548,7 +295,7 @@ fn render(
     let camera_from_world = world_from_camera.inverse();
     let bounds: Vec<[f64; 4]> = items
         .iter()
-        .map(|it| screen_bounds(it, cam, &camera_from_world))
+        .map(|it| pixel_rect(it.bounds.as_ref(), cam, &camera_from_world))
         .collect();
     let origin = Point3::from(world_from_camera.translation.vector);
     let r_wc = *world_from_camera.rotation.to_rotation_matrix().matrix();
@@ -562,7 +309,7 @@ fn render(
             let here: Vec<usize> = (0..items.len())
                 .filter(|&i| bounds[i][1] <= v && v <= bounds[i][3])
                 .collect();
-            let mut crng = noise::rng(seed, &[STREAM_COLOR, view, u64::from(row)]);
+            let mut crng = noise::rng(seed, &[STREAM_COLOUR, view, u64::from(row)]);
             let mut drng = noise::rng(seed, &[STREAM_DEPTH, view, u64::from(row)]);
             let mut rgb = Vec::with_capacity(3 * w as usize);
             let mut depth = Vec::with_capacity(w as usize);
@@ -571,15 +318,22 @@ fn render(
                 let u = f64::from(col);
                 let ray_c = pixel_ray(cam, u, v);
                 let dir = r_wc * ray_c;
-                let forms = here
+                let candidates = here
                     .iter()
-                    .filter(|&&i| u >= bounds[i][0] && u <= bounds[i][2])
-                    .map(|&i| (i, &items[i].form, 0.0));
-                let best = nearest_form(forms, &origin, &dir, 1e-6, f64::INFINITY);
+                    .copied()
+                    .filter(|&i| u >= bounds[i][0] && u <= bounds[i][2]);
+                let best = trace::nearest(
+                    candidates,
+                    |i| &items[i].shape,
+                    &origin,
+                    &dir,
+                    1e-6,
+                    f64::INFINITY,
+                );
                 let (base, d_mm, label) = match best {
                     None => (background.map(f64::from), 0u16, 0u16),
-                    Some((hit, i)) => {
-                        let it = &items[i];
+                    Some(hit) => {
+                        let it = &items[hit.surface];
                         let p = origin + dir * hit.t;
                         let n = if hit.normal.dot(&dir) > 0.0 {
                             -hit.normal
@@ -588,7 +342,7 @@ fn render(
                         };
                         let shade = cfg.ambient + (1.0 - cfg.ambient) * n.dot(&light).max(0.0);
                         let delta = it.pattern.delta(&p);
-                        let c = it.color.map(|c| (f64::from(c) + delta) * shade);
+                        let c = it.colour.map(|c| (f64::from(c) + delta) * shade);
                         let z = hit.t;
                         let d = if z < cfg.min_depth_m || z > cfg.max_depth_m {
                             0
@@ -790,7 +544,7 @@ pub fn camera_images(
         camera,
         &world_from_camera,
         cfg,
-        VOID_COLOR,
+        VOID_COLOUR,
         seed,
         VIEW_CAMERA,
     );
@@ -821,60 +575,6 @@ pub fn camera_images(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn cylinder_side_caps_and_misses() {
-        let c = CylinderShape::new([0.0, 0.0, 0.0], 0.5, 2.0);
-        // Through the side from -x.
-        let h = c
-            .intersect(&Point3::new(-3.0, 0.0, 0.2), &Vector3::x(), 0.0, 10.0)
-            .unwrap();
-        assert!((h.t - 2.5).abs() < 1e-12);
-        assert!((h.normal - -Vector3::x()).norm() < 1e-12);
-        // Down onto the top cap.
-        let h = c
-            .intersect(&Point3::new(0.1, 0.2, 5.0), &-Vector3::z(), 0.0, 10.0)
-            .unwrap();
-        assert!((h.t - 4.0).abs() < 1e-12 && h.normal == Vector3::z());
-        // Above the top, passing by.
-        assert!(
-            c.intersect(&Point3::new(-3.0, 0.0, 1.2), &Vector3::x(), 0.0, 10.0)
-                .is_none()
-        );
-        // From inside: the far wall.
-        let h = c
-            .intersect(&Point3::origin(), &Vector3::y(), 0.0, 10.0)
-            .unwrap();
-        assert!((h.t - 0.5).abs() < 1e-12);
-        // t_max cuts it off.
-        assert!(
-            c.intersect(&Point3::new(-3.0, 0.0, 0.0), &Vector3::x(), 0.0, 2.0)
-                .is_none()
-        );
-    }
-
-    #[test]
-    fn pixel_ray_inverts_projection_with_distortion() {
-        let cam = Camera {
-            width: 640,
-            height: 480,
-            fx: 500.0,
-            fy: 510.0,
-            cx: 319.5,
-            cy: 239.5,
-            distortion: [-0.2, 0.05, 0.001, -0.002, 0.0],
-            device_from_camera: Pose::identity(),
-            dictionary: None,
-        };
-        for (u, v) in [(10.0, 20.0), (319.5, 239.5), (600.0, 400.0)] {
-            let r = pixel_ray(&cam, u, v);
-            let p = cam.project(&Point3::from(r * 2.0)).unwrap();
-            assert!(
-                (p.x - u).abs() < 1e-6 && (p.y - v).abs() < 1e-6,
-                "{p} vs {u} {v}"
-            );
-        }
-    }
 
     #[test]
     fn camera_looking_at_is_opencv() {

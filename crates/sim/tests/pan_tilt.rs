@@ -10,7 +10,8 @@ use nalgebra::{Point3, Vector3};
 use tagtwin_core::Camera;
 use tagtwin_rf::ChannelPlan;
 use tagtwin_sim::pantilt::{self, Spread};
-use tagtwin_sim::render::{OBJECT_BACKGROUND, SceneGeometry, pixel_ray};
+use tagtwin_sim::raycast::pixel_ray;
+use tagtwin_sim::render::{OBJECT_BACKGROUND, SceneGeometry};
 use tagtwin_sim::*;
 
 /// Mean RSSI per (port, tilt index, pan index) of one tag.

@@ -44,7 +44,7 @@ fn track_rendered_frames(
     data: &std::path::Path,
 ) -> Result<tagtwin_core::Trajectory> {
     let t0 = Instant::now();
-    let renderer = tagtwin_sim::FrameRenderer::new(sc, &sc.config.frames, seed)?;
+    let renderer = tagtwin_sim::ImageRenderer::new(sc, &sc.config.frames, seed)?;
     let dir = data.join(super::simulate::FRAMES_DIR);
     let n = super::simulate::write_frames(ds, &renderer, &dir)?;
     let t_render = t0.elapsed().as_secs_f64();

@@ -127,14 +127,14 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 /// The frame renderer of a scenario, or why it has none.
-fn frame_renderer(sc: &Scenario, seed: u64) -> Result<tagtwin_sim::FrameRenderer> {
+fn frame_renderer(sc: &Scenario, seed: u64) -> Result<tagtwin_sim::ImageRenderer> {
     if sc.scene.markers.is_empty() {
         bail!(
             "--frames: scenario '{}' has no markers to render. Fix: use shelf-markers (or drop --frames)",
             sc.name
         );
     }
-    tagtwin_sim::FrameRenderer::new(sc, &sc.config.frames, seed)
+    tagtwin_sim::ImageRenderer::new(sc, &sc.config.frames, seed)
         .with_context(|| format!("--frames: scenario '{}'", sc.name))
 }
 
@@ -144,11 +144,11 @@ pub const FRAMES_DIR: &str = "frames";
 /// Render every frame into `dir` (created): frames.csv, `NNNNNN.png` and
 /// trajectory_true.tum at the frame times, in parallel with a progress
 /// bar. Returns the number of frames.
-pub fn write_frames(ds: &Dataset, r: &tagtwin_sim::FrameRenderer, dir: &Path) -> Result<usize> {
+pub fn write_frames(ds: &Dataset, r: &tagtwin_sim::ImageRenderer, dir: &Path) -> Result<usize> {
     use rayon::prelude::*;
     tagtwin_io::create_dir_all(dir)?;
     let truth = &ds.trajectory_true;
-    let times = tagtwin_sim::frame_times(truth, r.config());
+    let times = tagtwin_sim::image_times(truth, r.config());
     if times.is_empty() {
         bail!("--frames: the scan has no frame times (empty trajectory or frames.rate_hz)");
     }
@@ -251,7 +251,7 @@ pub fn write_dataset_with(
     sc: &Scenario,
     seed: u64,
     out: &Path,
-    renderer: Option<&tagtwin_sim::FrameRenderer>,
+    renderer: Option<&tagtwin_sim::ImageRenderer>,
 ) -> Result<Option<usize>> {
     let mut names: Vec<String> = [
         "reads.csv",

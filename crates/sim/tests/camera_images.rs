@@ -1,4 +1,4 @@
-//! The camera frames of `shelf-markers` (issue 5): deterministic, exactly
+//! The camera images of `shelf-markers` (issue 5): deterministic, exactly
 //! consistent with the camera model (markers detected where
 //! `camera.project` puts their true corners), and still detectable with the
 //! default blur, noise, uneven light and exposure changes.
@@ -8,7 +8,7 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 use tagtwin_core::{Camera, GrayImage, Marker, Pose};
 use tagtwin_markers::{DetectConfig, Dictionary, detect_with_camera};
-use tagtwin_sim::frames::{FrameRenderConfig, FrameRenderer, frame_times};
+use tagtwin_sim::camera_images::{FrameRenderConfig, ImageRenderer, image_times};
 use tagtwin_sim::observe::in_view;
 use tagtwin_sim::{Scenario, SimConfig, preset};
 
@@ -103,8 +103,8 @@ fn corner_errors(
 fn same_seed_same_image_other_frame_other_noise() {
     let sc = scenario();
     let cfg = FrameRenderConfig::default();
-    let a = FrameRenderer::new(&sc, &cfg, 7).unwrap();
-    let b = FrameRenderer::new(&sc, &cfg, 7).unwrap();
+    let a = ImageRenderer::new(&sc, &cfg, 7).unwrap();
+    let b = ImageRenderer::new(&sc, &cfg, 7).unwrap();
     let pose = |t: f64| Some(sc.motion.pose(t));
     let t = 12.0;
     let img = a.render(3, t, pose).unwrap();
@@ -127,7 +127,7 @@ fn same_seed_same_image_other_frame_other_noise() {
     assert!((2.5..5.0).contains(&sd), "{sd}");
     assert!(mean.abs() < 0.05, "{mean}");
     // Another seed: other products, paper and noise.
-    let c = FrameRenderer::new(&sc, &cfg, 8).unwrap();
+    let c = ImageRenderer::new(&sc, &cfg, 8).unwrap();
     assert_ne!(img, c.render(3, t, pose).unwrap());
     // No pose, no frame.
     assert!(a.render(0, t, |_| None).is_none());
@@ -137,7 +137,7 @@ fn same_seed_same_image_other_frame_other_noise() {
 #[test]
 fn ideal_frames_put_the_corners_where_the_camera_model_does() {
     let sc = scenario();
-    let r = FrameRenderer::new(&sc, &FrameRenderConfig::ideal(4), 1).unwrap();
+    let r = ImageRenderer::new(&sc, &FrameRenderConfig::ideal(4), 1).unwrap();
     let cam = r.camera().clone();
     let mut worst: f64 = 0.0;
     let mut seen = 0;
@@ -164,7 +164,7 @@ fn ideal_frames_put_the_corners_where_the_camera_model_does() {
 fn default_frames_along_the_sweep_are_detected() {
     let sc = scenario();
     let cfg = FrameRenderConfig::default();
-    let r = FrameRenderer::new(&sc, &cfg, 1).unwrap();
+    let r = ImageRenderer::new(&sc, &cfg, 1).unwrap();
     let cam = r.camera().clone();
     let traj = {
         let (ts, ps): (Vec<f64>, Vec<Pose>) = (0..=496)
@@ -172,7 +172,7 @@ fn default_frames_along_the_sweep_are_detected() {
             .unzip();
         tagtwin_core::Trajectory::new(ts, ps).unwrap()
     };
-    let times = frame_times(&traj, &cfg);
+    let times = image_times(&traj, &cfg);
     assert_eq!(times.len(), 497);
     // 20 frames spread over the scan.
     let picks: Vec<(usize, f64)> = (0..20)
@@ -267,9 +267,9 @@ fn frame_settings_are_validated() {
         ..SimConfig::default()
     };
     assert!(sim.validate().unwrap_err().contains("frames.supersampling"));
-    let e = FrameRenderer::new(&scenario(), &bad[0], 1).unwrap_err();
+    let e = ImageRenderer::new(&scenario(), &bad[0], 1).unwrap_err();
     assert!(e.to_string().contains("frames.rate_hz"), "{e}");
     // A scenario without a camera has no frames.
-    let e = FrameRenderer::new(&preset("retail-rack", 1).unwrap(), &good, 1).unwrap_err();
+    let e = ImageRenderer::new(&preset("retail-rack", 1).unwrap(), &good, 1).unwrap_err();
     assert!(e.to_string().contains("no camera"), "{e}");
 }
