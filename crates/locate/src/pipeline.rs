@@ -35,7 +35,8 @@ use crate::steps::Region;
 use crate::{Localizer, localize_all};
 
 /// Localization methods.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Particle filter over reads and non-reads (Turner et al., Algorithm 1).
     Pf,

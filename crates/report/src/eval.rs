@@ -146,7 +146,22 @@ pub struct SigmaCoverage {
     pub within_2: f64,
     /// Fraction within 3 sigma.
     pub within_3: f64,
+    /// Fraction inside the tag's own 95 % ellipsoid: squared Mahalanobis
+    /// distance at most the chi-square 95 % quantile with 3 degrees of
+    /// freedom ([`CHI2_3_95`]). Honest sigmas give 0.95.
+    pub within_95_ellipsoid: f64,
 }
+
+/// The 95 % quantile of the chi-square distribution with 3 degrees of
+/// freedom: a 3D Gaussian error lies inside `d^T S^-1 d <= 7.8147` with
+/// probability 0.95.
+pub const CHI2_3_95: f64 = 7.814_727_903_251_178;
+
+/// An estimate is overconfident when it is further off than this, m ...
+pub const OVERCONFIDENT_ERROR_M: f64 = 0.5;
+/// ... while its sigma (the norm of the per-axis sigmas) claims less than
+/// this, m.
+pub const OVERCONFIDENT_SIGMA_M: f64 = 0.05;
 
 impl SigmaCoverage {
     /// Coverage of these Mahalanobis distances; `None` when empty.
@@ -161,6 +176,7 @@ impl SigmaCoverage {
             within_1: frac(1.0),
             within_2: frac(2.0),
             within_3: frac(3.0),
+            within_95_ellipsoid: frac(CHI2_3_95.sqrt()),
         })
     }
 }
@@ -180,6 +196,10 @@ pub struct MethodSummary {
     pub error_2d: Option<ErrorStats>,
     /// Sigma coverage; `None` when no compared estimate has usable sigmas.
     pub coverage: Option<SigmaCoverage>,
+    /// Share of the compared tags that are overconfident: error above
+    /// [`OVERCONFIDENT_ERROR_M`] with a sigma below [`OVERCONFIDENT_SIGMA_M`]
+    /// (the worst output an estimator can give); 0 without compared tags.
+    pub overconfident: f64,
 }
 
 /// The result of [`evaluate`].
@@ -208,6 +228,16 @@ fn mahalanobis(d: &Vector3<f64>, sigma: &Vector3<f64>) -> Option<f64> {
     } else {
         None
     }
+}
+
+/// Whether a tag's estimate is overconfident (see
+/// [`MethodSummary::overconfident`]).
+pub fn is_overconfident(t: &TagError) -> bool {
+    t.error_3d_m > OVERCONFIDENT_ERROR_M
+        && t.sigma_m.is_some_and(|s| {
+            let n = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+            n.is_finite() && n < OVERCONFIDENT_SIGMA_M
+        })
 }
 
 /// Compare `estimates` with `truth`.
@@ -280,6 +310,11 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
             error_3d: ErrorStats::of(&e3),
             error_2d: ErrorStats::of(&e2),
             coverage: SigmaCoverage::of(&m),
+            overconfident: if rows.is_empty() {
+                0.0
+            } else {
+                rows.iter().filter(|t| is_overconfident(t)).count() as f64 / rows.len() as f64
+            },
         }
     };
     let mut summary: Vec<MethodSummary> = methods

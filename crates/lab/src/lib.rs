@@ -1,0 +1,19 @@
+//! # tagtwin-lab
+//!
+//! The evaluation lab: what measures the estimators rather than what a user
+//! runs on a scan. It may call every crate below it; nothing calls it but
+//! the CLI.
+//!
+//! - [`bench`]: every method on every scenario over several seeds, mean ±
+//!   sd of the error, the honesty of the sigmas (share inside the 95 %
+//!   ellipsoid, overconfident share) and the time per tag; oracle rows
+//!   (simulator truth beyond the reads) are named so and never judged.
+//!
+//! ```
+//! use tagtwin_lab::bench::BenchMethod;
+//! let m = BenchMethod::parse("sar@true-poses").unwrap();
+//! assert!(m.is_oracle());
+//! assert_eq!(m.name(), "sar@true-poses (oracle)");
+//! ```
+
+pub mod bench;
