@@ -76,6 +76,7 @@ pub use rate::Rate;
 pub use traj::{
     AlignMode, Alignment, Association, AssociationSummary, DEFAULT_MAX_DIFF_S,
     DEFAULT_REL_DELTA_TOL, MIN_POSES_FOR_ALIGNMENT, PairsFrom, PoseErrorStats, RpeConfig, RpeDelta,
-    RpePairs, RpeResult, TrajEvalConfig, TrajEvalError, TrajEvaluation, ape_translation, associate,
-    evaluate_trajectories, rpe_pairs, rpe_translation, umeyama,
+    RpePairs, RpeResult, StageAte, TrajEvalConfig, TrajEvalError, TrajEvaluation, ape_translation,
+    associate, evaluate_trajectories, rotation_rmse_deg, rpe_pairs, rpe_translation,
+    stage_ate_scattered, stage_ate_table, stage_ate_trajectory, umeyama,
 };

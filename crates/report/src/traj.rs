@@ -19,7 +19,8 @@
 //! - [`PoseErrorStats`]: metrics.py `PE.get_statistic` (numpy mean, median,
 //!   population std).
 //!
-//! [`evaluate_trajectories`] runs all of it; [`TrajEvaluation::table`]
+//! [`evaluate_trajectories`] runs all of it; [`stage_ate_table`] and its
+//! helpers give the ATE of every stage of a tracking pipeline; [`TrajEvaluation::table`]
 //! renders the result as text and it serializes to JSON with serde. Pure
 //! functions: nothing here reads files.
 
@@ -29,6 +30,12 @@ use tagtwin_core::{Pose, Trajectory};
 
 use crate::eval::median;
 use crate::text::{Table, section};
+
+mod stages;
+
+pub use stages::{
+    StageAte, rotation_rmse_deg, stage_ate_scattered, stage_ate_table, stage_ate_trajectory,
+};
 
 /// evo's default maximum time difference for associating poses, seconds.
 pub const DEFAULT_MAX_DIFF_S: f64 = 0.01;

@@ -7,8 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
-use tagtwin_core::{Pose, Trajectory};
-use tagtwin_report::{AlignMode, PoseErrorStats, TrajEvalConfig};
+use tagtwin_core::Trajectory;
 use tagtwin_track::{FrameDiagnostics, MarkerMap, Rejection, Track, TrackConfig};
 
 use super::frames_detect::{self, DetectToml, DetectedFrames, FrameReport};
@@ -387,101 +386,38 @@ fn print_summary(a: &Args, out: &Track, max_gap_s: f64) {
     }
 }
 
-/// One row of the ATE table.
-struct AteRow {
-    name: &'static str,
-    translation: PoseErrorStats,
-    rotation_rmse_deg: f64,
-}
-
-fn rotation_rmse_deg(reference: &[Pose], estimate: &[Pose]) -> f64 {
-    let n = reference.len().max(1) as f64;
-    let sse: f64 = reference
-        .iter()
-        .zip(estimate)
-        .map(|(r, e)| r.rotation.angle_to(&e.rotation).to_degrees().powi(2))
-        .sum();
-    (sse / n).sqrt()
-}
-
-/// Poses at scattered times (per observation, per window) against the
-/// reference interpolated at those times.
-fn ate_scattered(
-    name: &'static str,
-    poses: impl Iterator<Item = (f64, Pose)>,
-    truth: &Trajectory,
-) -> Option<AteRow> {
-    let (reference, estimate): (Vec<Pose>, Vec<Pose>) = poses
-        .filter_map(|(t, p)| truth.interpolate(t).map(|r| (r, p)))
-        .unzip();
-    let errors = tagtwin_report::ape_translation(&reference, &estimate);
-    Some(AteRow {
-        name,
-        translation: PoseErrorStats::of(&errors)?,
-        rotation_rmse_deg: rotation_rmse_deg(&reference, &estimate),
-    })
-}
-
-/// The filter's or smoother's states, associated with the reference by
-/// timestamp as evo does (no alignment).
-fn ate_states(
-    name: &'static str,
-    states: &[tagtwin_track::StateSample],
-    truth: &Trajectory,
-    truth_path: &Path,
-) -> Result<AteRow> {
-    let est = Trajectory::new(
-        states.iter().map(|s| s.time_s).collect(),
-        states.iter().map(|s| s.world_from_device).collect(),
-    )?;
-    let cfg = TrajEvalConfig {
-        align: AlignMode::None,
-        rpe: None,
-        ..TrajEvalConfig::default()
-    };
-    let ev = tagtwin_report::evaluate_trajectories(truth, &est, &cfg).with_context(|| {
-        format!(
-            "evaluating the {name} trajectory against {}",
-            truth_path.display()
-        )
-    })?;
-    Ok(AteRow {
-        name,
-        translation: ev.ape_translation_m,
-        rotation_rmse_deg: rotation_rmse_deg(&ev.reference, &ev.estimate),
-    })
-}
-
 /// The ATE (translation part, no alignment) of every stage against the
 /// reference, as a table.
 fn ate_table(out: &Track, truth: &Trajectory, truth_path: &Path) -> Result<String> {
+    use tagtwin_report::{stage_ate_scattered, stage_ate_trajectory};
+    let states = |name: &str, states: &[tagtwin_track::StateSample]| -> Result<_> {
+        let est = Trajectory::new(
+            states.iter().map(|s| s.time_s).collect(),
+            states.iter().map(|s| s.world_from_device).collect(),
+        )?;
+        stage_ate_trajectory(name, &est, truth).with_context(|| {
+            format!(
+                "evaluating the {name} trajectory against {}",
+                truth_path.display()
+            )
+        })
+    };
     let mut rows = Vec::new();
-    rows.extend(ate_scattered(
+    rows.extend(stage_ate_scattered(
         "raw",
         out.accepted().map(|r| (r.time_s, r.world_from_device)),
         truth,
     ));
-    rows.extend(ate_scattered(
+    rows.extend(stage_ate_scattered(
         "windows",
         out.windows.iter().map(|w| (w.time_s, w.world_from_device)),
         truth,
     ));
-    rows.push(ate_states("filtered", &out.filtered, truth, truth_path)?);
-    rows.push(ate_states("smoothed", &out.smoothed, truth, truth_path)?);
-    let mut s = format!(
-        "ATE against {} (translation, no alignment; raw = accepted per-observation poses):\n",
+    rows.push(states("filtered", &out.filtered)?);
+    rows.push(states("smoothed", &out.smoothed)?);
+    let heading = format!(
+        "ATE against {} (translation, no alignment; raw = accepted per-observation poses):",
         truth_path.display()
     );
-    s.push_str(&format!(
-        "{:<10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>12}\n",
-        "stage", "poses", "rmse", "mean", "median", "max", "rot_rmse"
-    ));
-    for r in rows {
-        let t = r.translation;
-        s.push_str(&format!(
-            "{:<10} {:>6} {:>8.4}m {:>8.4}m {:>8.4}m {:>8.4}m {:>9.3}deg\n",
-            r.name, t.n, t.rmse, t.mean, t.median, t.max, r.rotation_rmse_deg
-        ));
-    }
-    Ok(s)
+    Ok(tagtwin_report::stage_ate_table(&heading, &rows))
 }
