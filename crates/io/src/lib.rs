@@ -66,6 +66,7 @@ pub mod atomic;
 pub mod bearings;
 pub mod camera;
 mod csvx;
+pub mod dataset;
 pub mod device;
 pub mod error;
 pub mod frames;
@@ -87,11 +88,12 @@ pub mod truth;
 pub mod tum;
 pub mod zones;
 
-pub use atomic::{create_dir_all, write_atomic, write_files};
+pub use atomic::{create_dir_all, write_atomic, write_dir, write_files};
 pub use bearings::{
     Bearing, read_bearings, read_bearings_file, write_bearings, write_bearings_file,
 };
 pub use camera::{read_camera, read_camera_file, write_camera, write_camera_file};
+pub use dataset::{Dataset, DatasetImages, DatasetObject, write_dataset, write_dataset_with};
 pub use device::{read_device, read_device_file, write_device, write_device_file};
 pub use error::IoError;
 pub use frames::{read_frames, read_frames_dir, write_frames, write_frames_dir, write_frames_file};

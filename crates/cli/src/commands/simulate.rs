@@ -236,9 +236,8 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
     }
 }
 
-/// Write every file of a dataset into `out`, all or nothing: the files are
-/// written into a staging folder inside `out` and moved into place only
-/// when every one of them is complete.
+/// Write every file of a dataset into `out`, all or nothing
+/// ([`tagtwin_io::write_dataset`]).
 pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
     write_dataset_with(ds, sc, seed, out, None).map(|_| ())
 }
@@ -253,108 +252,6 @@ pub fn write_dataset_with(
     out: &Path,
     renderer: Option<&tagtwin_sim::FrameRenderer>,
 ) -> Result<Option<usize>> {
-    let mut names: Vec<String> = [
-        "reads.csv",
-        "trajectory.tum",
-        "trajectory_true.tum",
-        "truth.csv",
-        "device.toml",
-        "markers.csv",
-        "scene.json",
-    ]
-    .map(String::from)
-    .to_vec();
-    if ds.camera.is_some() {
-        names.push("camera.toml".into());
-    }
-    if !ds.observations.is_empty() {
-        names.push("observations.csv".into());
-    }
-    if !ds.cloud.is_empty() {
-        names.push("cloud.ply".into());
-    }
-    if let Some(im) = &ds.images {
-        names.extend(["rgb.png", "depth.png", "labels.png", "frames.csv"].map(String::from));
-        names.push(format!("{OBJECTS_DIR}/{}", tagtwin_io::OBJECTS_CSV));
-        names.extend(
-            im.object_images
-                .iter()
-                .map(|o| format!("{OBJECTS_DIR}/{}", object_image_name(&o.epc))),
-        );
-    }
-    for n in &names {
-        let target = out.join(n);
-        if target.is_dir() {
-            bail!(
-                "{}: is a directory, not a file. Fix: remove it or choose another --out",
-                target.display()
-            );
-        }
-    }
-    if renderer.is_some() && out.join(FRAMES_DIR).is_file() {
-        bail!(
-            "{}: is a file, not a folder. Fix: remove it or choose another --out",
-            out.join(FRAMES_DIR).display()
-        );
-    }
-    let stage = out.join(format!(".tagtwin-stage-{}", std::process::id()));
-    tagtwin_io::create_dir_all(&stage)?;
-    let mut n_frames = None;
-    let result = write_into(ds, sc, seed, &stage).and_then(|()| {
-        if let Some(r) = renderer {
-            n_frames = Some(write_frames(ds, r, &stage.join(FRAMES_DIR))?);
-        }
-        for n in &names {
-            if let Some(parent) = Path::new(n).parent().filter(|p| !p.as_os_str().is_empty()) {
-                tagtwin_io::create_dir_all(&out.join(parent))?;
-            }
-            std::fs::rename(stage.join(n), out.join(n))
-                .with_context(|| format!("moving {n} into {}", out.display()))?;
-        }
-        if renderer.is_some() {
-            let (target, old) = (
-                out.join(FRAMES_DIR),
-                stage.join(format!("{FRAMES_DIR}.old")),
-            );
-            if target.exists() {
-                std::fs::rename(&target, &old)
-                    .with_context(|| format!("moving the old {} aside", target.display()))?;
-            }
-            std::fs::rename(stage.join(FRAMES_DIR), &target)
-                .with_context(|| format!("moving {FRAMES_DIR}/ into {}", out.display()))?;
-        }
-        Ok(())
-    });
-    // Best effort: the staging folder is empty on success, and holds only
-    // files of this run on failure.
-    let _ = std::fs::remove_dir_all(&stage);
-    result.map(|()| n_frames)
-}
-
-fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> {
-    let j = |n: &str| super::join(dir, n);
-    tagtwin_io::write_reads_file(j("reads.csv"), &ds.reads)?;
-    tagtwin_io::write_tum_file(j("trajectory.tum"), &ds.trajectory_est)?;
-    tagtwin_io::write_tum_file(j("trajectory_true.tum"), &ds.trajectory_true)?;
-    tagtwin_io::write_truth_file(j("truth.csv"), &ds.truth)?;
-    tagtwin_io::write_device_file(j("device.toml"), &ds.device)?;
-    tagtwin_io::write_markers_file(j("markers.csv"), &ds.markers)?;
-    if let Some(cam) = &ds.camera {
-        tagtwin_io::write_camera_file(j("camera.toml"), cam)?;
-    }
-    if !ds.observations.is_empty() {
-        tagtwin_io::write_observations_file(j("observations.csv"), &ds.observations)?;
-    }
-    if !ds.cloud.is_empty() {
-        tagtwin_io::write_ply_file(
-            j("cloud.ply"),
-            &ds.cloud,
-            tagtwin_io::PlyEncoding::BinaryLittleEndian,
-        )?;
-    }
-    if let Some(im) = &ds.images {
-        write_images(im, dir)?;
-    }
     let scene = serde_json::json!({
         "scenario": sc.name,
         "description": sc.description,
@@ -363,55 +260,41 @@ fn write_into(ds: &Dataset, sc: &Scenario, seed: u64, dir: &Path) -> Result<()> 
         "stats": ds.stats,
         "scene": ds.scene,
     });
-    tagtwin_io::write_json_file(j("scene.json"), &scene)?;
-    Ok(())
-}
-
-/// The folder of the object database inside a dataset.
-const OBJECTS_DIR: &str = "objects";
-
-/// The file of an object's database image: its EPC.
-fn object_image_name(epc: &str) -> String {
-    format!("{epc}.png")
-}
-
-/// The camera images of a scene with objects: rgb.png, depth.png (16-bit
-/// mm), labels.png (16-bit, `i + 1` = the scene's `objects[i]`, 0 the
-/// background), frames.csv listing the colour and depth images, and the
-/// object database (objects/objects.csv and one PNG per tagged EPC).
-fn write_images(im: &tagtwin_sim::CameraImages, dir: &Path) -> Result<()> {
-    let j = |n: &str| super::join(dir, n);
-    tagtwin_io::write_rgb_png_file(j("rgb.png"), &im.rgb)?;
-    tagtwin_io::write_depth_png_file(j("depth.png"), &im.depth)?;
-    let labels = tagtwin_core::DepthImage {
-        width: im.rgb.width,
-        height: im.rgb.height,
-        data: im.labels.clone(),
+    let objects = match &ds.images {
+        Some(im) => im
+            .object_images
+            .iter()
+            .map(|o| {
+                Ok(tagtwin_io::DatasetObject {
+                    epc: o.epc.parse().with_context(|| {
+                        format!("object {}: EPC '{}' is not hex", o.name, o.epc)
+                    })?,
+                    name: &o.name,
+                    image: &o.image,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?,
+        None => Vec::new(),
     };
-    tagtwin_io::write_depth_png_file(j("labels.png"), &labels)?;
-    tagtwin_io::write_frames_file(
-        j("frames.csv"),
-        &[tagtwin_core::Frame {
+    let files = tagtwin_io::Dataset {
+        reads: &ds.reads,
+        trajectory_est: &ds.trajectory_est,
+        trajectory_true: &ds.trajectory_true,
+        truth: &ds.truth,
+        device: &ds.device,
+        markers: &ds.markers,
+        camera: ds.camera.as_ref(),
+        observations: &ds.observations,
+        cloud: &ds.cloud,
+        images: ds.images.as_ref().map(|im| tagtwin_io::DatasetImages {
             time_s: im.time_s,
-            file: "rgb.png".into(),
-            depth_file: Some("depth.png".into()),
-        }],
-    )?;
-    let objects = dir.join(OBJECTS_DIR);
-    tagtwin_io::create_dir_all(&objects)?;
-    let mut rows = Vec::with_capacity(im.object_images.len());
-    for o in &im.object_images {
-        let file = object_image_name(&o.epc);
-        tagtwin_io::write_rgb_png_file(objects.join(&file), &o.image)?;
-        rows.push(tagtwin_io::ObjectEntry {
-            epc: o
-                .epc
-                .parse()
-                .with_context(|| format!("object {}: EPC '{}' is not hex", o.name, o.epc))?,
-            name: o.name.clone(),
-            image: file,
-        });
-    }
-    tagtwin_io::write_objects_file(objects.join(tagtwin_io::OBJECTS_CSV), &rows)?;
-    Ok(())
+            rgb: &im.rgb,
+            depth: &im.depth,
+            labels: &im.labels,
+            objects: &objects,
+        }),
+        scene: &scene,
+    };
+    let frames = renderer.map(|r| (FRAMES_DIR, move |dir: &Path| write_frames(ds, r, dir)));
+    tagtwin_io::write_dataset_with(out, &files, frames)
 }
