@@ -150,6 +150,17 @@ fn simulate_into(dir: &Path, seed: u64) -> Run {
     r
 }
 
+/// The number of distinct EPCs in a reads.csv.
+fn distinct_epcs(reads: &Path) -> usize {
+    let text = fs::read_to_string(reads).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "epc").unwrap();
+    let epcs: std::collections::HashSet<&str> =
+        lines.filter_map(|l| l.split(',').nth(col)).collect();
+    epcs.len()
+}
+
 #[test]
 fn simulate_inspect_localize_eval_end_to_end() {
     let tmp = tempfile::tempdir().unwrap();
@@ -210,7 +221,12 @@ fn simulate_inspect_localize_eval_end_to_end() {
         Some(n_lines as u64),
         "inspect n_reads vs reads.csv lines"
     );
-    assert_eq!(insp["n_tags"].as_u64(), Some(40));
+    // Every tag of the truth that the reader heard: the presets draw the
+    // reader's and tags' link constants per scan, so a weak draw can leave
+    // a tag unread (seed 3 hears 35 of the 40).
+    let heard = distinct_epcs(&a.join("reads.csv"));
+    assert!((30..=40).contains(&heard), "{heard} of 40 tags heard");
+    assert_eq!(insp["n_tags"].as_u64(), Some(heard as u64));
 
     // localize
     let tags = a.join("tags.csv");
@@ -225,7 +241,8 @@ fn simulate_inspect_localize_eval_end_to_end() {
         OsStr::new("--out"),
         tags.as_os_str(),
     ]);
-    r.stdout_has(&["localized 40 of 40 tags", "wrote"]);
+    let localized = format!("localized {heard} of {heard} tags");
+    r.stdout_has(&[localized.as_str(), "wrote"]);
     let text = fs::read_to_string(&tags).unwrap();
     assert!(
         text.starts_with("epc,x,y,z"),
@@ -234,15 +251,15 @@ fn simulate_inspect_localize_eval_end_to_end() {
     );
     assert_eq!(
         text.lines().count(),
-        41,
-        "tags.csv should have a header and 40 rows"
+        heard + 1,
+        "tags.csv should have a header and a row per tag heard"
     );
     assert_no_tmp(&a);
 
     // eval --json
     let (_, ev) = eval_json(&a.join("truth.csv"), &tags);
-    assert_eq!(ev["tags"].as_array().map(Vec::len), Some(40));
-    assert_eq!(ev["missing"].as_array().map(Vec::len), Some(0));
+    assert_eq!(ev["tags"].as_array().map(Vec::len), Some(heard));
+    assert_eq!(ev["missing"].as_array().map(Vec::len), Some(40 - heard));
     let mean = overall_mean_3d(&ev);
     assert!(
         mean.is_finite() && mean < 1.0,
@@ -297,7 +314,20 @@ fn tag_cells(path: &Path) -> Vec<(String, [f64; 6])> {
 fn pose_sigma_widens_every_sigma_and_keeps_the_positions() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    simulate_into(d, 1);
+    // Under the physics sar models: the coverage figures below are about
+    // the trajectory's drift, which the unmodelled physics would swamp.
+    let physics = modelled_physics(d);
+    let r = tagtwin([
+        OsStr::new("simulate"),
+        OsStr::new("retail-rack"),
+        OsStr::new("--out"),
+        d.as_os_str(),
+        OsStr::new("--seed"),
+        OsStr::new("1"),
+        OsStr::new("--config"),
+        physics.as_os_str(),
+    ]);
+    assert!(r.ok, "simulate failed\n{}", r.describe());
     let run = |sigma: &str| {
         let out = d.join(format!("tags_{sigma}.csv"));
         ok([

@@ -38,7 +38,19 @@ fn every_third_tag(dir: &Path) {
 fn reflectors_halve_the_multipath_error_on_shelf_markers() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path().join("sm");
-    ok(["simulate", "shelf-markers", "--out", s(&d), "--seed", "1"]);
+    // Under the physics sar models (the presets' unmodelled physics off):
+    // this test is about the mechanism, the bench measures the rest.
+    let physics = modelled_physics(tmp.path());
+    ok([
+        "simulate",
+        "shelf-markers",
+        "--out",
+        s(&d),
+        "--seed",
+        "1",
+        "--config",
+        s(&physics),
+    ]);
     every_third_tag(&d);
     let (reads, poses, device) = (
         d.join("reads.csv"),

@@ -42,7 +42,19 @@ fn sar(dir: &Path, trajectory: &str, out: &str) -> PathBuf {
 fn track_shelf_markers_observations_then_localize_with_sar() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path().join("shelf");
-    ok(["simulate", "shelf-markers", "--out", s(&d), "--seed", "1"]);
+    // Under the physics sar models (the presets' unmodelled physics off):
+    // this test is about the mechanism, the bench measures the rest.
+    let physics = modelled_physics(tmp.path());
+    ok([
+        "simulate",
+        "shelf-markers",
+        "--out",
+        s(&d),
+        "--seed",
+        "1",
+        "--config",
+        s(&physics),
+    ]);
     for f in ["observations.csv", "camera.toml", "markers.csv"] {
         assert!(d.join(f).is_file(), "simulate wrote no {f}");
     }

@@ -438,8 +438,9 @@ pub fn simulate(scenario: &str, seed: u64) -> Result<tagtwin_sim::Dataset, Bench
 /// recording with `seed` (the same drawn reader and tags as a scan with
 /// that seed).
 pub fn calibrated_model(seed: u64) -> Result<EmpiricalModel, BenchError> {
-    let sc = tagtwin_sim::preset("rack-calibration", seed)
-        .ok_or_else(|| BenchError::Calibrate("rack-calibration".into(), seed, "no preset".into()))?;
+    let sc = tagtwin_sim::preset("rack-calibration", seed).ok_or_else(|| {
+        BenchError::Calibrate("rack-calibration".into(), seed, "no preset".into())
+    })?;
     let mut sc = sc;
     sc.config.map.enabled = false;
     let cal = tagtwin_sim::simulate(&sc, seed, &mut |_| {})
@@ -634,7 +635,13 @@ mod tests {
         let m = BenchMethod::parse("pf+rssi/calibrated").unwrap();
         assert!(!m.is_oracle() && m.use_rssi && m.model == ModelSource::Calibrated);
         assert_eq!(m.name(), "pf+rssi/calibrated");
-        for bad in ["sar+rssi", "centroid/calibrated", "pf+true-reflectors", "hologram", ""] {
+        for bad in [
+            "sar+rssi",
+            "centroid/calibrated",
+            "pf+true-reflectors",
+            "hologram",
+            "",
+        ] {
             assert!(BenchMethod::parse(bad).is_err(), "{bad}");
         }
     }

@@ -204,3 +204,16 @@ pub fn mean_3d(dir: &Path, tags: &Path) -> f64 {
         .unwrap_or_else(|| summary.last().unwrap());
     all["error_3d"]["mean_m"].as_f64().unwrap()
 }
+
+/// A `simulate --config` file that turns off the physics the estimators do
+/// not model (the presets draw the link constants per scan and add Fresnel
+/// reflection, second-order bounces and diffuse scatter): for tests of one
+/// mechanism under the physics the estimator assumes. What the unmodelled
+/// physics costs is measured by `tagtwin bench` and the demo, not here.
+pub fn modelled_physics(dir: &Path) -> PathBuf {
+    write(
+        dir,
+        "modelled-physics.toml",
+        "multipath_order = \"first\"\n[link_constants]\ndraw = \"nominal\"\n[reflection]\nmodel = \"constant\"\n[diffuse]\nmodel = \"off\"\n",
+    )
+}
