@@ -123,6 +123,15 @@ enum Command {
     ///
     /// Example: tagtwin demo --out tagtwin-demo
     Demo(commands::demo::Args),
+    /// Every method on every scenario over several seeds, scored against
+    /// the truth: mean ± sd over the seeds of the mean, p90 and max 3D
+    /// error, the share of tags inside their own 95 % ellipsoid, the
+    /// overconfident share and the time per tag; rows that read the
+    /// simulator's truth say `(oracle)`. Writes bench.json, bench.txt and
+    /// an error CDF.
+    ///
+    /// Example: tagtwin bench --scenario retail-rack,shelf-markers --method centroid,pf,sar,auto,sar@true-poses --seeds 5 --out bench
+    Bench(commands::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -142,6 +151,7 @@ fn main() -> ExitCode {
         Command::Objects(a) => commands::objects::run(a),
         Command::Fuse(a) => commands::fuse::run(a),
         Command::Demo(a) => commands::demo::run(a),
+        Command::Bench(a) => commands::bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

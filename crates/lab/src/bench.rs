@@ -401,6 +401,9 @@ pub struct BenchRow {
     pub ms_per_tag: MeanSd,
     /// Tags localized per seed over tags in the truth.
     pub localized_share: MeanSd,
+    /// Every seed's per-tag errors (for the error CDF; not in bench.json).
+    #[serde(skip)]
+    pub errors: Vec<tagtwin_report::TagError>,
 }
 
 /// A whole bench (bench.json).
@@ -465,7 +468,7 @@ pub fn run_one(
     knobs: &Knobs,
     calibrated: Option<&EmpiricalModel>,
     seed: u64,
-) -> (Vec<tagtwin_core::TagEstimate>, RunScore) {
+) -> (Vec<tagtwin_core::TagEstimate>, RunScore, Vec<tagtwin_report::TagError>) {
     let poses = if method.true_poses {
         &ds.trajectory_true
     } else {
@@ -489,8 +492,8 @@ pub fn run_one(
     let t0 = Instant::now();
     let out = pipeline::run(&scan, model, &cfg, &NoProgress);
     let wall = t0.elapsed().as_secs_f64();
-    let score = score(&ds.truth, &out.rows, seed, wall, out.efficiency);
-    (out.rows, score)
+    let (score, errors) = score(&ds.truth, &out.rows, seed, wall, out.efficiency);
+    (out.rows, score, errors)
 }
 
 /// Score rows against the truth (every method of the rows together).
@@ -500,12 +503,12 @@ pub fn score(
     seed: u64,
     wall_s: f64,
     efficiency: f64,
-) -> RunScore {
+) -> (RunScore, Vec<tagtwin_report::TagError>) {
     let ev = tagtwin_report::evaluate(truth, rows);
     let all = ev.overall();
     let e3 = all.and_then(|s| s.error_3d.as_ref());
     let nan = f64::NAN;
-    RunScore {
+    let score = RunScore {
         seed,
         tags: truth.len(),
         localized: rows.iter().filter(|r| r.position.is_some()).count(),
@@ -519,11 +522,17 @@ pub fn score(
         overconfident: all.map_or(nan, |s| s.overconfident),
         ms_per_tag: 1e3 * wall_s / rows.len().max(1) as f64,
         efficiency,
-    }
+    };
+    (score, ev.tags)
 }
 
 /// A row from its runs.
-pub fn row(scenario: &str, method: &BenchMethod, runs: Vec<RunScore>) -> BenchRow {
+pub fn row(
+    scenario: &str,
+    method: &BenchMethod,
+    runs: Vec<RunScore>,
+    errors: Vec<tagtwin_report::TagError>,
+) -> BenchRow {
     let m = |f: &dyn Fn(&RunScore) -> f64| MeanSd::of(runs.iter().map(f));
     BenchRow {
         scenario: scenario.to_string(),
@@ -538,6 +547,7 @@ pub fn row(scenario: &str, method: &BenchMethod, runs: Vec<RunScore>) -> BenchRo
         ms_per_tag: m(&|r| r.ms_per_tag),
         localized_share: m(&|r| r.localized as f64 / r.tags.max(1) as f64),
         runs,
+        errors,
     }
 }
 
@@ -551,6 +561,7 @@ pub fn run(
     let mut rows = Vec::new();
     for scenario in &cfg.scenarios {
         let mut runs: Vec<Vec<RunScore>> = vec![Vec::new(); cfg.methods.len()];
+        let mut errors: Vec<Vec<tagtwin_report::TagError>> = vec![Vec::new(); cfg.methods.len()];
         for &seed in &cfg.seeds {
             let ds = simulate(scenario, seed)?;
             let needs_cal = cfg
@@ -559,14 +570,15 @@ pub fn run(
                 .any(|m| m.model == ModelSource::Calibrated && m.method.uses_model());
             let cal = needs_cal.then(|| calibrated_model(seed)).transpose()?;
             for (i, m) in cfg.methods.iter().enumerate() {
-                let (_, s) = run_one(&ds, m, &cfg.knobs, cal.as_ref(), seed);
+                let (_, s, e) = run_one(&ds, m, &cfg.knobs, cal.as_ref(), seed);
                 runs[i].push(s);
+                errors[i].extend(e);
                 done += 1;
                 progress(done, total, &format!("{scenario} seed {seed} {}", m.name()));
             }
         }
-        for (m, r) in cfg.methods.iter().zip(runs) {
-            rows.push(row(scenario, m, r));
+        for ((m, r), e) in cfg.methods.iter().zip(runs).zip(errors) {
+            rows.push(row(scenario, m, r, e));
         }
     }
     Ok(BenchReport {
@@ -612,6 +624,49 @@ impl BenchReport {
             self.seeds.len()
         );
         s
+    }
+
+    /// Every row's per-tag errors over all seeds as one evaluation, each
+    /// row a "method" named `scenario method` (for the error CDF plot).
+    pub fn pooled(&self) -> tagtwin_report::Evaluation {
+        let mut tags = Vec::new();
+        let mut summary = Vec::new();
+        for r in &self.rows {
+            let label = format!("{} {}", r.scenario, r.name);
+            let e3: Vec<f64> = r.errors.iter().map(|t| t.error_3d_m).collect();
+            let e2: Vec<f64> = r.errors.iter().map(|t| t.error_2d_m).collect();
+            let m: Vec<f64> = r.errors.iter().filter_map(|t| t.mahalanobis).collect();
+            summary.push(tagtwin_report::MethodSummary {
+                method: label.clone(),
+                n_compared: r.errors.len(),
+                n_unlocalized: 0,
+                error_3d: tagtwin_report::ErrorStats::of(&e3),
+                error_2d: tagtwin_report::ErrorStats::of(&e2),
+                coverage: tagtwin_report::SigmaCoverage::of(&m),
+                overconfident: r.overconfident.mean,
+            });
+            tags.extend(r.errors.iter().cloned().map(|mut t| {
+                t.method = label.clone();
+                t
+            }));
+        }
+        let all: Vec<f64> = tags.iter().map(|t| t.error_3d_m).collect();
+        summary.push(tagtwin_report::MethodSummary {
+            method: tagtwin_report::ALL_METHODS.to_string(),
+            n_compared: tags.len(),
+            n_unlocalized: 0,
+            error_3d: tagtwin_report::ErrorStats::of(&all),
+            error_2d: None,
+            coverage: None,
+            overconfident: 0.0,
+        });
+        tagtwin_report::Evaluation {
+            tags,
+            missing: Vec::new(),
+            unlocalized: Vec::new(),
+            extra: Vec::new(),
+            summary,
+        }
     }
 
     /// The row of `scenario` and row name `name`.

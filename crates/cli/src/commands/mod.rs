@@ -1,6 +1,7 @@
 //! One module per subcommand, plus the loading helpers they share.
 
 pub mod bearing;
+pub mod bench;
 pub mod calibrate;
 pub mod demo;
 pub mod eval;
