@@ -748,10 +748,10 @@ fn shared_root() -> Option<PathBuf> {
     if root.join("adarf").is_dir() {
         Some(root)
     } else {
-        println!(
-            "skipping: shared data not found at {}",
+        skip_missing_data(&format!(
+            "shared data not found at {}",
             root.join("adarf").display()
-        );
+        ));
         None
     }
 }

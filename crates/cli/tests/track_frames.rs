@@ -290,7 +290,7 @@ fn real_apriltag_images_through_track_frames() {
         .unwrap_or_else(|| PathBuf::from("/work/shared/data"));
     let src = root.join("apriltag-real");
     if !src.join("test_info.yaml").exists() {
-        println!("skipping: apriltag-real not found (set TAGTWIN_SHARED_DATA)");
+        skip_missing_data("apriltag-real not found (set TAGTWIN_SHARED_DATA)");
         return;
     }
     let tmp = tempfile::tempdir().unwrap();

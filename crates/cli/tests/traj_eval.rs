@@ -47,7 +47,7 @@ fn tum_fr1_xyz() -> Option<PathBuf> {
     {
         Some(d)
     } else {
-        println!("skipping: TUM fr1/xyz not found at {}", d.display());
+        common::skip_missing_data(&format!("TUM fr1/xyz not found at {}", d.display()));
         None
     }
 }

@@ -14,7 +14,7 @@ fn shared_data() -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        println!("skipping: shared data not found at {}", dir.display());
+        skip_missing_data(&format!("shared data not found at {}", dir.display()));
         None
     }
 }
@@ -24,7 +24,7 @@ fn adarf_181219() {
     let Some(data) = shared_data() else { return };
     let dir = data.join("adarf/181219-05-50-8");
     if !dir.is_dir() {
-        println!("skipping: shared data not found at {}", dir.display());
+        skip_missing_data(&format!("shared data not found at {}", dir.display()));
         return;
     }
     let imp = import_adarf_dir(&dir).unwrap();
@@ -82,7 +82,7 @@ fn impinj_test6_and_test8() {
     let Some(data) = shared_data() else { return };
     let dir = data.join("impinj-r420/Test6");
     if !dir.is_dir() {
-        println!("skipping: shared data not found at {}", dir.display());
+        skip_missing_data(&format!("shared data not found at {}", dir.display()));
         return;
     }
     let opts = ImpinjOptions::default();
@@ -121,4 +121,13 @@ fn impinj_test6_and_test8() {
         assert!(imp.log.reads.iter().all(|r| r.time_s > 1.7e9));
         assert_eq!(imp.log.epcs[0].to_string(), "303435fc8803d056d15b963f");
     }
+}
+
+/// Say that a test's shared data is absent and skip it, or fail when
+/// `TAGTWIN_REQUIRE_DATA=1` (CI sets it: there the data must be present).
+fn skip_missing_data(why: &str) {
+    if std::env::var_os("TAGTWIN_REQUIRE_DATA").is_some_and(|v| v == "1") {
+        panic!("{why}: TAGTWIN_REQUIRE_DATA=1 requires the shared data (set TAGTWIN_SHARED_DATA)");
+    }
+    println!("skipping: {why}");
 }

@@ -468,7 +468,11 @@ pub fn run_one(
     knobs: &Knobs,
     calibrated: Option<&EmpiricalModel>,
     seed: u64,
-) -> (Vec<tagtwin_core::TagEstimate>, RunScore, Vec<tagtwin_report::TagError>) {
+) -> (
+    Vec<tagtwin_core::TagEstimate>,
+    RunScore,
+    Vec<tagtwin_report::TagError>,
+) {
     let poses = if method.true_poses {
         &ds.trajectory_true
     } else {

@@ -33,7 +33,7 @@ fn camera(k: [f64; 4], width: u32, height: u32) -> Camera {
 #[test]
 fn rotation_set_detected_with_pose() {
     let Some(dir) = data_dir() else {
-        println!("skipping: apriltag-real not found (set TAGTWIN_SHARED_DATA)");
+        skip_missing_data("apriltag-real not found (set TAGTWIN_SHARED_DATA)");
         return;
     };
     // K of the rotation set, test_info.yaml.
@@ -82,7 +82,7 @@ fn rotation_set_detected_with_pose() {
 #[test]
 fn multiple_set_detected() {
     let Some(dir) = data_dir() else {
-        println!("skipping: apriltag-real not found (set TAGTWIN_SHARED_DATA)");
+        skip_missing_data("apriltag-real not found (set TAGTWIN_SHARED_DATA)");
         return;
     };
     let dict = Dictionary::named("DICT_APRILTAG_36h11").unwrap();
@@ -121,7 +121,7 @@ fn multiple_set_detected() {
 #[test]
 fn rotation_set_focal_length_from_the_images() {
     let Some(dir) = data_dir() else {
-        println!("skipping: apriltag-real not found (set TAGTWIN_SHARED_DATA)");
+        skip_missing_data("apriltag-real not found (set TAGTWIN_SHARED_DATA)");
         return;
     };
     let dict = Dictionary::named("DICT_APRILTAG_36h11").unwrap();
@@ -174,4 +174,13 @@ fn rotation_set_focal_length_from_the_images() {
         (median / f_file - 1.0).abs() < 0.08,
         "Zhang median {median}"
     );
+}
+
+/// Say that a test's shared data is absent and skip it, or fail when
+/// `TAGTWIN_REQUIRE_DATA=1` (CI sets it: there the data must be present).
+fn skip_missing_data(why: &str) {
+    if std::env::var_os("TAGTWIN_REQUIRE_DATA").is_some_and(|v| v == "1") {
+        panic!("{why}: TAGTWIN_REQUIRE_DATA=1 requires the shared data (set TAGTWIN_SHARED_DATA)");
+    }
+    println!("skipping: {why}");
 }

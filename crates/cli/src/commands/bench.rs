@@ -20,11 +20,7 @@ pub struct Args {
     /// analytic model of the device file); oracle rows: `@true-poses` (the
     /// simulator's true trajectory), `+true-reflectors` (the scene's
     /// planes, sar and auto).
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "centroid,pf,sar,auto"
-    )]
+    #[arg(long, value_delimiter = ',', default_value = "centroid,pf,sar,auto")]
     pub method: Vec<String>,
     /// Seeds per scenario (seeds first-seed .. first-seed + N - 1).
     #[arg(long, default_value_t = 5)]

@@ -217,3 +217,12 @@ pub fn modelled_physics(dir: &Path) -> PathBuf {
         "multipath_order = \"first\"\n[link_constants]\ndraw = \"nominal\"\n[reflection]\nmodel = \"constant\"\n[diffuse]\nmodel = \"off\"\n",
     )
 }
+
+/// Say that a test's shared data is absent and skip it, or fail when
+/// `TAGTWIN_REQUIRE_DATA=1` (CI sets it: there the data must be present).
+pub fn skip_missing_data(why: &str) {
+    if std::env::var_os("TAGTWIN_REQUIRE_DATA").is_some_and(|v| v == "1") {
+        panic!("{why}: TAGTWIN_REQUIRE_DATA=1 requires the shared data (set TAGTWIN_SHARED_DATA)");
+    }
+    println!("skipping: {why}");
+}
