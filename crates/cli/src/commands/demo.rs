@@ -15,6 +15,9 @@ use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::empirical::{CalibrationOptions, calibrate_with_stats};
 use tagtwin_locate::model::ReadModel;
 
+/// Seeds of the demo's bench section.
+const DEMO_BENCH_SEEDS: u64 = 3;
+
 /// Flags of `demo`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -287,6 +290,7 @@ pub fn run(a: Args) -> Result<()> {
         PhaseRun::new(
             "retail-rack",
             "estimated",
+            false,
             &rack_sar,
             rack_secs,
             &truth,
@@ -295,6 +299,7 @@ pub fn run(a: Args) -> Result<()> {
         PhaseRun::new(
             "retail-rack",
             "true",
+            true,
             &rack_sar_true,
             rack_true_secs,
             &truth,
@@ -303,6 +308,7 @@ pub fn run(a: Args) -> Result<()> {
         PhaseRun::new(
             "shelf-markers",
             "estimated",
+            false,
             &shelf_sar,
             shelf_secs,
             &shelf_truth,
@@ -311,6 +317,7 @@ pub fn run(a: Args) -> Result<()> {
         PhaseRun::new(
             "shelf-markers",
             "true",
+            true,
             &shelf_sar_true,
             shelf_true_secs,
             &shelf_truth,
@@ -319,6 +326,7 @@ pub fn run(a: Args) -> Result<()> {
         PhaseRun::new(
             "shelf-markers",
             "est+refl",
+            true,
             &shelf_refl,
             shelf_refl_secs,
             &shelf_truth,
@@ -327,6 +335,7 @@ pub fn run(a: Args) -> Result<()> {
         PhaseRun::new(
             "shelf-markers",
             "true+refl",
+            true,
             &shelf_refl_true,
             shelf_refl_true_secs,
             &shelf_truth,
@@ -337,6 +346,7 @@ pub fn run(a: Args) -> Result<()> {
         phase_runs.push(PhaseRun::new(
             "shelf-markers",
             "tracked",
+            false,
             rows,
             *secs,
             &shelf_truth,
@@ -345,6 +355,7 @@ pub fn run(a: Args) -> Result<()> {
         phase_runs.push(PhaseRun::new(
             "shelf-markers",
             "trk+refl",
+            true,
             rrows,
             *rsecs,
             &shelf_truth,
@@ -456,6 +467,31 @@ pub fn run(a: Args) -> Result<()> {
         "inventory: {filed} of {} tags filed on their true shelf (zones: the rack's 5 shelf levels)",
         twin.inventory.len()
     );
+    // Over seeds and scenes, as `tagtwin bench` measures: what a user gets
+    // (estimated poses, the device file's nominal model), mean ± sd.
+    let tb = Instant::now();
+    let bench_cfg = tagtwin_lab::bench::BenchConfig {
+        scenarios: vec!["retail-rack".into(), "shelf-markers".into()],
+        methods: ["centroid", "pf", "sar", "auto", "sar@true-poses"]
+            .iter()
+            .map(|m| tagtwin_lab::bench::BenchMethod::parse(m))
+            .collect::<Result<_, _>>()?,
+        seeds: (a.seed..a.seed + DEMO_BENCH_SEEDS).collect(),
+        knobs: tagtwin_lab::bench::Knobs::default(),
+    };
+    let bench = tagtwin_lab::bench::run(&bench_cfg, &mut |_, _, _| {})?;
+    let bench_dir = a.out.join("bench");
+    super::prepare_out_dir(&bench_dir)?;
+    tagtwin_io::write_json_file(bench_dir.join("bench.json"), &bench)?;
+    tagtwin_report::plot_error_cdf(&bench.pooled(), &bench_dir.join("error_cdf.png"))?;
+    outln!("");
+    outln!(
+        "bench (`tagtwin bench`, {} seeds from {}, {:.1} s): every method as a user runs it, mean ± sd over the seeds:",
+        DEMO_BENCH_SEEDS,
+        a.seed,
+        tb.elapsed().as_secs_f64()
+    );
+    super::print_block(&bench.table());
     // RF Vision (Deyle et al.): the paper's 18 trials and a randomized set,
     // with and without the RSSI image, and bearings; the Fig. 6 montage.
     let eval_args = super::fuse::EvalArgs {
@@ -512,6 +548,9 @@ struct PhaseRun {
     /// trajectory), "true", or "tracked" (from the marker detections by
     /// the tracker).
     poses: &'static str,
+    /// Whether the row reads the simulator's truth (its true trajectory or
+    /// its true reflector planes): shown, never judged.
+    oracle: bool,
     /// Rows (tags in the log).
     rows: usize,
     /// Rows with a position.
@@ -531,6 +570,7 @@ impl PhaseRun {
     fn new(
         scene: &'static str,
         poses: &'static str,
+        oracle: bool,
         rows: &[tagtwin_core::TagEstimate],
         secs: f64,
         truth: &[tagtwin_core::TruthTag],
@@ -541,6 +581,7 @@ impl PhaseRun {
         PhaseRun {
             scene,
             poses,
+            oracle,
             rows: rows.len(),
             localized: rows.iter().filter(|r| r.position.is_some()).count(),
             noted: rows.iter().filter(|r| !r.flags.is_empty()).count(),
@@ -557,7 +598,7 @@ fn print_phase(runs: &[PhaseRun], tracked_from: &str) {
     outln!("");
     outln!("phase (sar) against the targets of issue 4:");
     outln!(
-        "{:<13} {:<9} {:>5} {:>9} {:>9} {:>9} {:>10}  {}",
+        "{:<13} {:<18} {:>5} {:>9} {:>9} {:>9} {:>10}  {}",
         "scene",
         "poses",
         "tags",
@@ -568,15 +609,23 @@ fn print_phase(runs: &[PhaseRun], tracked_from: &str) {
         "target (mean3D)"
     );
     for run in runs {
+        // Oracle rows read the simulator's truth (its true trajectory or
+        // its true reflector planes): they show what sar could do, and are
+        // never judged against the target.
         let verdict = match run.mean_m {
+            _ if run.oracle => "not judged (oracle)",
             Some(m) if m <= run.target_m => "PASS",
             _ => "MISS",
         };
         let m = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}m"));
         outln!(
-            "{:<13} {:<9} {:>5} {:>9} {:>9} {:>9} {:>10.3}  <= {:.2} m: {verdict}",
+            "{:<13} {:<18} {:>5} {:>9} {:>9} {:>9} {:>10.3}  <= {:.2} m: {verdict}",
             run.scene,
-            run.poses,
+            if run.oracle {
+                format!("{} (oracle)", run.poses)
+            } else {
+                run.poses.to_string()
+            },
             run.rows,
             run.localized,
             m(run.mean_m),
@@ -597,6 +646,6 @@ fn print_phase(runs: &[PhaseRun], tracked_from: &str) {
         );
     }
     outln!(
-        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath, tracked = the trajectory `tagtwin track` gets from {tracked_from}, +refl = with the shelf's boards, back panel, floor and wall modelled (`localize --reflectors scene.json`); paper: 0.38 m; ms/tag: wall time on all cores)"
+        "(retail-rack: 2 pi phase, FCC hopping, two loops around the rack, estimated poses 1 cm white + 0.4 cm/sqrt(s) drift; shelf-markers: phase modulo pi, 4 ETSI channels, one-sided sweep, shelf multipath, tracked = the trajectory `tagtwin track` gets from {tracked_from}, +refl = with the shelf's boards, back panel, floor and wall modelled (`localize --reflectors scene.json`); (oracle) rows read the simulator's truth, its true trajectory or its true planes, and are not judged; paper: 0.38 m; ms/tag: wall time on all cores)"
     );
 }
