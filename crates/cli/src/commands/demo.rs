@@ -16,7 +16,7 @@ use tagtwin_locate::empirical::{CalibrationOptions, calibrate_with_stats};
 use tagtwin_locate::model::ReadModel;
 
 /// Seeds of the demo's bench section.
-const DEMO_BENCH_SEEDS: u64 = 3;
+const DEMO_BENCH_SEEDS: u64 = 2;
 
 /// Flags of `demo`.
 #[derive(clap::Args, Debug)]
@@ -472,7 +472,7 @@ pub fn run(a: Args) -> Result<()> {
     let tb = Instant::now();
     let bench_cfg = tagtwin_lab::bench::BenchConfig {
         scenarios: vec!["retail-rack".into(), "shelf-markers".into()],
-        methods: ["centroid", "pf", "sar", "auto", "sar@true-poses"]
+        methods: ["centroid", "sar", "auto", "sar@true-poses"]
             .iter()
             .map(|m| tagtwin_lab::bench::BenchMethod::parse(m))
             .collect::<Result<_, _>>()?,
