@@ -1,5 +1,5 @@
 //! Study the Bayesian filters on the simulated retail rack:
-//! `cargo run --release -p tagtwin-locate --example rack_study -- [seed] [particles]`.
+//! `cargo run --release -p tagtwin-lab --example rack_study -- [seed] [particles]`.
 use std::time::Instant;
 
 use tagtwin_core::{AlignOptions, TagId};

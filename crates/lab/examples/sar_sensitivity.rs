@@ -1,7 +1,7 @@
 //! Sensitivity of the phase localizer (`sar`) to what the tracking and the
 //! rig deliver: "what your tracking must deliver" (issue 4, item 4).
 //!
-//! `cargo run --release -p tagtwin-locate --example sar_sensitivity -- [--seed N] [--quick] [--no-multipath]`
+//! `cargo run --release -p tagtwin-lab --example sar_sensitivity -- [--seed N] [--quick] [--no-multipath]`
 //!
 //! The scene is the simulator's `shelf-markers` preset (the handheld reader
 //! with optical markers case of issue 4): 36 tags on three shelf levels, the
