@@ -3,7 +3,9 @@
 //! The vocabulary every other tagtwin crate speaks: tag ids ([`Epc`]), reader
 //! logs ([`ReadLog`]), device poses and [`Trajectory`] interpolation, the
 //! reader and its antennas ([`Device`]), markers, cameras, point clouds, and
-//! the alignment of reads to antenna poses ([`align::align_reads`]).
+//! the alignment of reads to antenna poses ([`align::align_reads`]), and the
+//! small helpers every picture or page shares ([`colourmap::viridis`],
+//! [`text::escape_html`]).
 //!
 //! Frames follow the project's contract (docs/FORMATS.md): `W` world, `D`
 //! device, `A<n>` antenna, `C` camera, `M<id>` marker; `T_AB` is the pose of
@@ -28,6 +30,7 @@
 pub mod align;
 pub mod camera;
 pub mod cloud;
+pub mod colourmap;
 pub mod device;
 pub mod epc;
 pub mod frames;
@@ -35,6 +38,7 @@ pub mod image;
 pub mod marker;
 pub mod read;
 pub mod tags;
+pub mod text;
 pub mod trajectory;
 pub mod zone;
 

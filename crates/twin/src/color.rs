@@ -12,11 +12,8 @@ const STOPS: [[f64; 3]; 5] = [
 
 /// RGB in 0..1 for `t` in 0..1 (clamped; NaN maps to the loose end).
 pub fn uncertainty(t: f64) -> [f64; 3] {
-    let t = if t.is_nan() { 1.0 } else { t.clamp(0.0, 1.0) };
-    let x = t * (STOPS.len() - 1) as f64;
-    let i = (x.floor() as usize).min(STOPS.len() - 2);
-    let f = x - i as f64;
-    std::array::from_fn(|c| STOPS[i][c] + f * (STOPS[i + 1][c] - STOPS[i][c]))
+    let t = if t.is_nan() { 1.0 } else { t };
+    tagtwin_core::colourmap::interpolate(&STOPS, t)
 }
 
 /// The stops, for the viewer's legend.

@@ -13,6 +13,7 @@
 //! [`crate::color`] and the sigma at its loose end).
 
 use serde_json::{Value, json};
+use tagtwin_core::text::escape_html;
 
 use crate::{Twin, color};
 
@@ -48,13 +49,6 @@ pub fn base64(bytes: &[u8]) -> String {
         }
     }
     out
-}
-
-fn escape_html(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 fn r6(x: f64) -> f64 {

@@ -11,30 +11,8 @@ use crate::rssi_image::RssiImage;
 /// Colour of unknown (NaN) cells.
 pub const UNKNOWN_RGB: [u8; 3] = [96, 96, 96];
 
-/// Viridis at `t` in `[0, 1]` (clamped), linear between 9 samples of the
-/// matplotlib map.
-pub fn viridis(t: f64) -> [u8; 3] {
-    const STOPS: [[f64; 3]; 9] = [
-        [68.0, 1.0, 84.0],
-        [71.0, 44.0, 122.0],
-        [59.0, 81.0, 139.0],
-        [44.0, 113.0, 142.0],
-        [33.0, 144.0, 141.0],
-        [39.0, 173.0, 129.0],
-        [92.0, 200.0, 99.0],
-        [170.0, 220.0, 50.0],
-        [253.0, 231.0, 37.0],
-    ];
-    let t = if t.is_finite() {
-        t.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let x = t * (STOPS.len() - 1) as f64;
-    let i = (x.floor() as usize).min(STOPS.len() - 2);
-    let f = x - i as f64;
-    std::array::from_fn(|c| (STOPS[i][c] + f * (STOPS[i + 1][c] - STOPS[i][c])).round() as u8)
-}
+/// Viridis at `t` in `[0, 1]` (clamped): the workspace's one colour map.
+pub use tagtwin_core::colourmap::viridis;
 
 /// How values map to `[0, 1]` in a heatmap.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use serde_json::{Value, json};
+use tagtwin_core::text::escape_html;
 use tagtwin_vision::bearing::{BearingOptions, estimate_bearings};
 
 /// Flags of `objects`.
@@ -26,13 +27,6 @@ pub struct Args {
     /// JSON only).
     #[arg(long)]
     pub out: Option<PathBuf>,
-}
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 /// Run `objects`.
@@ -84,12 +78,12 @@ pub fn run(a: Args) -> Result<()> {
         })?;
         let bearing = match (az, b) {
             (Some(az), _) => format!("{:.1}&deg;", az.to_degrees()),
-            (None, Some(b)) => escape(b.note.as_deref().unwrap_or("no bearing")),
+            (None, Some(b)) => escape_html(b.note.as_deref().unwrap_or("no bearing")),
             (None, None) => "-".into(),
         };
         html_rows.push_str(&format!(
             "<figure><img alt=\"{name}\" src=\"data:image/png;base64,{img}\"><figcaption><b>{name}</b><br><code>{epc}</code><br>{n} reads &middot; bearing {bearing}</figcaption></figure>\n",
-            name = escape(&o.name),
+            name = escape_html(&o.name),
             img = tagtwin_twin::html::base64(&bytes),
         ));
     }
