@@ -97,8 +97,7 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// A temporary path next to `target`, keeping its extension `ext` (the PNG
-/// encoder picks the format from the extension).
+/// A temporary path next to `target`, ending in `.tmp.{ext}`.
 fn temp_path(target: &Path, ext: &str) -> PathBuf {
     let name = target
         .file_name()
@@ -119,6 +118,21 @@ fn io_err(path: &Path, source: std::io::Error) -> PlotError {
         path: path.to_path_buf(),
         source,
     }
+}
+
+/// Encode the 8-bit RGB pixels `rgb` of a `size` image as a PNG at `path`.
+fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> Result<(), png::EncodingError> {
+    let f = std::fs::File::create(path)?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(&f), size.0, size.1);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    // Plots are mostly flat colour: per-row filter choice keeps files small.
+    enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut w = enc.write_header()?;
+    w.write_image_data(rgb)?;
+    w.finish()?;
+    f.sync_all()?;
+    Ok(())
 }
 
 /// Draw `fig` to `path_png` and its `.svg` twin, through temporary files.
@@ -143,11 +157,16 @@ fn render(fig: &impl Figure, path_png: &Path) -> Result<Vec<PathBuf>, PlotError>
     let tmp_png = temp_path(path_png, "png");
     let tmp_svg = temp_path(&path_svg, "svg");
     let result = (|| {
+        let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
         {
-            let root = BitMapBackend::new(&tmp_png, SIZE).into_drawing_area();
+            let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
             fig.draw(&root).map_err(|e| draw_err(path_png, e))?;
             root.present().map_err(|e| draw_err(path_png, e))?;
         }
+        write_png(&tmp_png, SIZE, &rgb).map_err(|e| match e {
+            png::EncodingError::IoError(e) => io_err(path_png, e),
+            e => draw_err(path_png, e),
+        })?;
         let mut svg = String::new();
         {
             let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
