@@ -14,13 +14,14 @@
 //! `transmission_loss_db` (0) are optional. Normals and `u` are normalized
 //! (`u` projected into the plane); a zero normal, a `u` along the normal, a
 //! coefficient outside [-1, 1], a non-positive half extent or a negative
-//! loss is an error at the reflector's line and column.
+//! loss is an error at the line and column of the offending value.
 
 use std::io::{Read as IoRead, Write};
 use std::path::Path;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use serde_json::value::RawValue;
 use tagtwin_rf::Reflector;
 
 use crate::atomic::write_atomic;
@@ -60,6 +61,88 @@ struct SceneJson {
     reflectors: Option<Vec<ReflectorJson>>,
 }
 
+/// [`FileJson`] with each list left as JSON text, to find where a reflector
+/// or one of its fields stands in the file once the typed parse has passed.
+#[derive(Deserialize)]
+struct FileRaw<'a> {
+    #[serde(borrow, default)]
+    reflectors: Option<&'a RawValue>,
+    #[serde(borrow, default)]
+    scene: Option<SceneRaw<'a>>,
+}
+
+#[derive(Deserialize)]
+struct SceneRaw<'a> {
+    #[serde(borrow, default)]
+    reflectors: Option<&'a RawValue>,
+}
+
+/// Which key holds the list of reflectors.
+#[derive(Clone, Copy)]
+enum ListKey {
+    /// `reflectors` (a reflectors.json).
+    Top,
+    /// `scene.reflectors` (a scene.json).
+    Scene,
+}
+
+impl ListKey {
+    /// The key's path, as messages name it.
+    fn name(self) -> &'static str {
+        match self {
+            ListKey::Top => "reflectors",
+            ListKey::Scene => "scene.reflectors",
+        }
+    }
+}
+
+/// Where the list of reflectors, and each reflector, stands in the text.
+struct Positions<'a> {
+    list: Option<&'a RawValue>,
+    items: Vec<&'a RawValue>,
+}
+
+impl<'a> Positions<'a> {
+    /// The raw list at `key` and its elements; empty when the text does not
+    /// parse (which the typed parse before this has ruled out).
+    fn find(src: &'a str, key: ListKey) -> Self {
+        let file: Option<FileRaw<'a>> = serde_json::from_str(src).ok();
+        let list = file.and_then(|f| match key {
+            ListKey::Top => f.reflectors,
+            ListKey::Scene => f.scene.and_then(|s| s.reflectors),
+        });
+        let items = list
+            .and_then(|l| serde_json::from_str::<Vec<&'a RawValue>>(l.get()).ok())
+            .unwrap_or_default();
+        Positions { list, items }
+    }
+
+    /// Byte offset of the list's `[` (0 when unknown).
+    fn list_offset(&self, src: &str) -> usize {
+        self.list.map_or(0, |l| offset_in(src, l.get()))
+    }
+
+    /// Byte offset of the value of `field` of reflector `i`, else of the
+    /// reflector's `{`, else 0.
+    fn field_offset(&self, src: &str, i: usize, field: &str) -> usize {
+        let Some(item) = self.items.get(i) else {
+            return 0;
+        };
+        serde_json::from_str::<std::collections::BTreeMap<String, &RawValue>>(item.get())
+            .ok()
+            .and_then(|fields| fields.get(field).map(|v| offset_in(src, v.get())))
+            .unwrap_or_else(|| offset_in(src, item.get()))
+    }
+}
+
+/// Byte offset of `part`, a slice borrowed from `src`, within `src`.
+fn offset_in(src: &str, part: &str) -> usize {
+    (part.as_ptr() as usize)
+        .checked_sub(src.as_ptr() as usize)
+        .filter(|off| *off <= src.len())
+        .unwrap_or(0)
+}
+
 #[derive(Serialize)]
 struct OutFile<'a> {
     reflectors: &'a [Reflector],
@@ -91,8 +174,8 @@ pub fn parse_reflectors(bytes: &[u8], name: &str) -> Result<Vec<Reflector>, IoEr
         )),
     })?;
     let (list, key) = match (file.reflectors, file.scene.and_then(|s| s.reflectors)) {
-        (Some(l), _) => (l, "reflectors"),
-        (None, Some(l)) => (l, "scene.reflectors"),
+        (Some(l), _) => (l, ListKey::Top),
+        (None, Some(l)) => (l, ListKey::Scene),
         (None, None) => {
             return Err(IoError::Bad {
                 file: name.into(),
@@ -104,8 +187,10 @@ pub fn parse_reflectors(bytes: &[u8], name: &str) -> Result<Vec<Reflector>, IoEr
             });
         }
     };
+    let at = Positions::find(src, key);
+    let key = key.name();
     if list.is_empty() {
-        let (line, col) = line_col(src, key_offset(src, "reflectors").unwrap_or(0));
+        let (line, col) = line_col(src, at.list_offset(src));
         return Err(IoError::Bad {
             file: name.into(),
             line,
@@ -115,13 +200,10 @@ pub fn parse_reflectors(bytes: &[u8], name: &str) -> Result<Vec<Reflector>, IoEr
             hint: Some("list at least one plane, or leave --reflectors out".into()),
         });
     }
-    let starts = object_starts(src, key_offset(src, "reflectors").unwrap_or(0));
     let mut out = Vec::with_capacity(list.len());
     for (i, r) in list.into_iter().enumerate() {
-        let at = starts.get(i).copied().unwrap_or(0);
         let bad = |field: &str, message: String, hint: &str| {
-            let off = field_offset(src, at, field).unwrap_or(at);
-            let (line, col) = line_col(src, off);
+            let (line, col) = line_col(src, at.field_offset(src, i, field));
             IoError::Bad {
                 file: name.into(),
                 line,
@@ -253,108 +335,6 @@ fn line_col(src: &str, off: usize) -> (usize, usize) {
     (line, col)
 }
 
-/// Walk the JSON text from `from`, calling `f(offset, byte)` on every byte
-/// outside string literals and on the opening quote of each (the inside of
-/// a string is skipped); `f` returns false to stop.
-fn scan(src: &str, from: usize, mut f: impl FnMut(usize, u8) -> bool) {
-    let b = src.as_bytes();
-    let mut i = from;
-    while i < b.len() {
-        if b[i] == b'"' {
-            if !f(i, b'"') {
-                return;
-            }
-            i += 1;
-            while i < b.len() && b[i] != b'"' {
-                i += if b[i] == b'\\' { 2 } else { 1 };
-            }
-            i += 1;
-            continue;
-        }
-        if !f(i, b[i]) {
-            return;
-        }
-        i += 1;
-    }
-}
-
-/// Offset of the first key `"key"` (followed by a colon).
-fn key_offset(src: &str, key: &str) -> Option<usize> {
-    let pat = format!("\"{key}\"");
-    let mut found = None;
-    scan(src, 0, |i, c| {
-        if c == b'"'
-            && src[i..].starts_with(&pat)
-            && src[i + pat.len()..].trim_start().starts_with(':')
-        {
-            found = Some(i);
-            return false;
-        }
-        true
-    });
-    found
-}
-
-/// Offsets of the objects that are direct elements of the array after
-/// the key at `key_at`.
-fn object_starts(src: &str, key_at: usize) -> Vec<usize> {
-    let mut out = Vec::new();
-    let mut depth = 0i32;
-    let mut started = false;
-    // From the key itself: its string is skipped like any other.
-    scan(src, key_at, |i, c| {
-        match c {
-            b'[' | b'{' => {
-                if c == b'[' && !started {
-                    started = true;
-                    depth = 1;
-                    return true;
-                }
-                if started {
-                    if c == b'{' && depth == 1 {
-                        out.push(i);
-                    }
-                    depth += 1;
-                }
-            }
-            b']' | b'}' if started => {
-                depth -= 1;
-                if depth == 0 {
-                    return false;
-                }
-            }
-            _ => {}
-        }
-        true
-    });
-    out
-}
-
-/// Offset of `"field"` inside the object starting at `at`.
-fn field_offset(src: &str, at: usize, field: &str) -> Option<usize> {
-    let pat = format!("\"{field}\"");
-    let mut depth = 0i32;
-    let mut found = None;
-    scan(src, at, |i, c| {
-        match c {
-            b'{' | b'[' => depth += 1,
-            b'}' | b']' => {
-                depth -= 1;
-                if depth <= 0 {
-                    return false;
-                }
-            }
-            b'"' if depth == 1 && src[i..].starts_with(&pat) => {
-                found = Some(i);
-                return false;
-            }
-            _ => {}
-        }
-        true
-    });
-    found
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -425,13 +405,18 @@ mod tests {
         for (src, line, field, word) in cases {
             let e = parse_reflectors(src.as_bytes(), "r.json").unwrap_err();
             let msg = e.to_string();
+            // The error points at the field's value on that line.
+            let key = format!("\"{}\": ", field.rsplit('.').next().unwrap());
+            let text = src.lines().nth(line - 1).unwrap();
+            let value_col = text.find(&key).unwrap() + key.len() + 1;
             match e {
                 IoError::Bad {
                     line: l,
+                    col,
                     column: Some(c),
                     ..
                 } => {
-                    assert_eq!((l, c.as_str()), (line, field), "{msg}");
+                    assert_eq!((l, col, c.as_str()), (line, value_col, field), "{msg}");
                 }
                 other => panic!("{other}"),
             }
@@ -448,7 +433,14 @@ mod tests {
         let e = parse_reflectors(b"{\"reflectors\": []}", "r.json")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("empty"), "{e}");
+        assert!(e.contains("empty") && e.starts_with("r.json:1:16 "), "{e}");
+        let e = parse_reflectors(b"{\"scene\": {\"reflectors\":\n  []}}", "r.json")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("empty") && e.starts_with("r.json:2:3 (column 'scene.reflectors')"),
+            "{e}"
+        );
         let e = parse_reflectors(b"{\"scene\": {}}", "r.json")
             .unwrap_err()
             .to_string();

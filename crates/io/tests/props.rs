@@ -104,8 +104,8 @@ proptest! {
     }
 
     /// Any text, and any cut or edit of a valid reflectors.json, gives a
-    /// result or an error, never a panic (the line/column scanner walks
-    /// unbalanced brackets and unterminated strings).
+    /// result or an error, never a panic (positions are looked up in text
+    /// that may hold unbalanced brackets and unterminated strings).
     #[test]
     fn reflectors_json_never_panics(
         s in "[{}\\[\\],:\"a-z0-9 .\n-]{0,200}",
