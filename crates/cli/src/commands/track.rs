@@ -82,38 +82,31 @@ impl Args {
     }
 }
 
-/// The text of a settings file with the lines of its `[detect]` table
-/// blanked (line numbers kept), for the tracker's own strict parse.
-fn without_detect_table(text: &str) -> String {
-    let mut inside = false;
-    text.lines()
-        .map(|line| {
-            let t = line.trim_start();
-            if t.starts_with('[') {
-                inside = t.starts_with("[detect]");
-            }
-            if inside { "" } else { line }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-/// Read the tracker settings (and the `[detect]` table), naming the file,
-/// line and column in every error.
+/// Read the tracker settings (and the optional `[detect]` table), naming the
+/// file, line and column in every error.
+///
+/// The file is parsed once, keeping spans; the `detect` table is taken out
+/// and read as [`DetectToml`], the rest as [`TrackConfig`] (strict: unknown
+/// keys are errors in both).
 fn load_config(path: &Path) -> Result<(TrackConfig, DetectToml)> {
-    #[derive(serde::Deserialize)]
-    struct DetectOnly {
-        #[serde(default)]
-        detect: DetectToml,
-    }
+    use serde::Deserialize;
+    use toml::de::{DeTable, Deserializer, ValueDeserializer};
+
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read the config file", path.display()))?;
     let fix = "Fix: use the settings of TrackConfig (quality, windows, kalman, max_gap_s, output) and [detect] (see `tagtwin track --help` and docs/FORMATS.md)";
-    let detect = toml::from_str::<DetectOnly>(&text)
-        .map_err(|e| anyhow!("{}: {e}{fix}", path.display()))?
-        .detect;
-    let track = toml::from_str(&without_detect_table(&text))
-        .map_err(|e| anyhow!("{}: {e}{fix}", path.display()))?;
+    let bad = |mut e: toml::de::Error| {
+        e.set_input(Some(&text));
+        anyhow!("{}: {e}{fix}", path.display())
+    };
+    let mut root = DeTable::parse(&text).map_err(bad)?;
+    let detect = root.get_mut().remove("detect");
+    let detect = detect
+        .map(|v| DetectToml::deserialize(ValueDeserializer::from(v)))
+        .transpose()
+        .map_err(bad)?
+        .unwrap_or_default();
+    let track = TrackConfig::deserialize(Deserializer::from(root)).map_err(bad)?;
     Ok((track, detect))
 }
 
