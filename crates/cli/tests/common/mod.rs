@@ -204,3 +204,135 @@ pub fn mean_3d(dir: &Path, tags: &Path) -> f64 {
         .unwrap_or_else(|| summary.last().unwrap());
     all["error_3d"]["mean_m"].as_f64().unwrap()
 }
+
+// ---------------------------------------------------------------------------
+// Shared by the end-to-end tests (simulate, bad_input, real_data, extras,
+// models, method_auto).
+// ---------------------------------------------------------------------------
+
+/// `tagtwin eval --truth truth --tags tags --json`, which must succeed,
+/// and its parsed output.
+pub fn eval_json(truth: &Path, tags: &Path) -> (Run, Value) {
+    let r = ok([
+        OsStr::new("eval"),
+        OsStr::new("--truth"),
+        truth.as_os_str(),
+        OsStr::new("--tags"),
+        tags.as_os_str(),
+        OsStr::new("--json"),
+    ]);
+    let ev = parse_json(&r);
+    (r, ev)
+}
+
+/// The pooled ("all") summary's mean 3D error of an `eval --json` output.
+pub fn overall_mean_3d(ev: &Value) -> f64 {
+    let summary = ev["summary"].as_array().expect("summary array");
+    let all = summary
+        .iter()
+        .find(|s| s["method"] == "all")
+        .unwrap_or_else(|| summary.last().expect("non-empty summary"));
+    all["error_3d"]["mean_m"].as_f64().expect("error_3d.mean_m")
+}
+
+pub const DATASET_FILES: [&str; 7] = [
+    "reads.csv",
+    "trajectory.tum",
+    "trajectory_true.tum",
+    "truth.csv",
+    "device.toml",
+    "markers.csv",
+    "scene.json",
+];
+
+/// A small hand-written dataset: a 4 s straight walk, a device with one
+/// antenna, and readers' files written by each test.
+pub struct Small {
+    /// The folder the files are in.
+    pub dir: tempfile::TempDir,
+}
+
+pub const TRAJ: &str = "# timestamp tx ty tz qx qy qz qw\n\
+0 0 0 0 0 0 0 1\n\
+1 0.1 0 0 0 0 0 1\n\
+2 0.2 0 0 0 0 0 1\n\
+3 0.3 0 0 0 0 0 1\n";
+
+pub const DEVICE: &str = "[reader]\ntime_offset_s = 0.0\n\n[[antenna]]\nport = 1\n";
+
+pub const GOOD_READS: &str = "time_s,epc,rssi_dbm\n\
+0.5,3034aa01,-60\n\
+1.5,3034aa01,-62\n\
+2.5,3034aa02,-55\n";
+
+impl Small {
+    pub fn new() -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        write(dir.path(), "trajectory.tum", TRAJ);
+        write(dir.path(), "device.toml", DEVICE);
+        Small { dir }
+    }
+
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    pub fn write(&self, name: &str, content: impl AsRef<[u8]>) -> PathBuf {
+        write(self.dir.path(), name, content)
+    }
+
+    /// `localize` with the given reads, trajectory and device file names
+    /// (trajectory optional), into `out/tags.csv`, plus extra flags.
+    pub fn localize(&self, reads: &str, traj: Option<&str>, device: &str, extra: &[&str]) -> Run {
+        let mut args: Vec<PathBuf> = vec!["localize".into(), "--reads".into(), self.path(reads)];
+        if let Some(t) = traj {
+            args.push("--trajectory".into());
+            args.push(self.path(t));
+        }
+        args.extend(["--device".into(), self.path(device)]);
+        args.extend(["--out".into(), self.path("out").join("tags.csv")]);
+        args.extend(extra.iter().map(PathBuf::from));
+        tagtwin(&args)
+    }
+
+    /// `localize` that must fail cleanly and write nothing.
+    pub fn localize_fails(&self, reads: &str, traj: Option<&str>, device: &str) -> Run {
+        let r = self.localize(reads, traj, device, &[]);
+        assert!(!r.ok, "expected failure\n{}", r.describe());
+        assert_eq!(r.code, Some(1), "expected exit code 1\n{}", r.describe());
+        assert!(
+            r.stderr.starts_with("error: "),
+            "no 'error: ' message\n{}",
+            r.describe()
+        );
+        let out = self.path("out").join("tags.csv");
+        assert!(
+            !out.exists(),
+            "{} was written by a failed run\n{}",
+            out.display(),
+            r.describe()
+        );
+        assert_no_tmp(self.dir.path());
+        assert_no_tmp(&self.path("out"));
+        r
+    }
+
+    /// Reads `content` as reads.csv must be rejected; returns the run.
+    pub fn bad_reads(&self, content: impl AsRef<[u8]>) -> Run {
+        self.write("reads.csv", content);
+        self.localize_fails("reads.csv", Some("trajectory.tum"), "device.toml")
+    }
+}
+
+pub fn simulate_into(dir: &Path, seed: u64) -> Run {
+    let r = tagtwin([
+        OsStr::new("simulate"),
+        OsStr::new("retail-rack"),
+        OsStr::new("--out"),
+        dir.as_os_str(),
+        OsStr::new("--seed"),
+        OsStr::new(&seed.to_string()),
+    ]);
+    assert!(r.ok, "simulate failed\n{}", r.describe());
+    r
+}
