@@ -4,23 +4,15 @@
 //! scans; `fuse eval` reproduces the paper's evaluation in simulation.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use nalgebra::Point3;
-use rayon::prelude::*;
-use tagtwin_core::{Camera, DepthImage, Device, Epc, Pose, ReadLog, RgbImage};
-use tagtwin_report::Rate;
-use tagtwin_sim::pantilt::{Spread, Trial, paper_trials, random_trial};
-use tagtwin_vision::bearing::{BearingOptions, estimate_bearing};
-use tagtwin_vision::colour::{
-    ColourBins, ColourModel, ColourSmoothing, ObjectPixels, background_histogram, object_histogram,
-};
-use tagtwin_vision::fusion::{
-    Fusion, FusionInput, FusionModels, FusionOptions, RssiModel, RssiTrainOptions, Term, fuse,
-};
+use tagtwin_core::{Epc, RgbImage};
+use tagtwin_lab::rf_vision::{self, Case, EvalReport, Montage, RfVisionEval, RssiUse};
+use tagtwin_vision::fusion::{RssiModel, RssiTrainOptions};
 use tagtwin_vision::register::{RegisterOptions, registered_rssi};
 use tagtwin_vision::rssi_image::{RssiImageOptions, rssi_image};
+
+use super::localize::Bars;
 
 /// Flags of `fuse`.
 #[derive(clap::Args, Debug)]
@@ -126,74 +118,6 @@ pub struct EvalArgs {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Everything one fusion needs, in memory.
-pub struct Case<'a> {
-    /// The scan.
-    pub reads: &'a ReadLog,
-    /// The antennas.
-    pub device: &'a Device,
-    /// The camera.
-    pub camera: &'a Camera,
-    /// Colour image.
-    pub rgb: &'a RgbImage,
-    /// Depth image.
-    pub depth: &'a DepthImage,
-    /// The requested tag.
-    pub epc: &'a Epc,
-    /// Its database image.
-    pub object_image: &'a RgbImage,
-    /// Environment images for the background histogram.
-    pub background: &'a [&'a RgbImage],
-    /// `T_WD`, for the point in the world.
-    pub world_from_device: Option<&'a Pose>,
-}
-
-/// The RSSI image of `epc` registered to the camera.
-pub fn registered(case: &Case<'_>) -> Result<Vec<f32>> {
-    let im = rssi_image(
-        case.reads,
-        case.device,
-        case.epc,
-        &RssiImageOptions::default(),
-    )?;
-    Ok(registered_rssi(
-        &im,
-        case.camera,
-        Some(case.depth),
-        &RegisterOptions::default(),
-    )?)
-}
-
-/// Fuse one case.
-pub fn fuse_case(case: &Case<'_>, rssi_model: &RssiModel, use_rssi: bool) -> Result<Fusion> {
-    let bins = ColourBins::default();
-    let object = object_histogram(case.object_image, ObjectPixels::default(), bins)
-        .context("the object's database image")?;
-    let background = background_histogram(case.background, bins)?;
-    let colour = ColourModel::new(&object, &background, &ColourSmoothing::default())?;
-    let reg = if use_rssi {
-        Some(registered(case)?)
-    } else {
-        None
-    };
-    let input = FusionInput {
-        rgb: case.rgb,
-        depth: case.depth,
-        registered_rssi: reg.as_deref(),
-        camera: case.camera,
-        world_from_device: case.world_from_device,
-    };
-    let models = FusionModels {
-        rssi: Some(rssi_model),
-        colour: Some(&colour),
-    };
-    let opts = FusionOptions {
-        rssi: if use_rssi { Term::Use } else { Term::Ignore },
-        ..FusionOptions::default()
-    };
-    Ok(fuse(&input, &models, &opts)?)
 }
 
 fn need<'a>(v: &'a Option<PathBuf>, flag: &str) -> Result<&'a Path> {
@@ -302,8 +226,13 @@ fn run_files(a: RunArgs) -> Result<()> {
         background: &bg_refs,
         world_from_device: world_from_device.as_ref(),
     };
-    let f = fuse_case(&case, &model, !a.no_rssi)
-        .map_err(|e| anyhow::anyhow!("{}: {e:#}", scan.display()))?;
+    let rssi = if a.no_rssi {
+        RssiUse::Without
+    } else {
+        RssiUse::With
+    };
+    let f = rf_vision::fuse_case(&case, &model, rssi)
+        .map_err(|e| anyhow::Error::new(e).context(scan.display().to_string()))?;
     let s = &f.selected;
     outln!(
         "{} ({}): pixel ({}, {}), depth {:.3} m, point in C ({:.3}, {:.3}, {:.3}) m, in D ({:.3}, {:.3}, {:.3}) m",
@@ -337,46 +266,6 @@ fn run_files(a: RunArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// The labelled examples of one trial: per tagged object, its registered
-/// RSSI image and its pixel mask.
-fn examples_of(trial: &Trial) -> Vec<(Vec<f32>, Vec<bool>)> {
-    let imgs = trial.images();
-    trial
-        .objects
-        .iter()
-        .filter_map(|o| {
-            let epc: Epc = o.epc.parse().ok()?;
-            let im = rssi_image(
-                trial.reads(),
-                trial.device(),
-                &epc,
-                &RssiImageOptions::default(),
-            )
-            .ok()?;
-            let reg = registered_rssi(
-                &im,
-                trial.camera(),
-                Some(trial.depth()),
-                &RegisterOptions::default(),
-            )
-            .ok()?;
-            let label = (o.object + 1) as u16;
-            let mask = imgs.labels.iter().map(|l| *l == label).collect();
-            Some((reg, mask))
-        })
-        .collect()
-}
-
-/// Learn the RSSI model from simulated trials.
-pub fn train_on(trials: &[Trial]) -> Result<RssiModel> {
-    let ex: Vec<(Vec<f32>, Vec<bool>)> = trials.par_iter().flat_map(examples_of).collect();
-    let refs: Vec<(&[f32], &[bool])> = ex
-        .iter()
-        .map(|(r, m)| (r.as_slice(), m.as_slice()))
-        .collect();
-    Ok(RssiModel::train(&refs, &RssiTrainOptions::default())?)
 }
 
 fn train(a: TrainArgs) -> Result<()> {
@@ -430,172 +319,19 @@ fn train(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// One requested object of a trial, fused with and without the RSSI image:
-/// (success with, success without).
-fn judge(trial: &Trial, epc: &str, model: &RssiModel, margin: f64) -> Result<(bool, bool, Fusion)> {
-    let e: Epc = epc.parse().map_err(|err| anyhow::anyhow!("{epc}: {err}"))?;
-    let obj = trial
-        .object_image(epc)
-        .context("the trial has no database image")?;
-    let wd = trial.world_from_device();
-    let rgb = trial.rgb();
-    let bg = [rgb];
-    let case = Case {
-        reads: trial.reads(),
-        device: trial.device(),
-        camera: trial.camera(),
-        rgb,
-        depth: trial.depth(),
-        epc: &e,
-        object_image: obj,
-        background: &bg,
-        world_from_device: Some(&wd),
-    };
-    let on = |f: &Fusion| {
-        f.selected
-            .point_in_world
-            .is_some_and(|p| trial.on_object(epc, &Point3::from(p), margin))
-    };
-    let with = fuse_case(&case, model, true)?;
-    let without = fuse_case(&case, model, false)?;
-    Ok((on(&with), on(&without), with))
-}
-
-/// The results of `fuse eval`.
-#[derive(serde::Serialize)]
-pub struct EvalReport {
-    /// The paper's 18 trials with the RSSI image.
-    pub paper_with: Rate,
-    /// The same without it.
-    pub paper_without: Rate,
-    /// Randomized trials with the RSSI image.
-    pub random_with: Rate,
-    /// Without.
-    pub random_without: Rate,
-    /// Bearing estimation: object in the camera's field of view after
-    /// turning to the bearing.
-    pub bearing: Rate,
-    /// Examples the RSSI model was learned from.
-    pub train_examples: usize,
-    /// Wall time, s.
-    pub seconds: f64,
-}
-
-impl EvalReport {
-    /// The table `fuse eval` and `demo` print.
-    pub fn table(&self) -> String {
-        format!(
-            "fusion (3D point on the requested object), paper trials: with RSSI image {} | without {}  (paper: 17/18 vs 15/18)\n\
-             fusion, randomized trials:                              with RSSI image {} | without {}\n\
-             bearing (object in view after turning to it):           {}  (paper: 8/9)\n\
-             (RSSI model learned from {} labelled objects of separate scenes; {:.1} s)",
-            self.paper_with.describe(),
-            self.paper_without.describe(),
-            self.random_with.describe(),
-            self.random_without.describe(),
-            self.bearing.describe(),
-            self.train_examples,
-            self.seconds
-        )
-    }
-}
-
-/// Run the evaluation; `montage` gets the first paper trial's Fig. 6.
+/// Run the evaluation with progress bars; the montage (the first paper
+/// trial's Fig. 6) is always rendered, `--montage` only says where `fuse
+/// eval` writes it.
 pub fn evaluate(a: &EvalArgs) -> Result<(EvalReport, Option<RgbImage>)> {
-    let t0 = Instant::now();
-    let pb = crate::progress::bar(
-        (a.train_scenes + 6 + a.scenes + a.bearing_scenes) as u64,
-        "scenes",
-    );
-    let train_trials: Vec<Trial> = (0..a.train_scenes as u64)
-        .into_par_iter()
-        .map(|k| {
-            let t = random_trial(a.seed + 500_000 + k, Spread::InView);
-            pb.inc(1);
-            t
-        })
-        .collect();
-    let model = train_on(&train_trials)?;
-    let train_examples = model.examples;
-    let paper = paper_trials();
-    pb.inc(paper.len() as u64);
-    let score = |trials: &[Trial]| -> Result<(usize, usize, usize, Option<RgbImage>)> {
-        let res: Vec<(bool, bool, Option<RgbImage>)> = trials
-            .par_iter()
-            .enumerate()
-            .flat_map(|(ti, t)| {
-                t.objects
-                    .iter()
-                    .enumerate()
-                    .map(|(oi, o)| {
-                        let (w, wo, f) = judge(t, &o.epc, &model, a.margin)?;
-                        let m = (ti == 0 && oi == 0).then(|| {
-                            tagtwin_vision::render::montage(
-                                t.rgb(),
-                                &f,
-                                t.object_image(&o.epc),
-                                &Default::default(),
-                            )
-                        });
-                        Ok((w, wo, m))
-                    })
-                    .collect::<Vec<Result<_>>>()
-            })
-            .collect::<Result<_>>()?;
-        let n = res.len();
-        let w = res.iter().filter(|r| r.0).count();
-        let wo = res.iter().filter(|r| r.1).count();
-        let m = res.into_iter().find_map(|r| r.2);
-        Ok((n, w, wo, m))
+    let cfg = RfVisionEval {
+        scenes: a.scenes,
+        bearing_scenes: a.bearing_scenes,
+        train_scenes: a.train_scenes,
+        seed: a.seed,
+        margin_m: a.margin,
+        montage: Montage::Render,
     };
-    let (pn, pw, pwo, montage) = score(&paper)?;
-    let random: Vec<Trial> = (0..a.scenes as u64)
-        .into_par_iter()
-        .map(|k| {
-            let t = random_trial(a.seed + k, Spread::InView);
-            pb.inc(1);
-            t
-        })
-        .collect();
-    let (rn, rw, rwo, _) = score(&random)?;
-    let bearing_hits: Vec<bool> = (0..a.bearing_scenes as u64)
-        .into_par_iter()
-        .flat_map(|k| {
-            let t = random_trial(a.seed + 100_000 + k, Spread::Wide);
-            pb.inc(1);
-            let half_fov = (t.camera().cx / t.camera().fx).atan();
-            t.objects
-                .iter()
-                .map(|o| {
-                    let Ok(epc) = o.epc.parse::<Epc>() else {
-                        return false;
-                    };
-                    match estimate_bearing(t.reads(), t.device(), &epc, &BearingOptions::default())
-                    {
-                        Ok(b) => b.azimuth_rad.is_some_and(|az| {
-                            tagtwin_vision::angles::wrap_near(o.azimuth_rad - az, 0.0).abs()
-                                < half_fov
-                        }),
-                        Err(_) => false,
-                    }
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect();
-    pb.finish_and_clear();
-    let report = EvalReport {
-        paper_with: Rate::new(pw, pn),
-        paper_without: Rate::new(pwo, pn),
-        random_with: Rate::new(rw, rn),
-        random_without: Rate::new(rwo, rn),
-        bearing: Rate::new(
-            bearing_hits.iter().filter(|b| **b).count(),
-            bearing_hits.len(),
-        ),
-        train_examples,
-        seconds: t0.elapsed().as_secs_f64(),
-    };
-    Ok((report, montage))
+    Ok(rf_vision::evaluate(&cfg, &Bars::default())?)
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
