@@ -448,3 +448,31 @@ pub fn evaluate(
     };
     Ok((report, paper_score.montage))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tagtwin_locate::pipeline::NoProgress;
+
+    /// The paper's evaluation has 18 trials whatever the randomized set,
+    /// every randomized scene counts its objects, and the montage is there
+    /// when asked for.
+    #[test]
+    fn evaluation_counts_the_papers_18_trials_and_renders_the_montage() {
+        let cfg = RfVisionEval {
+            scenes: 1,
+            bearing_scenes: 1,
+            train_scenes: 2,
+            ..RfVisionEval::default()
+        };
+        let (report, montage) = evaluate(&cfg, &NoProgress).expect("evaluation runs");
+        assert_eq!(report.paper_with.trials, 18);
+        assert_eq!(report.paper_without.trials, 18);
+        assert_eq!(report.random_with.trials, report.random_without.trials);
+        assert!(report.random_with.trials > 0);
+        assert!(report.bearing.trials > 0);
+        assert!(report.train_examples > 0);
+        let m = montage.expect("montage rendered");
+        assert!(m.width > 0 && m.height > 0);
+    }
+}
