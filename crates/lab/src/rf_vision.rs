@@ -86,6 +86,10 @@ pub struct Case<'a> {
     pub world_from_device: Option<&'a Pose>,
 }
 
+/// One labelled example for learning the RSSI model: a tagged object's
+/// RSSI image registered to the camera, and the mask of its pixels.
+pub type LabelledExample = (Vec<f32>, Vec<bool>);
+
 /// Whether a fusion uses the RSSI image (the paper's comparison is with
 /// and without it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -153,7 +157,7 @@ pub fn fuse_case(
 /// The labelled examples of one trial: per tagged object, its registered
 /// RSSI image and its pixel mask (objects without an RSSI image are left
 /// out).
-fn examples_of(trial: &Trial) -> Vec<(Vec<f32>, Vec<bool>)> {
+fn examples_of(trial: &Trial) -> Vec<LabelledExample> {
     let imgs = trial.images();
     trial
         .objects
@@ -183,8 +187,45 @@ fn examples_of(trial: &Trial) -> Vec<(Vec<f32>, Vec<bool>)> {
 
 /// Learn the RSSI model from simulated trials.
 pub fn train_on(trials: &[Trial]) -> Result<RssiModel, RfVisionError> {
-    let ex: Vec<(Vec<f32>, Vec<bool>)> = trials.par_iter().flat_map(examples_of).collect();
-    let refs: Vec<(&[f32], &[bool])> = ex
+    let ex: Vec<LabelledExample> = trials.par_iter().flat_map(examples_of).collect();
+    train_model(&ex)
+}
+
+/// The labelled examples of one scan: for the `i`-th of `tags` (pixels
+/// labelled `i + 1` in `labels`), its registered RSSI image and its pixel
+/// mask. Tags that are `None` or that the scan gives no RSSI image for are
+/// left out.
+pub fn labelled_examples(
+    reads: &ReadLog,
+    device: &Device,
+    camera: &Camera,
+    depth: &DepthImage,
+    labels: &DepthImage,
+    tags: &[Option<Epc>],
+) -> Result<Vec<LabelledExample>, RfVisionError> {
+    let mut ex = Vec::new();
+    for (i, epc) in tags.iter().enumerate() {
+        let Some(epc) = epc else {
+            continue;
+        };
+        let Ok(im) = rssi_image(reads, device, epc, &RssiImageOptions::default()) else {
+            continue;
+        };
+        let reg = registered_rssi(&im, camera, Some(depth), &RegisterOptions::default())?;
+        let mask: Vec<bool> = labels
+            .data
+            .iter()
+            .map(|l| usize::from(*l) == i + 1)
+            .collect();
+        ex.push((reg, mask));
+    }
+    Ok(ex)
+}
+
+/// Learn the RSSI model from labelled examples (registered RSSI image,
+/// object mask).
+pub fn train_model(examples: &[LabelledExample]) -> Result<RssiModel, RfVisionError> {
+    let refs: Vec<(&[f32], &[bool])> = examples
         .iter()
         .map(|(r, m)| (r.as_slice(), m.as_slice()))
         .collect();

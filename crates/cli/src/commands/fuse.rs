@@ -8,9 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use tagtwin_core::{Epc, RgbImage};
 use tagtwin_lab::rf_vision::{self, Case, EvalReport, Montage, RfVisionEval, RssiUse};
-use tagtwin_vision::fusion::{RssiModel, RssiTrainOptions};
-use tagtwin_vision::register::{RegisterOptions, registered_rssi};
-use tagtwin_vision::rssi_image::{RssiImageOptions, rssi_image};
+use tagtwin_vision::fusion::RssiModel;
 
 use super::localize::Bars;
 
@@ -286,34 +284,19 @@ fn train(a: TrainArgs) -> Result<()> {
             .as_array()
             .cloned()
             .unwrap_or_default();
-        let mut n = 0;
-        for (i, o) in objects.iter().enumerate() {
-            let Some(epc) = o["epc"].as_str().and_then(|e| e.parse::<Epc>().ok()) else {
-                continue;
-            };
-            let Ok(im) = rssi_image(&reads, &device, &epc, &RssiImageOptions::default()) else {
-                continue;
-            };
-            let reg = registered_rssi(&im, &camera, Some(&depth), &RegisterOptions::default())?;
-            let mask: Vec<bool> = labels
-                .data
-                .iter()
-                .map(|l| usize::from(*l) == i + 1)
-                .collect();
-            ex.push((reg, mask));
-            n += 1;
-        }
-        eprintln!("{}: {n} labelled tagged objects", d.display());
+        let tags: Vec<Option<Epc>> = objects
+            .iter()
+            .map(|o| o["epc"].as_str().and_then(|e| e.parse().ok()))
+            .collect();
+        let found = rf_vision::labelled_examples(&reads, &device, &camera, &depth, &labels, &tags)?;
+        eprintln!("{}: {} labelled tagged objects", d.display(), found.len());
+        ex.extend(found);
     }
-    let refs: Vec<(&[f32], &[bool])> = ex
-        .iter()
-        .map(|(r, m)| (r.as_slice(), m.as_slice()))
-        .collect();
-    let model = RssiModel::train(&refs, &RssiTrainOptions::default())?;
+    let model = rf_vision::train_model(&ex)?;
     tagtwin_io::write_atomic(&a.out, |w| w.write_all(model.to_json().as_bytes()))?;
     outln!(
         "learned the RSSI model from {} examples; wrote {}",
-        refs.len(),
+        ex.len(),
         a.out.display()
     );
     Ok(())
