@@ -15,16 +15,16 @@ use tagtwin_core::{Camera, DepthImage, Device, Epc, EpcError, Pose, ReadLog, Rgb
 use tagtwin_locate::pipeline::Progress;
 use tagtwin_report::Rate;
 use tagtwin_sim::pantilt::{Spread, Trial, paper_trials, random_trial};
-use tagtwin_vision::VisionError;
-use tagtwin_vision::bearing::{BearingOptions, estimate_bearing};
-use tagtwin_vision::colour::{
+use tagtwin_rfvision::VisionError;
+use tagtwin_rfvision::bearing::{BearingOptions, estimate_bearing};
+use tagtwin_rfvision::colour::{
     ColourBins, ColourModel, ColourSmoothing, ObjectPixels, background_histogram, object_histogram,
 };
-use tagtwin_vision::fusion::{
+use tagtwin_rfvision::fusion::{
     Fusion, FusionInput, FusionModels, FusionOptions, RssiModel, RssiTrainOptions, Term, fuse,
 };
-use tagtwin_vision::register::{RegisterOptions, registered_rssi};
-use tagtwin_vision::rssi_image::{RssiImageOptions, rssi_image};
+use tagtwin_rfvision::register::{RegisterOptions, registered_rssi};
+use tagtwin_rfvision::rssi_image::{RssiImageOptions, rssi_image};
 
 /// Scenes of the paper's evaluation (its 18 trials: 6 scenes of 3 tagged
 /// objects).
@@ -391,7 +391,7 @@ fn score(
                 .map(|(oi, o)| {
                     let j = judge(t, &o.epc, model, margin_m)?;
                     let m = (montage == Montage::Render && ti == 0 && oi == 0).then(|| {
-                        tagtwin_vision::render::montage(
+                        tagtwin_rfvision::render::montage(
                             t.rgb(),
                             &j.fusion,
                             t.object_image(&o.epc),
@@ -424,7 +424,7 @@ fn bearing_hits(t: &Trial) -> Vec<bool> {
             };
             match estimate_bearing(t.reads(), t.device(), &epc, &BearingOptions::default()) {
                 Ok(b) => b.azimuth_rad.is_some_and(|az| {
-                    tagtwin_vision::angles::wrap_near(o.azimuth_rad - az, 0.0).abs() < half_fov
+                    tagtwin_rfvision::angles::wrap_near(o.azimuth_rad - az, 0.0).abs() < half_fov
                 }),
                 Err(_) => false,
             }

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use tagtwin_vision::bearing::{BearingOptions, estimate_bearings};
+use tagtwin_rfvision::bearing::{BearingOptions, estimate_bearings};
 
 /// Flags of `bearing`.
 #[derive(clap::Args, Debug)]

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use tagtwin_core::{Epc, RgbImage};
 use tagtwin_lab::rf_vision::{self, Case, EvalReport, Montage, RfVisionEval, RssiUse};
-use tagtwin_vision::fusion::RssiModel;
+use tagtwin_rfvision::fusion::RssiModel;
 
 use super::localize::Bars;
 
@@ -250,7 +250,7 @@ fn run_files(a: RunArgs) -> Result<()> {
         outln!("  in W ({:.3}, {:.3}, {:.3}) m", w[0], w[1], w[2]);
     }
     if let Some(out) = &a.out {
-        let m = tagtwin_vision::render::montage(&rgb, &f, Some(&object_image), &Default::default());
+        let m = tagtwin_rfvision::render::montage(&rgb, &f, Some(&object_image), &Default::default());
         let mut png = Vec::new();
         tagtwin_io::write_rgb_png(&mut png, &m)?;
         let js = serde_json::to_vec_pretty(&serde_json::json!({

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use serde_json::{Value, json};
 use tagtwin_core::text::escape_html;
-use tagtwin_vision::bearing::{BearingOptions, estimate_bearings};
+use tagtwin_rfvision::bearing::{BearingOptions, estimate_bearings};
 
 /// Flags of `objects`.
 #[derive(clap::Args, Debug)]
@@ -42,7 +42,7 @@ pub fn run(a: Args) -> Result<()> {
             .entry(log.epcs[r.tag.0 as usize].to_string())
             .or_default() += 1;
     }
-    let bearings: HashMap<String, tagtwin_vision::bearing::BearingEstimate> = match &a.device {
+    let bearings: HashMap<String, tagtwin_rfvision::bearing::BearingEstimate> = match &a.device {
         Some(d) => {
             let device = tagtwin_io::read_device_file(d)?;
             estimate_bearings(&log, &device, &BearingOptions::default())

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use tagtwin_core::Epc;
-use tagtwin_vision::rssi_image::{Aggregate, RssiImage, RssiImageOptions, rssi_images};
+use tagtwin_rfvision::rssi_image::{Aggregate, RssiImage, RssiImageOptions, rssi_images};
 
 /// Flags of `rssi-image`.
 #[derive(clap::Args, Debug)]
@@ -148,7 +148,7 @@ pub fn run(a: Args) -> Result<()> {
                 );
             };
             super::prepare_out_file(&a.out)?;
-            let png = png_bytes(&tagtwin_vision::render::render_rssi_image(im, a.cell_px))?;
+            let png = png_bytes(&tagtwin_rfvision::render::render_rssi_image(im, a.cell_px))?;
             let csv_path = a.out.with_extension("csv");
             let dir = a
                 .out
@@ -172,7 +172,7 @@ pub fn run(a: Args) -> Result<()> {
                 .images
                 .iter()
                 .flat_map(|im| {
-                    let png = png_bytes(&tagtwin_vision::render::render_rssi_image(im, a.cell_px));
+                    let png = png_bytes(&tagtwin_rfvision::render::render_rssi_image(im, a.cell_px));
                     [
                         png.map(|b| (format!("{}.png", im.epc), b)),
                         Ok((format!("{}.csv", im.epc), image_csv(im).into_bytes())),

@@ -1,7 +1,7 @@
 //! Timing of the RF-vision chain on a 640x480 camera: RSSI image of one
 //! tag from a 61 x 31 pan/tilt raster, its registration into the camera
 //! (with depth), and the fusion (colour, RSSI, depth mask, argmax and
-//! runner-up). `cargo bench -p tagtwin-vision --bench fusion`.
+//! runner-up). `cargo bench -p tagtwin-rfvision --bench fusion`.
 //!
 //! Measured on the 2-core development machine (shared, load about 2.5),
 //! median of 20 samples: rssi_image 2.2 ms, Registration::new 1.3 ms,
@@ -12,13 +12,13 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use tagtwin_core::Epc;
-use tagtwin_vision::colour::{
+use tagtwin_rfvision::colour::{
     ColourBins, ColourModel, ColourSmoothing, ObjectPixels, background_histogram, object_histogram,
 };
-use tagtwin_vision::fusion::{FusionInput, FusionModels, FusionOptions, RssiModel, fuse};
-use tagtwin_vision::register::{RegisterOptions, Registration};
-use tagtwin_vision::rssi_image::{RssiImageOptions, rssi_image};
-use tagtwin_vision::synthetic::{
+use tagtwin_rfvision::fusion::{FusionInput, FusionModels, FusionOptions, RssiModel, fuse};
+use tagtwin_rfvision::register::{RegisterOptions, Registration};
+use tagtwin_rfvision::rssi_image::{RssiImageOptions, rssi_image};
+use tagtwin_rfvision::synthetic::{
     Link, PixelRect, ScanPattern, SyntheticTag, scan_log, single_antenna_device, square_scene,
 };
 

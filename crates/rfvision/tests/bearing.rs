@@ -7,11 +7,11 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use tagtwin_core::{Device, Epc, Read, ReadLog, TagId};
-use tagtwin_vision::VisionError;
-use tagtwin_vision::angles::{bearing_of, direction_of};
-use tagtwin_vision::bearing::{BearingOptions, BearingStatus, estimate_bearing, estimate_bearings};
-use tagtwin_vision::fit::Gaussian;
-use tagtwin_vision::synthetic::{Link, ScanPattern, SyntheticTag, pan_tilt_antenna, scan_log};
+use tagtwin_rfvision::VisionError;
+use tagtwin_rfvision::angles::{bearing_of, direction_of};
+use tagtwin_rfvision::bearing::{BearingOptions, BearingStatus, estimate_bearing, estimate_bearings};
+use tagtwin_rfvision::fit::Gaussian;
+use tagtwin_rfvision::synthetic::{Link, ScanPattern, SyntheticTag, pan_tilt_antenna, scan_log};
 
 fn epc(s: &str) -> Epc {
     s.parse().unwrap()

@@ -6,16 +6,16 @@
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use tagtwin_core::{DepthImage, Epc, RgbImage};
-use tagtwin_vision::VisionError;
-use tagtwin_vision::colour::{ColourBins, ColourModel, ColourSmoothing, ObjectPixels};
-use tagtwin_vision::colour::{background_histogram, object_histogram};
-use tagtwin_vision::fusion::{
+use tagtwin_rfvision::VisionError;
+use tagtwin_rfvision::colour::{ColourBins, ColourModel, ColourSmoothing, ObjectPixels};
+use tagtwin_rfvision::colour::{background_histogram, object_histogram};
+use tagtwin_rfvision::fusion::{
     FusionInput, FusionModels, FusionOptions, RatioForm, RssiModel, RssiTrainOptions, Term, fuse,
 };
-use tagtwin_vision::register::{RegisterOptions, Registration, point_in_camera};
-use tagtwin_vision::render::{MontageOptions, montage, montage_layout};
-use tagtwin_vision::rssi_image::{RssiImageOptions, rssi_image};
-use tagtwin_vision::synthetic::{
+use tagtwin_rfvision::register::{RegisterOptions, Registration, point_in_camera};
+use tagtwin_rfvision::render::{MontageOptions, montage, montage_layout};
+use tagtwin_rfvision::rssi_image::{RssiImageOptions, rssi_image};
+use tagtwin_rfvision::synthetic::{
     Link, PixelRect, ScanPattern, SquareScene, SyntheticTag, rect_mask, scan_log,
     single_antenna_device, square_scene,
 };

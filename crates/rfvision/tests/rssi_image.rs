@@ -4,10 +4,10 @@
 
 use nalgebra::Point3;
 use tagtwin_core::{Antenna, Device, Epc, Read, ReadLog, TagId};
-use tagtwin_vision::angles::{bearing_of, direction_of};
-use tagtwin_vision::rssi_image::{Coverage, NoRead, RssiImageOptions, rssi_image, rssi_images};
-use tagtwin_vision::synthetic::{Link, ScanPattern, SyntheticTag, pan_tilt_antenna, scan_log};
-use tagtwin_vision::{VisionError, render_rssi_image};
+use tagtwin_rfvision::angles::{bearing_of, direction_of};
+use tagtwin_rfvision::rssi_image::{Coverage, NoRead, RssiImageOptions, rssi_image, rssi_images};
+use tagtwin_rfvision::synthetic::{Link, ScanPattern, SyntheticTag, pan_tilt_antenna, scan_log};
+use tagtwin_rfvision::{VisionError, render_rssi_image};
 
 fn epc(s: &str) -> Epc {
     s.parse().unwrap()
@@ -129,7 +129,7 @@ fn antennas_with_different_rest_poses_share_the_bearing_frame() {
         grid_of(Some(vec![2])),
         grid_of(None),
     );
-    let end = |g: &tagtwin_vision::BearingGrid| g.az_rad(g.n_az - 1);
+    let end = |g: &tagtwin_rfvision::BearingGrid| g.az_rad(g.n_az - 1);
     assert!(g2.az_min_rad >= deg(10.0) - 1e-9 && end(&g2) <= deg(170.0) + 1e-9);
     assert!(g1.az_min_rad >= deg(-80.0) - 1e-9 && end(&g1) <= deg(80.0) + 1e-9);
     assert!((both.az_min_rad - g1.az_min_rad.min(g2.az_min_rad)).abs() < 1e-9);

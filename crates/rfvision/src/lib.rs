@@ -1,4 +1,4 @@
-//! # tagtwin-vision
+//! # tagtwin-rfvision
 //!
 //! RF vision after Deyle, Nguyen, Reynolds and Kemp, "RF Vision: RFID
 //! Receive Signal Strength Indicator (RSSI) Images for Sensor Fusion and
@@ -30,8 +30,8 @@
 //! ```
 //! use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 //! use tagtwin_core::{Antenna, Device, Epc, Read, ReadLog, TagId};
-//! use tagtwin_vision::bearing::{estimate_bearings, BearingOptions};
-//! use tagtwin_vision::rssi_image::{rssi_images, RssiImageOptions};
+//! use tagtwin_rfvision::bearing::{estimate_bearings, BearingOptions};
+//! use tagtwin_rfvision::rssi_image::{rssi_images, RssiImageOptions};
 //!
 //! // One pan/tilt antenna, boresight along +x of D at rest.
 //! let antenna = Antenna {
