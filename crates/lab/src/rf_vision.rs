@@ -14,7 +14,6 @@ use rayon::prelude::*;
 use tagtwin_core::{Camera, DepthImage, Device, Epc, EpcError, Pose, ReadLog, RgbImage};
 use tagtwin_locate::pipeline::Progress;
 use tagtwin_report::Rate;
-use tagtwin_sim::pantilt::{Spread, Trial, paper_trials, random_trial};
 use tagtwin_rfvision::VisionError;
 use tagtwin_rfvision::bearing::{BearingOptions, estimate_bearing};
 use tagtwin_rfvision::colour::{
@@ -25,6 +24,7 @@ use tagtwin_rfvision::fusion::{
 };
 use tagtwin_rfvision::register::{RegisterOptions, registered_rssi};
 use tagtwin_rfvision::rssi_image::{RssiImageOptions, rssi_image};
+use tagtwin_sim::pantilt::{Spread, Trial, paper_trials, random_trial};
 
 /// Scenes of the paper's evaluation (its 18 trials: 6 scenes of 3 tagged
 /// objects).

@@ -318,6 +318,9 @@ fn json_round_trip_and_corruption() {
 #[test]
 fn simulated_calibration_is_plausible() {
     let mut sc = tagtwin_sim::preset("rack-calibration", 3).unwrap();
+    // The configured link (the plausibility figures below are of the
+    // nominal reader; a drawn one is weaker or stronger).
+    sc.config = sc.config.with_modelled_physics_only();
     let kept: Vec<usize> = (0..sc.scene.tags.len()).step_by(7).collect();
     sc.segments = kept
         .iter()

@@ -255,7 +255,10 @@ fn stop_and_go_reads_are_merged_and_recovered() {
 /// estimated poses, and the share of tags within 2 sigma (3-D Mahalanobis
 /// distance with the per-axis sigmas; a Gaussian gives 74 %).
 fn preset_errors(name: &str, true_poses: bool) -> (f64, f64) {
-    let sc = tagtwin_sim::preset(name, 1).unwrap();
+    // Under the physics sar models: these targets are the estimator's own
+    // floor; what the presets' unmodelled physics costs is in `tagtwin bench`.
+    let mut sc = tagtwin_sim::preset(name, 1).unwrap();
+    sc.config = sc.config.with_modelled_physics_only();
     let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
     let traj = if true_poses {
         &ds.trajectory_true
@@ -320,6 +323,9 @@ fn noise_free_multipath_shelf(
     isotropic_tags: bool,
 ) -> (tagtwin_sim::Dataset, tagtwin_core::Alignment) {
     let mut sc = tagtwin_sim::preset("shelf-markers", 1).unwrap();
+    // Noise-free, and the multipath the reflector model describes (first
+    // order, constant coefficients, the configured link).
+    sc.config = sc.config.with_modelled_physics_only();
     sc.config.phase_noise_rad = 0.0;
     sc.config.phase_bits = 24;
     sc.config.fading_sigma_db = 0.0;

@@ -9,7 +9,9 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use tagtwin_core::{Device, Epc, Read, ReadLog, TagId};
 use tagtwin_rfvision::VisionError;
 use tagtwin_rfvision::angles::{bearing_of, direction_of};
-use tagtwin_rfvision::bearing::{BearingOptions, BearingStatus, estimate_bearing, estimate_bearings};
+use tagtwin_rfvision::bearing::{
+    BearingOptions, BearingStatus, estimate_bearing, estimate_bearings,
+};
 use tagtwin_rfvision::fit::Gaussian;
 use tagtwin_rfvision::synthetic::{Link, ScanPattern, SyntheticTag, pan_tilt_antenna, scan_log};
 

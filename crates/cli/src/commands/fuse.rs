@@ -250,7 +250,8 @@ fn run_files(a: RunArgs) -> Result<()> {
         outln!("  in W ({:.3}, {:.3}, {:.3}) m", w[0], w[1], w[2]);
     }
     if let Some(out) = &a.out {
-        let m = tagtwin_rfvision::render::montage(&rgb, &f, Some(&object_image), &Default::default());
+        let m =
+            tagtwin_rfvision::render::montage(&rgb, &f, Some(&object_image), &Default::default());
         let mut png = Vec::new();
         tagtwin_io::write_rgb_png(&mut png, &m)?;
         let js = serde_json::to_vec_pretty(&serde_json::json!({

@@ -172,7 +172,8 @@ pub fn run(a: Args) -> Result<()> {
                 .images
                 .iter()
                 .flat_map(|im| {
-                    let png = png_bytes(&tagtwin_rfvision::render::render_rssi_image(im, a.cell_px));
+                    let png =
+                        png_bytes(&tagtwin_rfvision::render::render_rssi_image(im, a.cell_px));
                     [
                         png.map(|b| (format!("{}.png", im.epc), b)),
                         Ok((format!("{}.csv", im.epc), image_csv(im).into_bytes())),

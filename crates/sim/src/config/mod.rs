@@ -381,6 +381,20 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
+    /// Turn off the physics the estimators do not model (link constants
+    /// drawn per scan, Fresnel reflection, second-order bounces, diffuse
+    /// scatter): the links are then computed with the configured constants
+    /// and first-order, constant-coefficient multipath, as an estimator
+    /// that shares the simulator's model assumes. For tests of one
+    /// mechanism and for noise-free recovery; the presets keep it all on.
+    pub fn with_modelled_physics_only(mut self) -> Self {
+        self.link_constants.draw = LinkDraw::Nominal;
+        self.reflection.model = ReflectionModel::Constant;
+        self.multipath_order = MultipathOrder::First;
+        self.diffuse.model = DiffuseModel::Off;
+        self
+    }
+
     /// Check the values for ones that make no physical sense.
     pub fn validate(&self) -> Result<(), String> {
         let pos = |name: &str, v: f64| {
