@@ -428,10 +428,13 @@ pub fn simulate(scenario: &str, seed: u64) -> Result<tagtwin_sim::Dataset, Bench
                 .join(", "),
         )
     })?;
+    if !sc.pan_tilt.is_empty() {
+        return Err(BenchError::NotLocalizable(scenario.to_string()));
+    }
     sc.config.map.enabled = false;
     let ds = tagtwin_sim::simulate(&sc, seed, &mut |_| {})
         .map_err(|e| BenchError::Sim(scenario.to_string(), seed, e.to_string()))?;
-    if ds.truth.is_empty() || ds.reads.reads.is_empty() || !sc.pan_tilt.is_empty() {
+    if ds.truth.is_empty() || ds.reads.reads.is_empty() {
         return Err(BenchError::NotLocalizable(scenario.to_string()));
     }
     Ok(ds)
@@ -441,10 +444,9 @@ pub fn simulate(scenario: &str, seed: u64) -> Result<tagtwin_sim::Dataset, Bench
 /// recording with `seed` (the same drawn reader and tags as a scan with
 /// that seed).
 pub fn calibrated_model(seed: u64) -> Result<EmpiricalModel, BenchError> {
-    let sc = tagtwin_sim::preset("rack-calibration", seed).ok_or_else(|| {
+    let mut sc = tagtwin_sim::preset("rack-calibration", seed).ok_or_else(|| {
         BenchError::Calibrate("rack-calibration".into(), seed, "no preset".into())
     })?;
-    let mut sc = sc;
     sc.config.map.enabled = false;
     let cal = tagtwin_sim::simulate(&sc, seed, &mut |_| {})
         .map_err(|e| BenchError::Sim("rack-calibration".into(), seed, e.to_string()))?;
@@ -563,15 +565,15 @@ pub fn run(
     let total = cfg.scenarios.len() * cfg.seeds.len() * cfg.methods.len();
     let mut done = 0;
     let mut rows = Vec::new();
+    let needs_cal = cfg
+        .methods
+        .iter()
+        .any(|m| m.model == ModelSource::Calibrated && m.method.uses_model());
     for scenario in &cfg.scenarios {
         let mut runs: Vec<Vec<RunScore>> = vec![Vec::new(); cfg.methods.len()];
         let mut errors: Vec<Vec<tagtwin_report::TagError>> = vec![Vec::new(); cfg.methods.len()];
         for &seed in &cfg.seeds {
             let ds = simulate(scenario, seed)?;
-            let needs_cal = cfg
-                .methods
-                .iter()
-                .any(|m| m.model == ModelSource::Calibrated && m.method.uses_model());
             let cal = needs_cal.then(|| calibrated_model(seed)).transpose()?;
             for (i, m) in cfg.methods.iter().enumerate() {
                 let (_, s, e) = run_one(&ds, m, &cfg.knobs, cal.as_ref(), seed);

@@ -236,28 +236,28 @@ pub fn run(
     cfg: &PipelineConfig,
     progress: &dyn Progress,
 ) -> Localized {
-    let t0 = Instant::now();
     let mut out = match cfg.method {
         Method::Centroid => single(scan, &RssiCentroid::default(), progress),
         Method::Sar => single(scan, &phase_sar(cfg), progress),
         Method::Pf | Method::Grid => bayes(scan, cfg.method, cfg, model, None, progress),
         Method::Auto => auto(scan, cfg, model, progress),
     };
-    if cfg.method == Method::Centroid || cfg.method == Method::Sar {
-        out.timings.tags_s = t0.elapsed().as_secs_f64();
-    }
     add_pose_sigma(&mut out.rows, cfg.pose_sigma_m);
     out
 }
 
 /// One localizer over every tag.
 fn single(scan: &ScanEvidence<'_>, m: &dyn Localizer, progress: &dyn Progress) -> Localized {
+    let t0 = Instant::now();
     progress.start(m.name(), scan.n_tags());
     let rows = localize_all(scan, m, &|| progress.inc());
     progress.finish();
     Localized {
         rows,
-        timings: Timings::default(),
+        timings: Timings {
+            setup_s: 0.0,
+            tags_s: t0.elapsed().as_secs_f64(),
+        },
         efficiency: 1.0,
         used_model: false,
     }
@@ -460,6 +460,8 @@ fn auto(
         others: &others,
     };
     let pf = bayes(scan, Method::Pf, cfg, model, Some(&subset), progress);
+    // Whether any row kept is pf's (the model was used).
+    let mut used_model = false;
     for (&i, mut r) in pf_ids.iter().zip(pf.rows) {
         if let Some(mut s) = failed[i].take() {
             if r.position.is_none() && s.position.is_some() {
@@ -478,12 +480,10 @@ fn auto(
                 },
             );
         }
+        used_model = true;
         rows[i] = Some(r);
     }
     let rows: Vec<TagEstimate> = rows.into_iter().flatten().collect();
-    let used_model = rows
-        .iter()
-        .any(|r| r.method.starts_with("pf") || r.method.starts_with("grid"));
     Localized {
         rows,
         timings: Timings {
