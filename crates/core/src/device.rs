@@ -42,6 +42,43 @@ pub struct ReaderConfig {
     pub tx_power_dbm: f64,
     /// Added to read times to reach the trajectory clock, seconds.
     pub time_offset_s: f64,
+    /// The reader's phase offset per channel, where known (`[[phase_offset]]`
+    /// tables): shared by every tag of a scan, so a phase localizer that
+    /// knows them has one unknown offset per tag instead of one per
+    /// channel. Empty: unknown.
+    pub phase_offsets: Vec<PhaseOffset>,
+}
+
+/// The reader's phase offset on one channel (antenna port and carrier):
+/// `phi = s · 4π d / λ + offset + (the tag's own constant)`, in the
+/// reader's phase units (radians of its period). Offsets are defined up to
+/// one constant shared by all channels (it moves into the tags' constants).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhaseOffset {
+    /// Antenna port.
+    pub port: u32,
+    /// Carrier, Hz (matched to reads within 1 kHz).
+    pub frequency_hz: f64,
+    /// Offset, rad.
+    pub offset_rad: f64,
+    /// Its one-sigma uncertainty, rad, when estimated.
+    pub sigma_rad: Option<f64>,
+}
+
+impl PhaseOffset {
+    /// The carrier rounded to 1 kHz: the key channels are matched on.
+    pub fn khz(&self) -> i64 {
+        (self.frequency_hz / 1e3).round() as i64
+    }
+}
+
+impl ReaderConfig {
+    /// The known phase offset of the channel `(port, carrier in kHz)`.
+    pub fn phase_offset(&self, port: u32, khz: i64) -> Option<&PhaseOffset> {
+        self.phase_offsets
+            .iter()
+            .find(|o| o.port == port && o.khz() == khz)
+    }
 }
 
 impl Default for ReaderConfig {
@@ -52,6 +89,7 @@ impl Default for ReaderConfig {
             frequency_hz: 915.0e6,
             tx_power_dbm: 30.0,
             time_offset_s: 0.0,
+            phase_offsets: Vec::new(),
         }
     }
 }

@@ -45,7 +45,7 @@ pub mod zone;
 pub use align::{AlignOptions, AlignedRead, Alignment, DropCounts, align_reads};
 pub use camera::Camera;
 pub use cloud::PointCloud;
-pub use device::{Antenna, Device, PhaseSign, ReaderConfig};
+pub use device::{Antenna, Device, PhaseOffset, PhaseSign, ReaderConfig};
 pub use epc::{Epc, EpcError};
 pub use image::{DepthImage, GrayImage, RgbImage};
 pub use marker::{FrameObservations, Marker, MarkerObservation};

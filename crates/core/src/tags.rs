@@ -72,6 +72,37 @@ pub enum Flag {
     },
     /// A straight-line aperture: the position is ambiguous about the line.
     AmbiguousAperture,
+    /// The phase leaves too few reads once its unknown offsets are taken
+    /// out (a channel read once explains itself with its own offset):
+    /// sparse hopping without known reader offsets.
+    UnderdeterminedPhase {
+        /// Phase entries (reads, merged per antenna position).
+        reads: usize,
+        /// Unknown phase offsets they carry.
+        offsets: usize,
+    },
+    /// The hologram's best peak is no higher than noise would give somewhere
+    /// in the search region (its false-alarm probability): the phase does
+    /// not localize the tag, the sigma covers the region.
+    PhaseNotSignificant {
+        /// Probability that phases carrying no information give as high a
+        /// peak somewhere in the region.
+        false_alarm: f64,
+    },
+    /// `auto` did not keep sar's position: it lies outside the 95 % region
+    /// of the RSSI centroid's (sar on a wrong lobe, or a reflection).
+    SarDisagrees {
+        /// Distance between sar's and the centroid's positions, m.
+        distance_m: f64,
+    },
+    /// Several hologram peaks explain the phase almost as well as the one
+    /// kept: the sigma covers them.
+    AmbiguousPeaks {
+        /// Comparable peaks, the one kept included.
+        peaks: usize,
+        /// Largest distance from the kept peak to another, m.
+        spread_m: f64,
+    },
     /// `auto` gave the tag to pf because sar failed (sar's own flags).
     SarFailed(Vec<Flag>),
     /// `auto` kept sar's row because pf failed too (pf's own flags).
@@ -129,6 +160,22 @@ impl std::fmt::Display for Flag {
             ),
             Flag::AmbiguousAperture => f.write_str(
                 "straight-line aperture: position is ambiguous about the rail; give --region with zero extent",
+            ),
+            Flag::UnderdeterminedPhase { reads, offsets } => write!(
+                f,
+                "{reads} phase reads for {offsets} unknown channel offsets: too few per channel to localize by phase; give the reader's offsets ([[phase_offset]] in device.toml) or let localize estimate them"
+            ),
+            Flag::PhaseNotSignificant { false_alarm } => write!(
+                f,
+                "phase not significant (false-alarm probability {false_alarm:.2}): noise would give as high a hologram peak somewhere in the region; sigma covers the region"
+            ),
+            Flag::SarDisagrees { distance_m } => write!(
+                f,
+                "auto: sar's position is {distance_m:.2} m from the RSSI centroid's, outside its 95 % region"
+            ),
+            Flag::AmbiguousPeaks { peaks, spread_m } => write!(
+                f,
+                "{peaks} comparable hologram peaks up to {spread_m:.2} m apart: ambiguous, sigma covers them"
             ),
             Flag::SarFailed(why) if why.is_empty() => f.write_str("auto: sar failed: no position"),
             Flag::SarFailed(why) => write!(f, "auto: sar failed: {}", join(why)),

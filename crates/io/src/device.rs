@@ -7,12 +7,15 @@
 //! `-1.0` or `"auto"`. A file with no `[[antenna]]` table gives one default
 //! antenna: port 1 at the device origin, boresight along +z of `D`.
 //! Duplicate ports and rotations whose norm is far from 1 are errors.
+//! `[[phase_offset]]` tables (port, frequency_hz, offset_rad, sigma_rad)
+//! give the reader's known phase offset per channel; a channel listed twice
+//! is an error.
 
 use std::io::{Read as IoRead, Write};
 use std::path::Path;
 
 use serde::Deserialize;
-use tagtwin_core::{Antenna, Device, PhaseSign, ReaderConfig};
+use tagtwin_core::{Antenna, Device, PhaseOffset, PhaseSign, ReaderConfig};
 use toml::Spanned;
 
 use crate::atomic::write_atomic;
@@ -28,6 +31,17 @@ struct DeviceToml {
     reader: Option<ReaderToml>,
     #[serde(default)]
     antenna: Vec<AntennaToml>,
+    #[serde(default)]
+    phase_offset: Vec<PhaseOffsetToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PhaseOffsetToml {
+    port: Option<Spanned<u32>>,
+    frequency_hz: Spanned<f64>,
+    offset_rad: Spanned<f64>,
+    sigma_rad: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -61,7 +75,7 @@ pub fn read_device_file(path: impl AsRef<Path>) -> Result<Device, IoError> {
     parse_device(&read_input(path)?, &path.display().to_string())
 }
 
-const HINT: &str = "see docs/FORMATS.md: [reader] takes phase_period_rad, phase_sign, frequency_hz, tx_power_dbm, time_offset_s; [[antenna]] takes port, translation, rotation, gain_dbi, beamwidth_deg";
+const HINT: &str = "see docs/FORMATS.md: [reader] takes phase_period_rad, phase_sign, frequency_hz, tx_power_dbm, time_offset_s; [[antenna]] takes port, translation, rotation, gain_dbi, beamwidth_deg; [[phase_offset]] takes port, frequency_hz, offset_rad, sigma_rad";
 
 /// Parse device.toml from bytes.
 pub fn parse_device(bytes: &[u8], name: &str) -> Result<Device, IoError> {
@@ -175,7 +189,77 @@ pub fn parse_device(bytes: &[u8], name: &str) -> Result<Device, IoError> {
     if antennas.is_empty() {
         antennas.push(Antenna::default());
     }
+    reader.phase_offsets = phase_offsets(raw.phase_offset, name, text)?;
     Ok(Device { reader, antennas })
+}
+
+/// The `[[phase_offset]]` tables, checked.
+fn phase_offsets(
+    raw: Vec<PhaseOffsetToml>,
+    name: &str,
+    text: &str,
+) -> Result<Vec<PhaseOffset>, IoError> {
+    let mut out: Vec<PhaseOffset> = Vec::with_capacity(raw.len());
+    for o in raw {
+        let port = o.port.as_ref().map_or(1, |p| *p.get_ref());
+        let pspan = o.port.as_ref().map(|p| p.span());
+        if port == 0 {
+            return Err(tomlx::at(
+                name,
+                text,
+                pspan,
+                "phase_offset port 0: ports are numbered from 1. Fix: write port = 1",
+            ));
+        }
+        let f = *o.frequency_hz.get_ref();
+        if !(f.is_finite() && f > 0.0) {
+            return Err(tomlx::at(
+                name,
+                text,
+                Some(o.frequency_hz.span()),
+                "phase_offset frequency_hz must be a positive number of hertz, e.g. 902.75e6",
+            ));
+        }
+        let c = *o.offset_rad.get_ref();
+        if !c.is_finite() {
+            return Err(tomlx::at(
+                name,
+                text,
+                Some(o.offset_rad.span()),
+                "phase_offset offset_rad must be a finite number of radians",
+            ));
+        }
+        let sigma_rad = match &o.sigma_rad {
+            Some(v) if !(v.get_ref().is_finite() && *v.get_ref() >= 0.0) => {
+                return Err(tomlx::at(
+                    name,
+                    text,
+                    Some(v.span()),
+                    "phase_offset sigma_rad must be a non-negative number of radians",
+                ));
+            }
+            Some(v) => Some(*v.get_ref()),
+            None => None,
+        };
+        let entry = PhaseOffset {
+            port,
+            frequency_hz: f,
+            offset_rad: c,
+            sigma_rad,
+        };
+        if out.iter().any(|e| e.port == port && e.khz() == entry.khz()) {
+            return Err(tomlx::at(
+                name,
+                text,
+                Some(o.frequency_hz.span()),
+                format!(
+                    "phase_offset for port {port} at {f} Hz is listed twice (channels are matched within 1 kHz). Fix: keep one"
+                ),
+            ));
+        }
+        out.push(entry);
+    }
+    Ok(out)
 }
 
 fn phase_sign(v: &toml::Value) -> Option<PhaseSign> {
@@ -220,7 +304,41 @@ pub fn write_device(mut w: impl Write, device: &Device) -> std::io::Result<()> {
         writeln!(w, "gain_dbi = {}", tomlx::float(a.gain_dbi))?;
         writeln!(w, "beamwidth_deg = {}", tomlx::float(a.beamwidth_deg))?;
     }
+    write_phase_offsets(&mut w, &r.phase_offsets)?;
     w.flush()
+}
+
+/// The `[[phase_offset]]` tables of device.toml (also a file of their own
+/// that `read_device` reads, every other key at its default).
+pub fn write_phase_offsets(mut w: impl Write, offsets: &[PhaseOffset]) -> std::io::Result<()> {
+    for o in offsets {
+        writeln!(w)?;
+        writeln!(w, "[[phase_offset]]")?;
+        writeln!(w, "port = {}", o.port)?;
+        writeln!(w, "frequency_hz = {}", tomlx::float(o.frequency_hz))?;
+        writeln!(w, "offset_rad = {}", tomlx::float(o.offset_rad))?;
+        if let Some(s) = o.sigma_rad {
+            writeln!(w, "sigma_rad = {}", tomlx::float(s))?;
+        }
+    }
+    Ok(())
+}
+
+/// Write a file of `[[phase_offset]]` tables atomically (what `localize`
+/// writes when it estimated the offsets; `--phase-offsets` reads it back).
+pub fn write_phase_offsets_file(
+    path: impl AsRef<Path>,
+    offsets: &[PhaseOffset],
+) -> Result<(), IoError> {
+    write_atomic(path.as_ref(), |w| {
+        let mut w = w;
+        writeln!(
+            w,
+            "# The reader's phase offset per channel (port, carrier), estimated jointly over every tag of a scan by tagtwin localize; defined up to one constant. Paste into device.toml or pass with --phase-offsets."
+        )?;
+        write_phase_offsets(&mut w, offsets)?;
+        w.flush()
+    })
 }
 
 /// Write a device.toml file atomically.

@@ -94,7 +94,10 @@ pub use bearings::{
 };
 pub use camera::{read_camera, read_camera_file, write_camera, write_camera_file};
 pub use dataset::{Dataset, DatasetImages, DatasetObject, write_dataset, write_dataset_with};
-pub use device::{read_device, read_device_file, write_device, write_device_file};
+pub use device::{
+    read_device, read_device_file, write_device, write_device_file, write_phase_offsets,
+    write_phase_offsets_file,
+};
 pub use error::IoError;
 pub use frames::{read_frames, read_frames_dir, write_frames, write_frames_dir, write_frames_file};
 pub use geom::QUAT_NORM_TOLERANCE;

@@ -180,6 +180,20 @@ fn device_round_trip() {
             frequency_hz: 866.9e6,
             tx_power_dbm: 27.5,
             time_offset_s: -0.125,
+            phase_offsets: vec![
+                tagtwin_core::PhaseOffset {
+                    port: 1,
+                    frequency_hz: 865.7e6,
+                    offset_rad: 1.25,
+                    sigma_rad: Some(0.03),
+                },
+                tagtwin_core::PhaseOffset {
+                    port: 2,
+                    frequency_hz: 866.9e6,
+                    offset_rad: -0.5,
+                    sigma_rad: None,
+                },
+            ],
         },
         antennas: vec![
             Antenna {

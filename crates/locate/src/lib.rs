@@ -18,7 +18,8 @@
 //! - [`sar::PhaseSar`] (`sar`): phase synthetic aperture (hologram search,
 //!   Levenberg-Marquardt on the wrapped phase; known reflectors optional).
 //! - `auto` ([`pipeline::Method::Auto`]): per tag, sar where the reads
-//!   carry phase and sar's fit is coherent, pf for the rest.
+//!   carry phase and sar's fit is coherent, significant, unambiguous and
+//!   agrees with the RSSI centroid; the centroid (or pf) for the rest.
 //!
 //! ```
 //! use tagtwin_locate::{centroid::RssiCentroid, Localizer};
@@ -56,6 +57,11 @@ pub trait Localizer: Sync {
     /// flag saying why.
     fn localize(&self, tag: &TagEvidence<'_>, scan: &ScanEvidence<'_>) -> TagEstimate;
 }
+
+/// The 95 % quantile of the chi-square distribution with 3 degrees of
+/// freedom: a 3D Gaussian error lies inside the ellipsoid of this squared
+/// Mahalanobis radius 95 % of the time.
+pub const CHI2_3_95: f64 = 7.814_727_903_251_178;
 
 /// The row of a tag with no placed read.
 pub(crate) fn no_reads_row(tag: &TagEvidence<'_>, method: &str) -> TagEstimate {

@@ -11,10 +11,16 @@
 //!   every tag, and with [`Efficiency::Auto`] the scan's read efficiency
 //!   estimated from the first pass's positions (every tag's) and a second
 //!   pass when the scan loses clearly more replies than the model expects.
-//! - `auto`: sar over the tags with enough reads with phase, then pf over
-//!   the rest and over the tags sar could not localize or calls incoherent
-//!   ([`Flag::LowCoherence`]); pf runs only over those tags, with the other
-//!   tags' positions joining its efficiency estimate.
+//! - `sar`, `auto`: first the reader's phase offset per channel, estimated
+//!   jointly over the scan's tags unless given
+//!   ([`PhaseOffsetSource`]).
+//! - `auto`: sar over the tags with enough reads with phase; a sar row is
+//!   kept when sar flags nothing against it (low coherence, a peak noise
+//!   could give, comparable peaks, too few reads for its offsets) and it
+//!   lies inside the 95 % region of the RSSI centroid's row; the other tags
+//!   get the fallback ([`Fallback`]: the centroid by default, or pf, which
+//!   then runs over those tags only, the other tags' positions joining its
+//!   efficiency estimate).
 //!
 //! Last, the trajectory's own uncertainty ([`PipelineConfig::pose_sigma_m`])
 //! is added in quadrature to every sigma.
@@ -23,14 +29,14 @@ use std::borrow::Cow;
 use std::time::Instant;
 
 use rayon::prelude::*;
-use tagtwin_core::{Flag, TagEstimate};
+use tagtwin_core::{Flag, PhaseOffset, TagEstimate};
 
 use crate::bayes::{BayesMethod, GridConfig, PfConfig, StepOrder};
 use crate::bayes_driver::{BayesLocalizer, BayesOptions, estimate_efficiency};
 use crate::centroid::RssiCentroid;
 use crate::evidence::ScanEvidence;
 use crate::model::ReadModel;
-use crate::sar::{PhaseSar, SarConfig};
+use crate::sar::{OffsetConfig, OffsetEstimate, PhaseSar, SarConfig, estimate_phase_offsets};
 use crate::steps::Region;
 use crate::{Localizer, localize_all};
 
@@ -47,9 +53,11 @@ pub enum Method {
     /// Phase: coherent hologram search, then Levenberg-Marquardt on the
     /// wrapped phase with per-channel offsets (needs a phase column).
     Sar,
-    /// Per tag, from what its reads carry: `sar` for tags with enough reads
-    /// with phase, `pf` for the others and for tags sar could not localize
-    /// or explains poorly (low phase coherence).
+    /// Per tag, from what its reads carry: `sar` where its fit is coherent,
+    /// significant against the look-elsewhere of its search, unambiguous,
+    /// and inside the RSSI centroid's 95 % region; the fallback
+    /// ([`PipelineConfig::fallback`], the centroid by default) for the
+    /// others, with sar's reason in the flags.
     Auto,
 }
 
@@ -122,6 +130,53 @@ impl Default for BayesConfig {
     }
 }
 
+/// Where the phase methods (`sar`, `auto`) take the reader's per-channel
+/// phase offsets from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PhaseOffsetSource {
+    /// device.toml's `[[phase_offset]]` tables when it has them, else
+    /// estimated jointly over the scan's tags ([`estimate_phase_offsets`]);
+    /// when no table can be made, an offset per channel.
+    Estimate(OffsetConfig),
+    /// device.toml's tables when it has them, else an offset per channel.
+    Device,
+    /// An offset per channel per tag, whatever device.toml says.
+    PerChannel,
+    /// This table.
+    Table(Vec<PhaseOffset>),
+}
+
+impl Default for PhaseOffsetSource {
+    fn default() -> Self {
+        PhaseOffsetSource::Estimate(OffsetConfig::default())
+    }
+}
+
+/// The phase offsets a run used.
+#[derive(Clone, Debug, PartialEq)]
+pub enum UsedOffsets {
+    /// No phase method ran.
+    None,
+    /// An offset per channel per tag (the reason when a table was wanted).
+    PerChannel(Option<String>),
+    /// device.toml's or the given table.
+    Given(usize),
+    /// Estimated over the scan.
+    Estimated(OffsetEstimate),
+}
+
+/// What `auto` gives a tag whose phase does not localize it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fallback {
+    /// The RSSI centroid (default: no model to get wrong; on every
+    /// simulated scene and link-constant draw we have, it beats pf with
+    /// the nominal analytic model).
+    Centroid,
+    /// The particle filter over the read-probability model (with a model
+    /// calibrated for the reader).
+    Pf,
+}
+
 /// Settings of one pipeline run.
 #[derive(Clone, Debug)]
 pub struct PipelineConfig {
@@ -138,6 +193,10 @@ pub struct PipelineConfig {
     /// the part that does not average out over a tag's reads. Added in
     /// quadrature to every sigma; positions are unchanged.
     pub pose_sigma_m: f64,
+    /// The reader's per-channel phase offsets (sar, auto).
+    pub phase_offsets: PhaseOffsetSource,
+    /// What `auto` gives the tags sar does not localize.
+    pub fallback: Fallback,
 }
 
 impl Default for PipelineConfig {
@@ -148,6 +207,8 @@ impl Default for PipelineConfig {
             bayes: BayesConfig::default(),
             sar: SarConfig::default(),
             pose_sigma_m: 0.0,
+            phase_offsets: PhaseOffsetSource::default(),
+            fallback: Fallback::Centroid,
         }
     }
 }
@@ -165,7 +226,8 @@ impl PipelineConfig {
 /// Where the time of a run went, seconds of wall time.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Timings {
-    /// Model tables and rounds (the Bayesian methods).
+    /// Model tables and rounds (the Bayesian methods), and the joint phase
+    /// offsets.
     pub setup_s: f64,
     /// The per-tag work, every pass.
     pub tags_s: f64,
@@ -182,6 +244,8 @@ pub struct Localized {
     pub efficiency: f64,
     /// Whether a Bayesian method localized any row.
     pub used_model: bool,
+    /// The phase offsets the phase methods used.
+    pub phase_offsets: UsedOffsets,
 }
 
 impl Localized {
@@ -238,7 +302,15 @@ pub fn run(
 ) -> Localized {
     let mut out = match cfg.method {
         Method::Centroid => single(scan, &RssiCentroid::default(), progress),
-        Method::Sar => single(scan, &phase_sar(cfg), progress),
+        Method::Sar => {
+            let t0 = Instant::now();
+            let (sar, used) = phase_sar(scan, cfg, progress);
+            let setup_s = t0.elapsed().as_secs_f64();
+            let mut out = single(scan, &sar, progress);
+            out.timings.setup_s += setup_s;
+            out.phase_offsets = used;
+            out
+        }
         Method::Pf | Method::Grid => bayes(scan, cfg.method, cfg, model, None, progress),
         Method::Auto => auto(scan, cfg, model, progress),
     };
@@ -260,15 +332,45 @@ fn single(scan: &ScanEvidence<'_>, m: &dyn Localizer, progress: &dyn Progress) -
         },
         efficiency: 1.0,
         used_model: false,
+        phase_offsets: UsedOffsets::None,
     }
 }
 
-/// The phase localizer of `cfg`, with the pipeline's region.
-fn phase_sar(cfg: &PipelineConfig) -> PhaseSar {
-    PhaseSar::new(SarConfig {
+/// The phase localizer of `cfg`, with the pipeline's region and the phase
+/// offsets of [`PipelineConfig::phase_offsets`] (estimated here when so).
+fn phase_sar(
+    scan: &ScanEvidence<'_>,
+    cfg: &PipelineConfig,
+    progress: &dyn Progress,
+) -> (PhaseSar, UsedOffsets) {
+    let base = SarConfig {
         region: cfg.region,
         ..cfg.sar.clone()
-    })
+    };
+    let device_has = !scan.device.reader.phase_offsets.is_empty();
+    let (table, used) = match &cfg.phase_offsets {
+        PhaseOffsetSource::PerChannel => (Some(Vec::new()), UsedOffsets::PerChannel(None)),
+        PhaseOffsetSource::Table(t) => (Some(t.clone()), UsedOffsets::Given(t.len())),
+        PhaseOffsetSource::Device | PhaseOffsetSource::Estimate(_) if device_has => (
+            None,
+            UsedOffsets::Given(scan.device.reader.phase_offsets.len()),
+        ),
+        PhaseOffsetSource::Device => (None, UsedOffsets::PerChannel(None)),
+        PhaseOffsetSource::Estimate(oc) => {
+            progress.start("phase offsets", 0);
+            let est = estimate_phase_offsets(scan, &base, oc);
+            progress.finish();
+            match est {
+                Ok(e) => (Some(e.offsets.clone()), UsedOffsets::Estimated(e)),
+                Err(why) => (Some(Vec::new()), UsedOffsets::PerChannel(Some(why))),
+            }
+        }
+    };
+    let sar = PhaseSar::new(SarConfig {
+        phase_offsets: table.or(base.phase_offsets.clone()),
+        ..base
+    });
+    (sar, used)
 }
 
 /// Tags of a Bayesian pass restricted to some of the scan's tags.
@@ -376,17 +478,38 @@ fn bayes(
         },
         efficiency: opts.lut.efficiency,
         used_model: true,
+        phase_offsets: UsedOffsets::None,
     }
 }
 
-/// Whether `auto` keeps a sar row: it has a position and sar does not call
-/// its phase incoherent.
+/// Whether `auto` keeps a sar row on sar's own evidence: it has a position
+/// and sar flags nothing that says the phase did not localize the tag.
 fn sar_row_is_good(r: &TagEstimate) -> bool {
     r.position.is_some()
-        && !r
-            .flags
-            .iter()
-            .any(|f| matches!(f, Flag::LowCoherence { .. }))
+        && !r.flags.iter().any(|f| {
+            matches!(
+                f,
+                Flag::LowCoherence { .. }
+                    | Flag::PhaseNotSignificant { .. }
+                    | Flag::AmbiguousPeaks { .. }
+                    | Flag::UnderdeterminedPhase { .. }
+            )
+        })
+}
+
+/// Squared Mahalanobis distance between two estimates under the sum of
+/// their per-axis variances (`None` without both positions and sigmas).
+fn disagreement(a: &TagEstimate, b: &TagEstimate) -> Option<(f64, f64)> {
+    let (pa, pb) = (a.position?, b.position?);
+    let (sa, sb) = (a.sigma?, b.sigma?);
+    let mut d2 = 0.0;
+    for k in 0..3 {
+        let v = sa[k] * sa[k] + sb[k] * sb[k];
+        if v > 0.0 {
+            d2 += (pa[k] - pb[k]).powi(2) / v;
+        }
+    }
+    Some((d2, (pa - pb).norm()))
 }
 
 /// `auto` (see [`Method::Auto`]).
@@ -397,7 +520,9 @@ fn auto(
     progress: &dyn Progress,
 ) -> Localized {
     let t0 = Instant::now();
-    let sar = phase_sar(cfg);
+    let (sar, used_offsets) = phase_sar(scan, cfg, progress);
+    let setup_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
     let min_phase = sar.config.min_reads;
     let tags = scan.tags();
     let n_phase: Vec<usize> = tags
@@ -422,55 +547,83 @@ fn auto(
         })
         .collect();
     progress.finish();
-    let sar_s = t0.elapsed().as_secs_f64();
+    // The RSSI centroid of every tag: the check on sar's lobe, and the
+    // fallback by default.
+    let centroid = RssiCentroid::default();
+    let cen: Vec<TagEstimate> = tags
+        .par_iter()
+        .map(|g| centroid.localize(g, scan))
+        .collect();
 
     // One slot per tag; `None` until a method has given the row.
     let mut rows: Vec<Option<TagEstimate>> = vec![None; tags.len()];
     let mut failed: Vec<Option<TagEstimate>> = vec![None; tags.len()];
     for (&i, r) in sar_ids.iter().zip(sar_rows) {
-        if sar_row_is_good(&r) {
-            rows[i] = Some(r);
-        } else {
+        if !sar_row_is_good(&r) {
             failed[i] = Some(r);
+            continue;
+        }
+        match disagreement(&r, &cen[i]) {
+            Some((d2, distance_m)) if d2 > crate::CHI2_3_95 => {
+                let mut r = r;
+                r.flags.insert(0, Flag::SarDisagrees { distance_m });
+                failed[i] = Some(r);
+            }
+            _ => rows[i] = Some(r),
         }
     }
-    let pf_ids: Vec<usize> = (0..tags.len()).filter(|&i| rows[i].is_none()).collect();
-    if pf_ids.is_empty() {
+    let rest: Vec<usize> = (0..tags.len()).filter(|&i| rows[i].is_none()).collect();
+    let sar_s = t1.elapsed().as_secs_f64();
+    if rest.is_empty() {
         return Localized {
             rows: rows.into_iter().flatten().collect(),
             timings: Timings {
-                setup_s: 0.0,
+                setup_s,
                 tags_s: sar_s,
             },
             efficiency: 1.0,
             used_model: false,
+            phase_offsets: used_offsets,
         };
     }
-    let others: Vec<TagEstimate> = rows
-        .iter()
-        .zip(tags)
-        .map(|(r, g)| {
-            r.clone().unwrap_or_else(|| {
-                TagEstimate::unlocalized(g.epc.clone(), 0, "auto", Flag::LeftToPf)
-            })
-        })
-        .collect();
-    let subset = Subset {
-        ids: &pf_ids,
-        others: &others,
+    let (fallback, timings, efficiency, fell_to_model) = match cfg.fallback {
+        Fallback::Centroid => {
+            let rows: Vec<TagEstimate> = rest.iter().map(|&i| cen[i].clone()).collect();
+            (rows, Timings::default(), 1.0, false)
+        }
+        Fallback::Pf => {
+            let others: Vec<TagEstimate> = rows
+                .iter()
+                .zip(tags)
+                .map(|(r, g)| {
+                    r.clone().unwrap_or_else(|| {
+                        TagEstimate::unlocalized(g.epc.clone(), 0, "auto", Flag::LeftToPf)
+                    })
+                })
+                .collect();
+            let subset = Subset {
+                ids: &rest,
+                others: &others,
+            };
+            let pf = bayes(scan, Method::Pf, cfg, model, Some(&subset), progress);
+            (pf.rows, pf.timings, pf.efficiency, true)
+        }
     };
-    let pf = bayes(scan, Method::Pf, cfg, model, Some(&subset), progress);
-    // Whether any row kept is pf's (the model was used).
+    // Whether any row kept is the model's.
     let mut used_model = false;
-    for (&i, mut r) in pf_ids.iter().zip(pf.rows) {
+    for (&i, mut r) in rest.iter().zip(fallback) {
         if let Some(mut s) = failed[i].take() {
             if r.position.is_none() && s.position.is_some() {
-                // pf could not do better: keep sar's row, with its warning.
+                // The fallback could not do better: keep sar's row, with
+                // its warning.
                 s.flags.insert(0, Flag::PfFailedToo(r.flags));
                 rows[i] = Some(s);
                 continue;
             }
-            r.flags.insert(0, Flag::SarFailed(s.flags));
+            match s.flags.first() {
+                Some(Flag::SarDisagrees { .. }) => r.flags.insert(0, s.flags.swap_remove(0)),
+                _ => r.flags.insert(0, Flag::SarFailed(s.flags)),
+            }
         } else if n_phase[i] > 0 {
             r.flags.insert(
                 0,
@@ -480,18 +633,19 @@ fn auto(
                 },
             );
         }
-        used_model = true;
+        used_model |= fell_to_model && r.position.is_some();
         rows[i] = Some(r);
     }
     let rows: Vec<TagEstimate> = rows.into_iter().flatten().collect();
     Localized {
         rows,
         timings: Timings {
-            setup_s: pf.timings.setup_s,
-            tags_s: sar_s + pf.timings.tags_s,
+            setup_s: setup_s + timings.setup_s,
+            tags_s: sar_s + timings.tags_s,
         },
-        efficiency: pf.efficiency,
+        efficiency,
         used_model,
+        phase_offsets: used_offsets,
     }
 }
 

@@ -91,6 +91,10 @@ pub struct Dataset {
     /// The link constants the scan was simulated with (drawn or nominal):
     /// ground truth for scene.json's `link`.
     pub link: LinkTruth,
+    /// The reader's true phase offset per channel (scene.json `phase_offsets`):
+    /// what a joint estimate of the offsets should recover, up to one
+    /// constant. Not in device.toml: a user does not know them.
+    pub phase_offsets: Vec<tagtwin_core::PhaseOffset>,
     /// The 3D map a depth camera along the true trajectory builds
     /// ([`crate::mapping`]), with colour; empty when `map.enabled` is off.
     pub cloud: PointCloud,
@@ -532,6 +536,25 @@ pub fn simulate(
     stats.duration_s = t;
 
     let (trajectory_true, trajectory_est) = trajectories(&sc.motion, t, cfg, seed);
+    // Every port sees the same carrier offsets (one synthesizer): the
+    // simulated cables add nothing per port.
+    let mut ports: Vec<u32> = antennas.iter().map(|a| a.port).collect();
+    ports.sort_unstable();
+    ports.dedup();
+    let phase_offsets = ports
+        .iter()
+        .flat_map(|&port| {
+            freqs
+                .iter()
+                .zip(&channel_offsets)
+                .map(move |(&f, &c)| tagtwin_core::PhaseOffset {
+                    port,
+                    frequency_hz: f,
+                    offset_rad: c.rem_euclid(cfg.phase_period_rad),
+                    sigma_rad: None,
+                })
+        })
+        .collect();
     let device = Device {
         reader: ReaderConfig {
             phase_period_rad: cfg.phase_period_rad,
@@ -543,6 +566,8 @@ pub fn simulate(
             frequency_hz: freqs.iter().sum::<f64>() / freqs.len() as f64,
             tx_power_dbm: cfg.link.tx_power_dbm,
             time_offset_s: 0.0,
+            // What a user knows: not the offsets (scene.json has them).
+            phase_offsets: Vec::new(),
         },
         antennas,
     };
@@ -625,6 +650,7 @@ pub fn simulate(
         observations,
         scene: sc.scene.clone(),
         link: link_truth,
+        phase_offsets,
         cloud,
         images,
         stats,

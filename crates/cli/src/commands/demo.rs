@@ -213,6 +213,9 @@ pub fn run(a: Args) -> Result<()> {
         fallback_round_s: 0.1,
         efficiency: Efficiency::Auto,
         temper: 0.02,
+        phase_offsets: "estimate".into(),
+        phase_offset_source: Default::default(),
+        auto_fallback: super::localize::FallbackArg::Centroid,
     };
     let runs = [
         (Method::Pf, false, true),

@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::model::ReadModel;
-use tagtwin_locate::pipeline::{self, BayesConfig, Localized, PipelineConfig};
+use tagtwin_locate::pipeline::{
+    self, BayesConfig, Localized, PhaseOffsetSource, PipelineConfig, UsedOffsets,
+};
 use tagtwin_locate::rounds::RoundSource;
 use tagtwin_locate::sar::SarConfig;
 use tagtwin_locate::steps::Region;
@@ -111,6 +113,32 @@ pub struct BayesArgs {
     /// (rounds share the tag's orientation and multipath).
     #[arg(long, default_value_t = 0.02)]
     pub temper: f64,
+    /// The reader's phase offset per channel, for sar and auto: `estimate`
+    /// (device.toml's `[[phase_offset]]` tables when it has them, else
+    /// estimated jointly over the scan's tags and written next to --out as
+    /// `<stem>.phase_offsets.toml`), `device` (device.toml's, else one
+    /// unknown offset per channel per tag), `per-channel` (always one per
+    /// channel per tag), or a file of `[[phase_offset]]` tables (device.toml
+    /// syntax, e.g. an earlier run's `<stem>.phase_offsets.toml`).
+    #[arg(long, default_value = "estimate")]
+    pub phase_offsets: String,
+    /// What `--method auto` gives the tags sar does not localize: `centroid`
+    /// (default) or `pf` (the read-probability model; worth it with a model
+    /// calibrated for this reader).
+    #[arg(long, value_enum, default_value_t = FallbackArg::Centroid)]
+    pub auto_fallback: FallbackArg,
+    /// `--phase-offsets`, once read.
+    #[arg(skip)]
+    pub phase_offset_source: PhaseOffsetSource,
+}
+
+/// `--auto-fallback`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FallbackArg {
+    /// The RSSI centroid.
+    Centroid,
+    /// The particle filter.
+    Pf,
 }
 
 /// `--tag-pattern`.
@@ -271,7 +299,31 @@ impl BayesArgs {
                 ..SarConfig::default()
             },
             pose_sigma_m,
+            phase_offsets: self.phase_offset_source.clone(),
+            fallback: match self.auto_fallback {
+                FallbackArg::Centroid => pipeline::Fallback::Centroid,
+                FallbackArg::Pf => pipeline::Fallback::Pf,
+            },
         }
+    }
+
+    /// Read `--phase-offsets` into [`BayesArgs::phase_offset_source`].
+    pub fn read_phase_offsets(&mut self) -> Result<()> {
+        self.phase_offset_source = match self.phase_offsets.as_str() {
+            "estimate" => PhaseOffsetSource::default(),
+            "device" => PhaseOffsetSource::Device,
+            "per-channel" => PhaseOffsetSource::PerChannel,
+            path => {
+                let d = tagtwin_io::read_device_file(path).with_context(|| {
+                    format!("--phase-offsets {path}: not estimate, device, per-channel or a readable file")
+                })?;
+                if d.reader.phase_offsets.is_empty() {
+                    bail!("--phase-offsets {path}: the file has no [[phase_offset]] table");
+                }
+                PhaseOffsetSource::Table(d.reader.phase_offsets)
+            }
+        };
+        Ok(())
     }
 
     /// Where the rounds come from.
@@ -330,6 +382,15 @@ pub fn localize(
     )
 }
 
+/// Where `localize` writes the phase offsets it estimated: next to
+/// `out`, `<stem>.phase_offsets.toml`.
+pub fn offsets_path(out: &Path) -> PathBuf {
+    let stem = out
+        .file_stem()
+        .map_or_else(|| "tags".into(), |s| s.to_string_lossy().into_owned());
+    out.with_file_name(format!("{stem}.phase_offsets.toml"))
+}
+
 /// Run `localize`.
 pub fn run(mut a: Args) -> Result<()> {
     a.bayes.validate()?;
@@ -344,6 +405,7 @@ pub fn run(mut a: Args) -> Result<()> {
         }
         a.bayes.reflector_list = tagtwin_io::read_reflectors_file(path)?;
     }
+    a.bayes.read_phase_offsets()?;
     if !(a.pose_sigma_m.is_finite() && (0.0..=10.0).contains(&a.pose_sigma_m)) {
         bail!(
             "--pose-sigma-m must be within 0..10 m, got {}",
@@ -388,6 +450,32 @@ pub fn run(mut a: Args) -> Result<()> {
                 .join(", "),
             out.after_sar_failed()
         );
+    }
+    match &out.phase_offsets {
+        UsedOffsets::None => {}
+        UsedOffsets::PerChannel(None) => {
+            outln!("  phase offsets: one unknown per channel per tag")
+        }
+        UsedOffsets::PerChannel(Some(why)) => {
+            outln!("  phase offsets: not estimated ({why}); one unknown per channel per tag")
+        }
+        UsedOffsets::Given(n) => outln!("  phase offsets: {n} channel(s) given"),
+        UsedOffsets::Estimated(e) => {
+            let path = offsets_path(&a.out);
+            tagtwin_io::write_phase_offsets_file(&path, &e.offsets)?;
+            let mut sd: Vec<f64> = e.offsets.iter().filter_map(|o| o.sigma_rad).collect();
+            sd.sort_by(f64::total_cmp);
+            outln!(
+                "  phase offsets: estimated for {} of {} channels from {} coherent tags ({} localized; median coherence {:.2}, median sigma {:.3} rad); wrote {}",
+                e.offsets.len(),
+                e.channels,
+                e.tags_used,
+                e.tags_tried,
+                e.median_coherence,
+                sd.get(sd.len() / 2).copied().unwrap_or(f64::NAN),
+                path.display()
+            );
+        }
     }
     if out.used_model {
         outln!(

@@ -260,6 +260,11 @@ pub fn write_dataset_with(
         "stats": ds.stats,
         "scene": ds.scene,
         "link": ds.link,
+        "phase_offsets": ds
+            .phase_offsets
+            .iter()
+            .map(|o| serde_json::json!({"port": o.port, "frequency_hz": o.frequency_hz, "offset_rad": o.offset_rad}))
+            .collect::<Vec<_>>(),
     });
     let objects = match &ds.images {
         Some(im) => im

@@ -1,5 +1,5 @@
 //! Step 0 and the lobe search of step 4 of [`super`]: the hologram `H(x)`,
-//! the per-channel offsets it maximises out, and its peaks on a grid.
+//! the per-group offsets it maximises out, and its peaks on a grid.
 
 use std::f64::consts::TAU;
 
@@ -11,55 +11,52 @@ use crate::steps::Region;
 impl ReadSet {
     /// `H(x)` of the module doc with sign `s`.
     pub(super) fn hologram(&self, s: f64, x: &Vector3<f64>) -> f64 {
-        let mut total = 0.0;
-        for (r, k) in self.ranges.iter().zip(&self.k) {
-            let sk = s * k;
-            let (mut re, mut im) = (0.0, 0.0);
-            for i in r.clone() {
-                let d = (x - self.pos[i]).norm();
-                let (sn, cs) = (self.phase[i] - sk * d).sin_cos();
-                re += self.w[i] * cs;
-                im += self.w[i] * sn;
-            }
-            total += re.hypot(im);
-        }
-        total / self.total_w.max(1e-300)
+        self.hologram_with(s, x, f64::sin_cos)
     }
 
     /// [`ReadSet::hologram`] with a polynomial `sin_cos` (error ~5e-5), for
     /// the coarse stages.
     pub(super) fn hologram_fast(&self, s: f64, x: &Vector3<f64>) -> f64 {
+        self.hologram_with(s, x, fast_sin_cos)
+    }
+
+    /// `Σ_g |Σ_{i∈g} w_i exp(j(phi'_i − s k_f d_i(x)))| / Σ w` over the
+    /// offset groups `g` (contiguous runs of channels).
+    #[inline]
+    fn hologram_with<F: Fn(f64) -> (f64, f64)>(&self, s: f64, x: &Vector3<f64>, sc: F) -> f64 {
         let mut total = 0.0;
-        for (r, k) in self.ranges.iter().zip(&self.k) {
+        let (mut re, mut im) = (0.0f64, 0.0f64);
+        for (f, (r, k)) in self.ranges.iter().zip(&self.k).enumerate() {
+            if f > 0 && self.group[f] != self.group[f - 1] {
+                total += re.hypot(im);
+                (re, im) = (0.0, 0.0);
+            }
             let sk = s * k;
-            let (mut re, mut im) = (0.0, 0.0);
             for i in r.clone() {
                 let d = (x - self.pos[i]).norm();
-                let (sn, cs) = fast_sin_cos(self.phase[i] - sk * d);
+                let (sn, cs) = sc(self.phase[i] - sk * d);
                 re += self.w[i] * cs;
                 im += self.w[i] * sn;
             }
-            total += re.hypot(im);
         }
+        total += re.hypot(im);
         total / self.total_w.max(1e-300)
     }
 
-    /// Per-channel phase of the coherent sum at `x` (the offsets `c_f`).
+    /// Per offset group, the phase of the coherent sum at `x` (the offsets
+    /// `c_g`).
     pub(super) fn offsets(&self, s: f64, x: &Vector3<f64>) -> Vec<f64> {
-        self.ranges
-            .iter()
-            .zip(&self.k)
-            .map(|(r, k)| {
-                let (mut re, mut im) = (0.0, 0.0);
-                for i in r.clone() {
-                    let d = (x - self.pos[i]).norm();
-                    let (sn, cs) = (self.phase[i] - s * k * d).sin_cos();
-                    re += self.w[i] * cs;
-                    im += self.w[i] * sn;
-                }
-                im.atan2(re)
-            })
-            .collect()
+        let mut acc = vec![(0.0f64, 0.0f64); self.n_groups];
+        for (f, (r, k)) in self.ranges.iter().zip(&self.k).enumerate() {
+            let a = &mut acc[self.group[f]];
+            for i in r.clone() {
+                let d = (x - self.pos[i]).norm();
+                let (sn, cs) = (self.phase[i] - s * k * d).sin_cos();
+                a.0 += self.w[i] * cs;
+                a.1 += self.w[i] * sn;
+            }
+        }
+        acc.iter().map(|(re, im)| im.atan2(*re)).collect()
     }
 }
 

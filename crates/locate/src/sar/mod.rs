@@ -96,13 +96,14 @@ use std::collections::BTreeMap;
 use std::f64::consts::{PI, TAU};
 
 use nalgebra::Vector3;
-use tagtwin_core::{Flag, TagEstimate, wavelength_m};
+use tagtwin_core::{Flag, PhaseOffset, TagEstimate, wavelength_m};
 use tagtwin_rf::{PatchPattern, Reflector};
 
 use crate::steps::Region;
 use crate::{Localizer, ScanEvidence, TagEvidence};
 
 mod hologram;
+mod offsets;
 mod readset;
 mod refine;
 mod scene;
@@ -111,6 +112,7 @@ mod start;
 mod unwrap;
 
 use hologram::{Grid, hologram_peaks};
+pub use offsets::{OffsetConfig, OffsetEstimate, estimate_phase_offsets};
 use readset::ReadSet;
 pub use refine::PhaseLoss;
 use refine::{Fit, refine};
@@ -194,6 +196,15 @@ pub struct SarConfig {
     /// estimate are left out of the model, m; unbounded planes (floor,
     /// walls) always count.
     pub reflector_reach_m: f64,
+    /// The reader's phase offsets per channel (estimated over the scan, see
+    /// [`estimate_phase_offsets`]); `None`: those of device.toml (usually
+    /// none). Channels with a known offset share one unknown per tag.
+    pub phase_offsets: Option<Vec<PhaseOffset>>,
+    /// Largest false-alarm probability of the hologram peak (the chance
+    /// that phases carrying no information peak as high somewhere in the
+    /// region) for the phase to count as localizing the tag; above it the
+    /// row is flagged and its sigma covers the region.
+    pub max_false_alarm: f64,
 }
 
 impl Default for SarConfig {
@@ -223,6 +234,8 @@ impl Default for SarConfig {
             reflector_search_m: 0.2,
             fit_tag_axis: true,
             reflector_reach_m: 2.0,
+            phase_offsets: None,
+            max_false_alarm: 0.01,
         }
     }
 }
@@ -311,9 +324,28 @@ impl Localizer for PhaseSar {
         let mut set = ReadSet::default();
         let mut lambda_min = f64::INFINITY;
         let mut lambda_max: f64 = 0.0;
+        // The reader's known offsets (the config's estimate, else
+        // device.toml's): their channels come first and share one group.
+        let known = cfg
+            .phase_offsets
+            .as_deref()
+            .unwrap_or(&device.reader.phase_offsets);
+        let lookup = |port: u32, khz: i64| {
+            known
+                .iter()
+                .find(|o| o.port == port && o.khz() == khz)
+                .map(|o| o.offset_rad)
+        };
+        let mut channels: Vec<((u32, i64), Vec<usize>, Option<f64>)> = channels
+            .into_iter()
+            .map(|(key, idx)| (key, idx, lookup(key.0, key.1)))
+            .collect();
+        channels.sort_by_key(|c| c.2.is_none());
+        let n_known = channels.iter().filter(|c| c.2.is_some()).count();
         // The reader antenna's pattern per channel (step 6).
         let mut patterns = Vec::with_capacity(channels.len());
-        for ((port, khz), idx) in &mut channels {
+        for ((port, khz), idx, offset) in &mut channels {
+            let offset = offset.unwrap_or(0.0);
             patterns.push(match device.antenna(*port) {
                 Some(a) => PatchPattern {
                     gain_dbi: a.gain_dbi,
@@ -340,7 +372,7 @@ impl Localizer for PhaseSar {
                     if m > j && (wm.translation.vector - p0).norm() > cfg.merge_m {
                         break;
                     }
-                    let (sn, cs) = (r.phase_rad.unwrap_or(0.0) * scale).sin_cos();
+                    let (sn, cs) = ((r.phase_rad.unwrap_or(0.0) - offset) * scale).sin_cos();
                     re += cs;
                     im += sn;
                     m += 1;
@@ -356,6 +388,12 @@ impl Localizer for PhaseSar {
             set.ranges.push(start..set.len());
             set.k.push(scale * 4.0 * PI / lambda);
         }
+        // Offset groups: one for the known channels, one per other channel.
+        let base = usize::from(n_known > 0);
+        set.group = (0..channels.len())
+            .map(|f| if f < n_known { 0 } else { base + f - n_known })
+            .collect();
+        set.n_groups = base + channels.len() - n_known;
         if set.pos.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
             return fail(n_phase, Flag::Note("non-finite antenna position".into()));
         }
@@ -397,6 +435,18 @@ impl Localizer for PhaseSar {
         if rank == 1 && free.iter().all(|f| *f) {
             notes.push(Flag::AmbiguousAperture);
         }
+        // Every offset group costs one read: what is left must over-determine
+        // the position.
+        let n_free = free.iter().filter(|f| **f).count();
+        if set.len() < set.n_groups + n_free + 3 {
+            return fail(
+                n_phase,
+                Flag::UnderdeterminedPhase {
+                    reads: set.len(),
+                    offsets: set.n_groups,
+                },
+            );
+        }
         let coarse = set.subsample(
             cfg.coarse_reads_per_channel
                 .min((cfg.coarse_reads_total / set.ranges.len().max(1)).max(4)),
@@ -425,8 +475,8 @@ impl Localizer for PhaseSar {
                 tried[1 - best].coherence
             )));
         }
-        let sol = tried.swap_remove(best);
-        notes.extend(sol.notes.into_iter().map(Flag::Note));
+        let mut sol = tried.swap_remove(best);
+        notes.extend(std::mem::take(&mut sol.notes).into_iter().map(Flag::Note));
         let mut position = sol.fit.position;
         if !position.iter().all(|v| v.is_finite()) {
             return fail(n_phase, Flag::Note("refinement diverged".into()));
@@ -464,15 +514,31 @@ impl Localizer for PhaseSar {
                 position = x;
             }
         }
-        if sol.coherence < cfg.low_coherence {
-            notes.push(Flag::LowCoherence {
-                coherence: sol.coherence,
+        let kappa = chance_corrected(sol.coherence, set.chance_coherence());
+        if kappa < cfg.low_coherence {
+            notes.push(Flag::LowCoherence { coherence: kappa });
+        }
+        let mut sigma = sol.fit.sigma;
+        let false_alarm = false_alarm(&set, s, &position, &region, free, lambda_min);
+        if false_alarm > cfg.max_false_alarm {
+            // The region's own spread (uniform): what the phase leaves.
+            let spread = region.size() / 12f64.sqrt();
+            sigma = Some(sigma.map_or(spread, |sg| sg.sup(&spread)));
+            notes.push(Flag::PhaseNotSignificant { false_alarm });
+        }
+        if let Some(amb) = ambiguity(&sol, &set, cfg.min_frontness) {
+            if let Some(sg) = sigma.as_mut() {
+                *sg = sg.sup(&amb.half_spread);
+            }
+            notes.push(Flag::AmbiguousPeaks {
+                peaks: amb.peaks,
+                spread_m: amb.spread_m,
             });
         }
         TagEstimate {
             epc: obs.epc.clone(),
             position: Some(position),
-            sigma: sol.fit.sigma,
+            sigma,
             n_reads: n_phase,
             method: self.name().to_string(),
             flags: notes,
@@ -485,6 +551,131 @@ struct Solution {
     fit: Fit,
     coherence: f64,
     notes: Vec<String>,
+    /// Every refined candidate, `(H, position)`, the kept one included.
+    candidates: Vec<(f64, Vector3<f64>)>,
+}
+
+/// The hologram coherence `h` with what chance gives (`h0`, see
+/// [`ReadSet::chance_coherence`]) taken out: `(h − h0) / (1 − h0)`, 0 when
+/// chance explains everything (every channel read once and its own offset).
+fn chance_corrected(h: f64, h0: f64) -> f64 {
+    if h0 < 1.0 - 1e-9 {
+        ((h - h0) / (1.0 - h0)).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// The probability that phases carrying no information give a hologram
+/// peak as high as the one at `x` somewhere in `region`.
+///
+/// Per offset group `g` of `n_g ≥ 2` entries, `T_g = |Σ w e^{jθ}|² / Σ w²`
+/// at `x` is exponential with mean 1 when the phases are uniform
+/// (Rayleigh), so `T = Σ T_g` is Gamma(`G`, 1) over the `G` groups; the
+/// search looked at about `M = Π (extent / (λ/4))` independent cells of the
+/// free axes (the hologram decorrelates over a quarter wavelength), so the
+/// false-alarm probability is `min(1, M · P(Gamma(G, 1) > T))` (a union
+/// bound: the look-elsewhere effect of a global search).
+fn false_alarm(
+    set: &ReadSet,
+    s: f64,
+    x: &Vector3<f64>,
+    region: &Region,
+    free: [bool; 3],
+    lambda_min: f64,
+) -> f64 {
+    let mut t = 0.0;
+    let mut groups = 0usize;
+    for (_, chans) in set.groups() {
+        let (mut re, mut im, mut w2, mut n) = (0.0f64, 0.0f64, 0.0, 0usize);
+        for f in chans {
+            let sk = s * set.k[f];
+            for i in set.ranges[f].clone() {
+                let (sn, cs) = (set.phase[i] - sk * (x - set.pos[i]).norm()).sin_cos();
+                re += set.w[i] * cs;
+                im += set.w[i] * sn;
+                w2 += set.w[i] * set.w[i];
+                n += 1;
+            }
+        }
+        if n >= 2 && w2 > 0.0 {
+            t += (re * re + im * im) / w2;
+            groups += 1;
+        }
+    }
+    if groups == 0 {
+        return 1.0;
+    }
+    let size = region.size();
+    let cell = lambda_min / 4.0;
+    let ln_m: f64 = (0..3)
+        .filter(|a| free[*a])
+        .map(|a| (size[a] / cell).max(1.0).ln())
+        .sum();
+    (ln_m + ln_gamma_sf(groups, t)).min(0.0).exp()
+}
+
+/// `ln P(X > t)` for `X` ~ Gamma(`k`, 1), `k` a positive integer:
+/// `P = e^{−t} Σ_{i<k} t^i / i!` (log-sum-exp over the terms).
+fn ln_gamma_sf(k: usize, t: f64) -> f64 {
+    if t <= 0.0 {
+        return 0.0;
+    }
+    let lt = t.ln();
+    let mut terms = Vec::with_capacity(k);
+    let mut ln_fact = 0.0;
+    for i in 0..k {
+        if i > 0 {
+            ln_fact += (i as f64).ln();
+        }
+        terms.push(i as f64 * lt - ln_fact);
+    }
+    let m = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let sum: f64 = terms.iter().map(|v| (v - m).exp()).sum();
+    (-t + m + sum.ln()).min(0.0)
+}
+
+/// Comparable peaks of one solution.
+struct Ambiguity {
+    peaks: usize,
+    spread_m: f64,
+    /// Per axis, half the largest offset to a comparable peak: the sigma
+    /// that puts them inside the 95 % ellipsoid.
+    half_spread: Vector3<f64>,
+}
+
+/// The refined candidates whose hologram is within the noise of the kept
+/// one's (three standard errors of a mean resultant of `n` reads,
+/// `sqrt((1 − H²) / 2n)`, `n` the reads beyond the offsets; at least 0.02)
+/// and farther than a quarter of the cell: `None` when the kept peak
+/// stands alone. Candidates behind the antennas do not count when the kept
+/// one is in front.
+fn ambiguity(sol: &Solution, set: &ReadSet, min_front: f64) -> Option<Ambiguity> {
+    let best = sol.fit.position;
+    let h = sol.coherence;
+    let n = set.len().saturating_sub(set.n_groups).max(1) as f64;
+    let margin = (3.0 * ((1.0 - h * h).max(0.0) / (2.0 * n)).sqrt()).max(0.02);
+    let front = set.frontness(&best) >= min_front;
+    let mut peaks = 1;
+    let mut spread_m: f64 = 0.0;
+    let mut half = Vector3::zeros();
+    for (hc, p) in &sol.candidates {
+        let d = p - best;
+        if *hc < h - margin || d.norm() < 0.02 {
+            continue;
+        }
+        if front && set.frontness(p) < min_front {
+            continue;
+        }
+        peaks += 1;
+        spread_m = spread_m.max(d.norm());
+        half = half.sup(&(d.abs() / 2.0));
+    }
+    (peaks > 1).then_some(Ambiguity {
+        peaks,
+        spread_m,
+        half_spread: half,
+    })
 }
 
 impl PhaseSar {
@@ -583,6 +774,7 @@ impl PhaseSar {
         }
         let scored: Vec<(f64, Vector3<f64>)> =
             refined.iter().map(|(h, f)| (*h, f.position)).collect();
+        let candidates = scored.clone();
         if let Some(best) = pick_front(&scored, set, cfg.min_frontness)
             && let Some(i) = refined.iter().position(|(_, f)| f.position == best)
         {
@@ -611,6 +803,7 @@ impl PhaseSar {
             fit,
             coherence,
             notes,
+            candidates,
         }
     }
 }

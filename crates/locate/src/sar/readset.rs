@@ -1,5 +1,6 @@
 //! The reads of one tag as [`super`] works on them: grouped by channel,
-//! merged per antenna position, phase scaled to a 2π period.
+//! merged per antenna position, phase scaled to a 2π period, and the
+//! channels grouped by the unknown phase offset they share.
 
 use std::ops::Range;
 
@@ -23,6 +24,14 @@ pub(super) struct ReadSet {
     pub(super) ranges: Vec<Range<usize>>,
     /// Per channel: wavenumber of the scaled phase, rad/m.
     pub(super) k: Vec<f64>,
+    /// Per channel: its offset group. The channels of a group share one
+    /// unknown phase offset and are contiguous: by default every channel is
+    /// its own group (an offset per channel); once the reader's offsets are
+    /// known and subtracted, the known channels share one group (the tag's
+    /// own constant).
+    pub(super) group: Vec<usize>,
+    /// Number of offset groups (`group` takes values `0..n_groups`).
+    pub(super) n_groups: usize,
 }
 
 impl ReadSet {
@@ -34,6 +43,8 @@ impl ReadSet {
     pub(super) fn subsample(&self, per_channel: usize) -> ReadSet {
         let mut out = ReadSet {
             k: self.k.clone(),
+            group: self.group.clone(),
+            n_groups: self.n_groups,
             ..ReadSet::default()
         };
         for r in &self.ranges {
@@ -51,6 +62,49 @@ impl ReadSet {
             out.ranges.push(start..out.len());
         }
         out
+    }
+
+    /// The channels of every group, `(group, channels)`, in order.
+    pub(super) fn groups(&self) -> impl Iterator<Item = (usize, Range<usize>)> + '_ {
+        let mut start = 0;
+        std::iter::from_fn(move || {
+            if start >= self.group.len() {
+                return None;
+            }
+            let g = self.group[start];
+            let mut end = start + 1;
+            while end < self.group.len() && self.group[end] == g {
+                end += 1;
+            }
+            let out = (g, start..end);
+            start = end;
+            Some(out)
+        })
+    }
+
+    /// The weighted resultant length a group would have by chance (phases
+    /// uniform and independent), summed over groups and scaled like
+    /// [`ReadSet::hologram`]: what `H` is for phases that carry no
+    /// information. A group of one entry is always coherent (1); for more,
+    /// the Rayleigh mean `sqrt(π/4 · Σ w²)`, at most `Σ w`.
+    pub(super) fn chance_coherence(&self) -> f64 {
+        let mut total = 0.0;
+        for (_, chans) in self.groups() {
+            let (mut sw, mut sw2, mut n) = (0.0, 0.0, 0usize);
+            for f in chans {
+                for i in self.ranges[f].clone() {
+                    sw += self.w[i];
+                    sw2 += self.w[i] * self.w[i];
+                    n += 1;
+                }
+            }
+            total += if n <= 1 {
+                sw
+            } else {
+                (std::f64::consts::FRAC_PI_4 * sw2).sqrt().min(sw)
+            };
+        }
+        total / self.total_w.max(1e-300)
     }
 
     /// Mean cosine between the boresight and the direction to `x`.

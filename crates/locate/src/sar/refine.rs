@@ -1,5 +1,7 @@
 //! Step 3 of [`super`]: Levenberg-Marquardt over the position and the
-//! per-channel offsets on the wrapped phase residuals, with a robust loss.
+//! offsets (one per offset group: per channel, or one for the channels
+//! whose reader offsets are known) on the wrapped phase residuals, with a
+//! robust loss.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -44,12 +46,12 @@ fn huber(r: f64, delta: f64) -> (f64, f64) {
 /// Outcome of the refinement.
 pub(super) struct Fit {
     pub(super) position: Vector3<f64>,
-    /// Per-channel offsets `c_f`, rad.
+    /// Offsets `c_g` per offset group, rad.
     pub(super) offsets: Vec<f64>,
     pub(super) sigma: Option<Vector3<f64>>,
 }
 
-/// Normal equations of the refinement at `(x, c)`, with the per-channel
+/// Normal equations of the refinement at `(x, c)`, with the per-group
 /// offsets kept apart for a Schur complement: every read touches the free
 /// position axes and one offset.
 pub(super) struct Normal {
@@ -70,7 +72,7 @@ impl Normal {
         mask: &Vector3<f64>,
         loss: PhaseLoss,
     ) -> Normal {
-        let nc = set.ranges.len();
+        let nc = set.n_groups;
         let mut n = Normal {
             axx: Matrix3::zeros(),
             gx: Vector3::zeros(),
@@ -81,11 +83,12 @@ impl Normal {
         };
         for (f, r) in set.ranges.iter().enumerate() {
             let sk = s * set.k[f];
+            let g = set.group[f];
             let (mut axc, mut acc, mut gc) = (Vector3::zeros(), 0.0, 0.0);
             for i in r.clone() {
                 let v = x - set.pos[i];
                 let d = v.norm().max(1e-9);
-                let res = wrap(set.phase[i] - sk * d - c[f]);
+                let res = wrap(set.phase[i] - sk * d - c[g]);
                 let (w, _) = loss.eval(res);
                 let w = w * set.w[i];
                 let jx = (v * (-sk / d)).component_mul(mask);
@@ -96,9 +99,9 @@ impl Normal {
                 gc -= w * res;
                 n.wr2 += w * res * res;
             }
-            n.axc[f] = axc;
-            n.acc[f] = acc;
-            n.gc[f] = gc;
+            n.axc[g] += axc;
+            n.acc[g] += acc;
+            n.gc[g] += gc;
         }
         n
     }
@@ -149,7 +152,7 @@ pub(super) fn refine(
     cfg: &SarConfig,
 ) -> Fit {
     let mask = axis_mask(free);
-    let nc = set.ranges.len();
+    let nc = set.n_groups;
     let mut x = start;
     let mut c = set.offsets(s, &x);
     let loss = cfg.loss;
@@ -157,9 +160,10 @@ pub(super) fn refine(
         let mut sum = 0.0;
         for (f, r) in set.ranges.iter().enumerate() {
             let sk = s * set.k[f];
+            let cg = c[set.group[f]];
             for i in r.clone() {
                 let d = (x - set.pos[i]).norm();
-                sum += set.w[i] * loss.eval(wrap(set.phase[i] - sk * d - c[f])).1;
+                sum += set.w[i] * loss.eval(wrap(set.phase[i] - sk * d - cg)).1;
             }
         }
         sum

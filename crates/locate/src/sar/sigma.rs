@@ -45,19 +45,20 @@ pub(super) fn fit_sigma(
     let (m, _, _) = n.reduced(0.0, &mask);
     let inv = m.try_inverse()?;
     // Scores per cluster, with the offsets profiled out: the position
-    // Jacobian minus its weighted mean over the channel.
+    // Jacobian minus its weighted mean over the offset group.
     let mut clusters: BTreeMap<[i64; 3], Vector3<f64>> = BTreeMap::new();
     for (f, r) in set.ranges.iter().enumerate() {
         let sk = s * set.k[f];
-        let mean_j = if n.acc[f] > 0.0 {
-            -n.axc[f] / n.acc[f]
+        let g = set.group[f];
+        let mean_j = if n.acc[g] > 0.0 {
+            -n.axc[g] / n.acc[g]
         } else {
             Vector3::zeros()
         };
         for i in r.clone() {
             let v = x - set.pos[i];
             let d = v.norm().max(1e-9);
-            let res = wrap(set.phase[i] - sk * d - c[f]);
+            let res = wrap(set.phase[i] - sk * d - c[g]);
             let w = cfg.loss.eval(res).0 * set.w[i];
             let j = (v * (-sk / d)).component_mul(&mask) - mean_j;
             let key = set.pos[i].map(|e| (e / cluster_m).floor() as i64);
@@ -96,7 +97,7 @@ fn residual_correlation(set: &ReadSet, s: f64, x: &Vector3<f64>, c: &[f64]) -> f
         let sk = s * set.k[f];
         let mut prev: Option<f64> = None;
         for i in r.clone() {
-            let res = wrap(set.phase[i] - sk * (x - set.pos[i]).norm() - c[f]);
+            let res = wrap(set.phase[i] - sk * (x - set.pos[i]).norm() - c[set.group[f]]);
             den += res * res;
             if let Some(p) = prev {
                 num += p * res;

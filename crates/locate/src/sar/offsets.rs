@@ -1,0 +1,468 @@
+//! The reader's phase offset per channel, estimated jointly over every tag
+//! of a scan (`localize --phase-offsets estimate`, the default of `sar` and
+//! `auto`).
+//!
+//! # Why
+//!
+//! A read's phase is `phi = s · 4π d / λ_f + c_f + a_t` (module doc of
+//! [`super`]): `c_f` belongs to the reader and its cable on channel `f`
+//! (port, carrier) and is shared by every tag of the scan, `a_t` is the
+//! tag's own constant. Localizing each tag with an unknown `c_f` per channel
+//! throws away every channel the tag was read on once: a store scan with 50
+//! hopping channels and 25-40 reads per tag leaves almost nothing, and the
+//! hologram is flat (every channel explains itself). With the `c_f` known,
+//! the tag has one unknown offset and every read counts.
+//!
+//! # How
+//!
+//! Given tag positions `x_t`, the residuals `r_i = phi'_i − s k_f |x_t − p_i|`
+//! are `c_f + a_t` plus noise: a phase synchronisation problem, solved by
+//! coordinate ascent on `Σ cos(r_i − c_f − a_t)` (each step a circular
+//! mean in closed form, so the objective never decreases). The positions
+//! come from the tags whose phase is coherent:
+//!
+//! 1. **Bootstrap**: the [`OffsetConfig::bootstrap_tags`] tags with the most
+//!    channels read at least twice (the only ones whose offset-per-channel
+//!    hologram carries information) are localized with an offset per
+//!    channel; those whose chance-corrected coherence at the fit is at
+//!    least [`OffsetConfig::min_coherence`], whose peak is significant
+//!    (no `PhaseNotSignificant` flag) and whose hologram has a single peak
+//!    give the first table.
+//! 2. **Rounds**: the bootstrap tags are localized again with the table (one
+//!    offset per tag), the coherent ones kept, the table refitted;
+//!    [`OffsetConfig::rounds`] times.
+//!
+//! Offsets are defined up to one constant (it moves into every `a_t`); the
+//! table is reported with the circular mean of its offsets at zero. Sigma
+//! per channel: the circular standard deviation of its residuals,
+//! `sqrt(−2 ln R̄)`, over the square root of the tags it rests on (a tag's
+//! reads on one channel share its position error). A channel resting on
+//! fewer than [`OffsetConfig::min_tags_per_channel`] tags stays unknown
+//! (its own offset per tag, as before).
+
+use std::collections::BTreeMap;
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use tagtwin_core::{Flag, PhaseOffset, TagEstimate, wavelength_m};
+
+use super::{PhaseSar, SarConfig, wrap};
+use crate::{Localizer, ScanEvidence, TagEvidence};
+
+/// Settings of the joint offset estimate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OffsetConfig {
+    /// Tags localized to fit the table (those with the most channels read
+    /// at least twice).
+    pub bootstrap_tags: usize,
+    /// Fewest chance-corrected phase coherence (0..1) at its fit for a tag
+    /// to join the fit.
+    pub min_coherence: f64,
+    /// Rounds of re-localizing with the table and refitting it.
+    pub rounds: usize,
+    /// Fewest tags a channel's offset must rest on to be reported.
+    pub min_tags_per_channel: usize,
+    /// Fewest coherent tags for a table at all.
+    pub min_tags: usize,
+}
+
+impl Default for OffsetConfig {
+    fn default() -> Self {
+        OffsetConfig {
+            bootstrap_tags: 400,
+            min_coherence: 0.5,
+            rounds: 2,
+            min_tags_per_channel: 3,
+            min_tags: 8,
+        }
+    }
+}
+
+/// The outcome of [`estimate_phase_offsets`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct OffsetEstimate {
+    /// The table (channels resting on enough tags), sorted by port and
+    /// carrier.
+    pub offsets: Vec<PhaseOffset>,
+    /// Channels with phase in the scan.
+    pub channels: usize,
+    /// Tags the last fit rests on.
+    pub tags_used: usize,
+    /// Tags localized to get there (every round).
+    pub tags_tried: usize,
+    /// Median chance-corrected coherence of the tags used, with the table.
+    pub median_coherence: f64,
+}
+
+/// One read with phase of a tag, as the fit uses it.
+#[derive(Clone)]
+struct PhaseRead {
+    /// Index into the scan's channel list.
+    ch: usize,
+    /// Phase scaled to a 2π period, rad.
+    phase: f64,
+    /// Antenna phase centre, world frame.
+    pos: Vector3<f64>,
+}
+
+/// A scan's channels with phase: `(port, kHz)` and the scaled wavenumber.
+struct Channels {
+    keys: Vec<(u32, i64)>,
+    k: Vec<f64>,
+    index: BTreeMap<(u32, i64), usize>,
+}
+
+impl Channels {
+    fn of(scan: &ScanEvidence<'_>, scale: f64) -> Channels {
+        let mut index = BTreeMap::new();
+        for t in scan.tags() {
+            for (r, _) in &t.reads {
+                if r.phase_rad.is_some() {
+                    let f = r.frequency_hz.unwrap_or(scan.device.reader.frequency_hz);
+                    if f.is_finite() && f > 0.0 {
+                        index.insert((r.antenna, (f / 1e3).round() as i64), 0);
+                    }
+                }
+            }
+        }
+        let keys: Vec<(u32, i64)> = index.keys().copied().collect();
+        for (i, v) in index.values_mut().enumerate() {
+            *v = i;
+        }
+        let k = keys
+            .iter()
+            .map(|(_, khz)| scale * 4.0 * PI / wavelength_m(*khz as f64 * 1e3))
+            .collect();
+        Channels { keys, k, index }
+    }
+
+    fn reads(&self, tag: &TagEvidence<'_>, scan: &ScanEvidence<'_>, scale: f64) -> Vec<PhaseRead> {
+        tag.reads
+            .iter()
+            .filter_map(|(r, wa)| {
+                let ph = r.phase_rad?;
+                let f = r.frequency_hz.unwrap_or(scan.device.reader.frequency_hz);
+                let ch = *self.index.get(&(r.antenna, (f / 1e3).round() as i64))?;
+                ph.is_finite().then(|| PhaseRead {
+                    ch,
+                    phase: (ph * scale).rem_euclid(TAU),
+                    pos: wa.translation.vector,
+                })
+            })
+            .collect()
+    }
+}
+
+/// Residuals `phi' − s k |x − p|` of a tag's reads at `x`.
+fn residuals(reads: &[PhaseRead], ch: &Channels, s: f64, x: &Vector3<f64>) -> Vec<f64> {
+    reads
+        .iter()
+        .map(|r| r.phase - s * ch.k[r.ch] * (x - r.pos).norm())
+        .collect()
+}
+
+/// Chance-corrected coherence of residuals with offsets `c` (per channel;
+/// `None`: one unknown offset per channel) and one tag constant maximised
+/// out: `(R − R0)/(1 − R0)`, `R0` what random phases give.
+fn coherence(reads: &[PhaseRead], res: &[f64], c: Option<&[Option<f64>]>) -> f64 {
+    // Groups: the known channels together, each unknown one alone.
+    let mut groups: BTreeMap<usize, (f64, f64, usize)> = BTreeMap::new();
+    for (r, v) in reads.iter().zip(res) {
+        let (key, v) = match c.and_then(|c| c[r.ch]) {
+            Some(off) => (usize::MAX, v - off),
+            None => (r.ch, *v),
+        };
+        let g = groups.entry(key).or_insert((0.0, 0.0, 0));
+        g.0 += v.cos();
+        g.1 += v.sin();
+        g.2 += 1;
+    }
+    let n = reads.len().max(1) as f64;
+    let (mut h, mut h0) = (0.0, 0.0);
+    for (re, im, m) in groups.values() {
+        h += re.hypot(*im);
+        h0 += if *m <= 1 {
+            1.0
+        } else {
+            (std::f64::consts::FRAC_PI_4 * *m as f64).sqrt()
+        };
+    }
+    super::chance_corrected(h / n, (h0 / n).min(1.0))
+}
+
+/// Coordinate ascent for the offsets `c_f` and the tag constants (module
+/// doc): returns per channel `(offset, circular sd, tags)`, scaled phase.
+fn fit(sets: &[(Vec<PhaseRead>, Vec<f64>)], n_ch: usize) -> Vec<Option<(f64, f64, usize)>> {
+    let mut c = vec![0.0f64; n_ch];
+    // Start from the tag with the most reads: its per-channel means.
+    if let Some((reads, res)) = sets.iter().max_by_key(|(r, _)| r.len()) {
+        let mut acc = vec![(0.0f64, 0.0f64); n_ch];
+        for (r, v) in reads.iter().zip(res) {
+            acc[r.ch].0 += v.cos();
+            acc[r.ch].1 += v.sin();
+        }
+        for (f, (re, im)) in acc.iter().enumerate() {
+            if re.hypot(*im) > 0.0 {
+                c[f] = im.atan2(*re);
+            }
+        }
+    }
+    let mut a = vec![0.0f64; sets.len()];
+    for _ in 0..200 {
+        for (t, (reads, res)) in sets.iter().enumerate() {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (r, v) in reads.iter().zip(res) {
+                re += (v - c[r.ch]).cos();
+                im += (v - c[r.ch]).sin();
+            }
+            a[t] = im.atan2(re);
+        }
+        let mut acc = vec![(0.0f64, 0.0f64); n_ch];
+        for (t, (reads, res)) in sets.iter().enumerate() {
+            for (r, v) in reads.iter().zip(res) {
+                acc[r.ch].0 += (v - a[t]).cos();
+                acc[r.ch].1 += (v - a[t]).sin();
+            }
+        }
+        let mut moved: f64 = 0.0;
+        for (f, (re, im)) in acc.iter().enumerate() {
+            if re.hypot(*im) > 0.0 {
+                let new = im.atan2(*re);
+                moved = moved.max(wrap(new - c[f]).abs());
+                c[f] = new;
+            }
+        }
+        if moved < 1e-10 {
+            break;
+        }
+    }
+    // Per channel: resultant of the residuals and the tags behind it.
+    let mut acc = vec![(0.0f64, 0.0f64, 0usize, 0usize); n_ch];
+    for (t, (reads, res)) in sets.iter().enumerate() {
+        let mut seen = vec![false; n_ch];
+        for (r, v) in reads.iter().zip(res) {
+            let e = wrap(v - a[t] - c[r.ch]);
+            acc[r.ch].0 += e.cos();
+            acc[r.ch].1 += e.sin();
+            acc[r.ch].2 += 1;
+            if !seen[r.ch] {
+                seen[r.ch] = true;
+                acc[r.ch].3 += 1;
+            }
+        }
+    }
+    acc.iter()
+        .zip(&c)
+        .map(|((re, im, n, tags), c)| {
+            (*n > 0).then(|| {
+                let rbar = (re.hypot(*im) / *n as f64).clamp(1e-12, 1.0);
+                (*c, (-2.0 * rbar.ln()).sqrt(), *tags)
+            })
+        })
+        .collect()
+}
+
+/// Estimate the reader's phase offset per channel from the scan's tags
+/// (module doc). `sar` gives the localizer's settings (its own
+/// `phase_offsets` are ignored). Errors say why no table could be made:
+/// an `auto` phase sign, no phase, too few coherent tags.
+pub fn estimate_phase_offsets(
+    scan: &ScanEvidence<'_>,
+    sar: &SarConfig,
+    cfg: &OffsetConfig,
+) -> Result<OffsetEstimate, String> {
+    let device = scan.device;
+    let Some(s) = device.reader.phase_sign.factor() else {
+        return Err(
+            "phase_sign is \"auto\": give the sign in device.toml to estimate the channel offsets"
+                .into(),
+        );
+    };
+    let period = device.reader.phase_period_rad;
+    if !(period.is_finite() && period > 0.0) {
+        return Err(format!("phase period {period} rad is not positive"));
+    }
+    let scale = TAU / period;
+    let ch = Channels::of(scan, scale);
+    if ch.keys.is_empty() {
+        return Err("no read carries phase".into());
+    }
+    let tags = scan.tags();
+    let reads: Vec<Vec<PhaseRead>> = tags.par_iter().map(|t| ch.reads(t, scan, scale)).collect();
+    // Bootstrap tags: the most channels read at least twice.
+    let mut order: Vec<(usize, usize)> = reads
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.len() >= sar.min_reads)
+        .map(|(i, r)| {
+            let mut n = vec![0u32; ch.keys.len()];
+            for x in r {
+                n[x.ch] += 1;
+            }
+            (n.iter().filter(|v| **v >= 2).count(), i)
+        })
+        .collect();
+    order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+    let boot: Vec<usize> = order
+        .iter()
+        .take(cfg.bootstrap_tags.max(1))
+        .map(|(_, i)| *i)
+        .collect();
+    let mut table: Option<Vec<Option<f64>>> = None;
+    let mut tried = 0;
+    let mut last: Option<(Vec<Option<(f64, f64, usize)>>, usize, f64)> = None;
+    for _round in 0..=cfg.rounds {
+        let offsets = table.as_ref().map(|t| to_offsets(t, &ch, scale, None));
+        let loc = PhaseSar::new(SarConfig {
+            phase_offsets: Some(offsets.unwrap_or_default()),
+            ..sar.clone()
+        });
+        let rows: Vec<TagEstimate> = boot
+            .par_iter()
+            .map(|&i| loc.localize(&tags[i], scan))
+            .collect();
+        tried += rows.len();
+        let mut used: Vec<(Vec<PhaseRead>, Vec<f64>)> = Vec::new();
+        let mut kappas = Vec::new();
+        for (&i, row) in boot.iter().zip(&rows) {
+            let Some(x) = row.position else { continue };
+            if row.flags.iter().any(|f| {
+                matches!(
+                    f,
+                    Flag::AmbiguousPeaks { .. }
+                        | Flag::AmbiguousAperture
+                        | Flag::PhaseNotSignificant { .. }
+                        | Flag::LowCoherence { .. }
+                )
+            }) {
+                continue;
+            }
+            let res = residuals(&reads[i], &ch, s, &x);
+            let kappa = coherence(&reads[i], &res, table.as_deref());
+            if kappa >= cfg.min_coherence {
+                kappas.push(kappa);
+                used.push((reads[i].clone(), res));
+            }
+        }
+        if used.len() < cfg.min_tags {
+            if last.is_some() {
+                break;
+            }
+            return Err(format!(
+                "only {} of {} tags tried have coherent phase (need {}): too few to fit the channel offsets",
+                used.len(),
+                boot.len(),
+                cfg.min_tags
+            ));
+        }
+        let fitted = fit(&used, ch.keys.len());
+        kappas.sort_by(f64::total_cmp);
+        let median = kappas[kappas.len() / 2];
+        table = Some(
+            fitted
+                .iter()
+                .map(|e| {
+                    e.filter(|(_, _, tags)| *tags >= cfg.min_tags_per_channel)
+                        .map(|(c, _, _)| c)
+                })
+                .collect(),
+        );
+        last = Some((fitted, used.len(), median));
+    }
+    let Some((fitted, tags_used, median_coherence)) = last else {
+        return Err("no round ran".into());
+    };
+    let known: Vec<Option<f64>> = fitted
+        .iter()
+        .map(|e| {
+            e.filter(|(_, _, tags)| *tags >= cfg.min_tags_per_channel)
+                .map(|(c, _, _)| c)
+        })
+        .collect();
+    if known.iter().all(Option::is_none) {
+        return Err(format!(
+            "no channel rests on {} coherent tags",
+            cfg.min_tags_per_channel
+        ));
+    }
+    Ok(OffsetEstimate {
+        offsets: to_offsets(&known, &ch, scale, Some(&fitted)),
+        channels: ch.keys.len(),
+        tags_used,
+        tags_tried: tried,
+        median_coherence,
+    })
+}
+
+/// The table in the reader's units, with the circular mean of the offsets
+/// at zero; sigmas from `fitted` (`(offset, circular sd, tags)`).
+fn to_offsets(
+    known: &[Option<f64>],
+    ch: &Channels,
+    scale: f64,
+    fitted: Option<&[Option<(f64, f64, usize)>]>,
+) -> Vec<PhaseOffset> {
+    let (mut re, mut im) = (0.0, 0.0);
+    for c in known.iter().flatten() {
+        re += c.cos();
+        im += c.sin();
+    }
+    let gauge = if re.hypot(im) > 0.0 {
+        im.atan2(re)
+    } else {
+        0.0
+    };
+    let period = TAU / scale;
+    known
+        .iter()
+        .enumerate()
+        .filter_map(|(f, c)| {
+            let c = (*c)?;
+            let (port, khz) = ch.keys[f];
+            let sigma_rad = fitted
+                .and_then(|v| v[f])
+                .map(|(_, sd, tags)| sd / (tags.max(1) as f64).sqrt() / scale);
+            Some(PhaseOffset {
+                port,
+                frequency_hz: khz as f64 * 1e3,
+                offset_rad: (wrap(c - gauge) / scale).rem_euclid(period),
+                sigma_rad,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fit_recovers_offsets_from_known_positions() {
+        // Three tags, five channels, residuals = c_f + a_t exactly.
+        let c = [0.3, -1.2, 2.5, 0.0, 1.7];
+        let a = [0.9, -2.0, 0.4];
+        let sets: Vec<(Vec<PhaseRead>, Vec<f64>)> = a
+            .iter()
+            .map(|at| {
+                let reads: Vec<PhaseRead> = (0..10)
+                    .map(|i| PhaseRead {
+                        ch: i % 5,
+                        phase: 0.0,
+                        pos: Vector3::zeros(),
+                    })
+                    .collect();
+                let res = reads.iter().map(|r| c[r.ch] + at).collect();
+                (reads, res)
+            })
+            .collect();
+        let got = fit(&sets, 5);
+        // Equal up to one constant.
+        let shift = wrap(got[0].unwrap().0 - c[0]);
+        for (g, want) in got.iter().zip(c) {
+            let (v, sd, tags) = g.unwrap();
+            assert!(wrap(v - want - shift).abs() < 1e-9, "{v} vs {want}");
+            assert!(sd < 1e-5 && tags == 3);
+        }
+    }
+}
