@@ -251,13 +251,15 @@ fn pose_sigma_widens_every_sigma_and_keeps_the_positions() {
 }
 
 #[test]
-fn simulate_list_names_the_five_scenarios() {
+fn simulate_list_names_the_seven_scenarios() {
     let r = ok(["simulate", "--list"]);
     for name in [
         "retail-rack",
         "rack-calibration",
         "shelf-markers",
         "store",
+        "store-etsi",
+        "store-dense",
         "pan-tilt-scene",
     ] {
         assert!(
@@ -268,7 +270,7 @@ fn simulate_list_names_the_five_scenarios() {
     }
     assert_eq!(
         r.stdout.lines().filter(|l| !l.trim().is_empty()).count(),
-        5,
+        7,
         "{}",
         r.describe()
     );

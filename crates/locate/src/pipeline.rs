@@ -16,8 +16,10 @@
 //!   ([`PhaseOffsetSource`]).
 //! - `auto`: sar over the tags with enough reads with phase; a sar row is
 //!   kept when sar flags nothing against it (low coherence, a peak noise
-//!   could give, comparable peaks, too few reads for its offsets) and it
-//!   lies inside the 95 % region of the RSSI centroid's row; the other tags
+//!   could give, too few reads for its offsets), it lies inside the 95 %
+//!   region of the RSSI centroid's row, and, when its hologram has
+//!   comparable peaks, its widened sigma is still smaller than the
+//!   centroid's; the other tags
 //!   get the fallback ([`Fallback`]: the centroid by default, or pf, which
 //!   then runs over those tags only, the other tags' positions joining its
 //!   efficiency estimate).
@@ -491,10 +493,22 @@ fn sar_row_is_good(r: &TagEstimate) -> bool {
                 f,
                 Flag::LowCoherence { .. }
                     | Flag::PhaseNotSignificant { .. }
-                    | Flag::AmbiguousPeaks { .. }
                     | Flag::UnderdeterminedPhase { .. }
             )
         })
+}
+
+/// Whether sar's row says its hologram has comparable peaks (its sigma
+/// covers them).
+fn is_ambiguous(r: &TagEstimate) -> bool {
+    r.flags
+        .iter()
+        .any(|f| matches!(f, Flag::AmbiguousPeaks { .. }))
+}
+
+/// The root of the summed per-axis variances (`∞` without a sigma).
+fn sigma_norm(r: &TagEstimate) -> f64 {
+    r.sigma.map_or(f64::INFINITY, |s| s.norm())
 }
 
 /// Squared Mahalanobis distance between two estimates under the sum of
@@ -567,6 +581,11 @@ fn auto(
             Some((d2, distance_m)) if d2 > crate::CHI2_3_95 => {
                 let mut r = r;
                 r.flags.insert(0, Flag::SarDisagrees { distance_m });
+                failed[i] = Some(r);
+            }
+            // Comparable peaks: sar's widened sigma against the centroid's,
+            // the surer of the two.
+            _ if is_ambiguous(&r) && sigma_norm(&r) >= sigma_norm(&cen[i]) => {
                 failed[i] = Some(r);
             }
             _ => rows[i] = Some(r),

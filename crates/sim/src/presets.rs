@@ -41,6 +41,14 @@ pub const PRESETS: &[PresetInfo] = &[
         summary: "A store section for scale: 4 runs of 10 double-sided gondolas (40 gondolas, 5 shelves a side, 10,400 tags) with metal back panels; an 11-minute handheld walk through the 5 aisles, scanning each side.",
     },
     PresetInfo {
+        name: "store-etsi",
+        summary: "A store variant with other physics: 2 runs of 8 gondolas (16 gondolas, 18 tags per shelf side, 2,880 tags), ETSI 4 channels with phase modulo pi, a brisk 1.0 m/s walk, stronger diffuse scatter (Rician K 6 dB) and link constants drawn from wider ranges.",
+    },
+    PresetInfo {
+        name: "store-dense",
+        summary: "A store variant with other physics: 2 runs of 6 gondolas (12 gondolas, 40 tags per shelf side, 4,800 tags), FCC 50 channels, a slow 0.25 m/s walk at 27 dBm, first-order constant-coefficient multipath only and weaker diffuse scatter (Rician K 14 dB).",
+    },
+    PresetInfo {
         name: crate::pantilt::PRESET,
         summary: crate::pantilt::SUMMARY,
     },
@@ -52,7 +60,9 @@ pub fn preset(name: &str, seed: u64) -> Option<Scenario> {
         "retail-rack" => retail_rack(seed),
         "rack-calibration" => rack_calibration(seed),
         "shelf-markers" => shelf_markers(seed),
-        "store" => store(seed),
+        "store" => store(seed, &StoreLayout::default()),
+        "store-etsi" => store_etsi(seed),
+        "store-dense" => store_dense(seed),
         crate::pantilt::PRESET => crate::pantilt::preset_scenario(),
         _ => return None,
     })
@@ -526,14 +536,83 @@ fn shelf_markers(seed: u64) -> Scenario {
 }
 
 /// A store section: runs of double-sided gondolas and an aisle walk.
-fn store(seed: u64) -> Scenario {
+/// The layout and walk of a store scene.
+struct StoreLayout {
+    runs: usize,
+    per_run: usize,
+    tags_per_shelf_side: usize,
+    /// Walking speed, m/s; `None`: the whole walk in 660 s (about 0.5 m/s).
+    speed_m_s: Option<f64>,
+    name: &'static str,
+    summary: usize,
+}
+
+impl Default for StoreLayout {
+    fn default() -> Self {
+        StoreLayout {
+            runs: 4,
+            per_run: 10,
+            tags_per_shelf_side: 26,
+            speed_m_s: None,
+            name: "store",
+            summary: 3,
+        }
+    }
+}
+
+/// `store-etsi` (see [`PRESETS`]).
+fn store_etsi(seed: u64) -> Scenario {
+    let mut sc = store(
+        seed,
+        &StoreLayout {
+            runs: 2,
+            per_run: 8,
+            tags_per_shelf_side: 18,
+            speed_m_s: Some(1.0),
+            name: "store-etsi",
+            summary: 4,
+        },
+    );
+    let c = &mut sc.config;
+    c.channel_plan = ChannelPlan::Etsi;
+    c.phase_period_rad = PI;
+    c.diffuse.k_factor_db = 6.0;
+    let r = &mut c.link_constants.ranges;
+    r.chip_sensitivity_dbm = [-24.0, -13.0];
+    r.reader_sensitivity_dbm = [-86.0, -68.0];
+    r.extra_loss_db = [0.0, 6.0];
+    sc
+}
+
+/// `store-dense` (see [`PRESETS`]).
+fn store_dense(seed: u64) -> Scenario {
+    let mut sc = store(
+        seed,
+        &StoreLayout {
+            runs: 2,
+            per_run: 6,
+            tags_per_shelf_side: 40,
+            speed_m_s: Some(0.25),
+            name: "store-dense",
+            summary: 5,
+        },
+    );
+    let c = &mut sc.config;
+    c.link.tx_power_dbm = 27.0;
+    c.reflection.model = ReflectionModel::Constant;
+    c.multipath_order = MultipathOrder::First;
+    c.diffuse.k_factor_db = 14.0;
+    sc
+}
+
+fn store(seed: u64, layout: &StoreLayout) -> Scenario {
     let mut rng = noise::rng(seed, &[0x5ce, 4]);
-    let (runs, per_run) = (4usize, 10usize);
+    let (runs, per_run) = (layout.runs, layout.per_run);
     let (glen, gdepth, gh) = (1.2, 0.9, 1.8);
     let aisle = 1.8;
     let pitch = gdepth + aisle;
     let shelves = [0.1, 0.45, 0.8, 1.15, 1.5];
-    let tags_per_shelf_side = 26;
+    let tags_per_shelf_side = layout.tags_per_shelf_side;
     let mut tags = Vec::new();
     let mut fixtures = Vec::new();
     let mut reflectors = vec![Reflector::floor(0.0, -0.4)];
@@ -623,7 +702,7 @@ fn store(seed: u64) -> Scenario {
         cum.push(l);
     }
     let total = cum.last().copied().unwrap_or(1.0);
-    let duration = 660.0;
+    let duration = layout.speed_m_s.map_or(660.0, |v| total / v);
     let motion = path(duration, move |t| {
         let s = total * t / duration;
         let i = cum.partition_point(|&c| c <= s).clamp(1, cum.len() - 1) - 1;
@@ -644,8 +723,8 @@ fn store(seed: u64) -> Scenario {
     let mut config = handheld_config();
     config.link.tx_power_dbm = 24.0;
     Scenario {
-        name: "store".into(),
-        description: PRESETS[3].summary.into(),
+        name: layout.name.into(),
+        description: PRESETS[layout.summary].summary.into(),
         scene: Scene {
             fixtures,
             reflectors,

@@ -81,8 +81,9 @@
 //!    one with the higher hologram is kept (said in the note).
 //!
 //! The region is the box of antenna positions grown by
-//! [`SarConfig::default_margin_m`], intersected with [`SarConfig::region`]
-//! when given; an axis of zero extent is fixed. A straight-line aperture
+//! [`SarConfig::default_margin_m`] (not behind the antennas along an axis
+//! every boresight points along by at least [`SarConfig::min_frontness`]),
+//! intersected with [`SarConfig::region`] when given; an axis of zero extent is fixed. A straight-line aperture
 //! (second singular value of the centred antenna positions under 1 cm)
 //! leaves the position ambiguous by rotation about the line; unless the
 //! region fixes an axis the row says so.
@@ -200,6 +201,11 @@ pub struct SarConfig {
     /// [`estimate_phase_offsets`]); `None`: those of device.toml (usually
     /// none). Channels with a known offset share one unknown per tag.
     pub phase_offsets: Option<Vec<PhaseOffset>>,
+    /// Refine the neighbouring lobes of the kept peak (half a wavelength
+    /// along and across the direction from the aperture) and widen the
+    /// sigma over those that explain the phase as well (costs six
+    /// refinements per tag).
+    pub probe_lobes: bool,
     /// Largest false-alarm probability of the hologram peak (the chance
     /// that phases carrying no information peak as high somewhere in the
     /// region) for the phase to count as localizing the tag; above it the
@@ -236,6 +242,7 @@ impl Default for SarConfig {
             reflector_reach_m: 2.0,
             phase_offsets: None,
             max_false_alarm: 0.01,
+            probe_lobes: true,
         }
     }
 }
@@ -420,11 +427,26 @@ impl Localizer for PhaseSar {
         let ap = Aperture::of(&set.pos);
         let rank = ap.rank(cfg.min_aperture_m).max(1);
 
-        // Region.
-        let grown = Region {
+        // Region: the antenna positions grown by the margin, except behind
+        // the antennas along an axis every boresight points along (a shelf
+        // sweep, an aisle walk facing one side): tags are read in the beam.
+        let mut grown = Region {
             min: lo.map(|v| v - cfg.default_margin_m),
             max: hi.map(|v| v + cfg.default_margin_m),
         };
+        for a in 0..3 {
+            let (bmin, bmax) = set
+                .bore
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(m, x), b| {
+                    (m.min(b[a]), x.max(b[a]))
+                });
+            if bmin >= cfg.min_frontness {
+                grown.min[a] = lo[a];
+            } else if bmax <= -cfg.min_frontness {
+                grown.max[a] = hi[a];
+            }
+        }
         let region = match &cfg.region {
             Some(user) => user.intersect(&grown).unwrap_or(*user),
             None => grown,
@@ -517,6 +539,29 @@ impl Localizer for PhaseSar {
         let kappa = chance_corrected(sol.coherence, set.chance_coherence());
         if kappa < cfg.low_coherence {
             notes.push(Flag::LowCoherence { coherence: kappa });
+        }
+        // Neighbouring lobes: half a wavelength along the direction from the
+        // aperture and across it, refined; a lobe the search did not refine
+        // may explain the phase as well (the integer-lobe error of phase
+        // ranging), and `ambiguity` then widens the sigma over it.
+        if cfg.probe_lobes && !sol.candidates.is_empty() {
+            let x = sol.fit.position;
+            let u = (x - ap.centre)
+                .try_normalize(1e-9)
+                .unwrap_or_else(Vector3::x);
+            let v = u
+                .cross(&Vector3::z())
+                .try_normalize(1e-9)
+                .unwrap_or_else(Vector3::y);
+            let w = u.cross(&v);
+            for dir in [u, v, w] {
+                for k in [-1.0, 1.0] {
+                    let start = region.clamp(&(x + dir * (k * lambda_max / 2.0)));
+                    let fit = refine(&set, s, start, free, &region, cfg);
+                    let h = set.hologram(s, &fit.position);
+                    sol.candidates.push((h, fit.position));
+                }
+            }
         }
         let mut sigma = sol.fit.sigma;
         let false_alarm = false_alarm(&set, s, &position, &region, free, lambda_min);
