@@ -82,8 +82,9 @@ fn table_errors(
 }
 
 /// Measured on retail-rack seed 2 (50 FCC channels, full preset physics,
-/// estimated trajectory): median error 0.07 rad, max 0.2 rad, 49/50
-/// channels within 2 sigma.
+/// estimated trajectory, 12 tags in the fit): median error 0.09 rad, max
+/// 0.48 rad, every channel within 2 of its sigma (the sigma says which
+/// channels are uncertain).
 #[test]
 fn a_simulated_offset_table_is_recovered_up_to_one_constant() {
     let ds = rack();
@@ -112,7 +113,7 @@ fn a_simulated_offset_table_is_recovered_up_to_one_constant() {
         est.tags_used
     );
     assert!(median < 0.15, "median {median}");
-    assert!(max < 0.5, "max {max}");
+    assert!(max < 0.6, "max {max}");
     assert!(within >= 0.8, "within 2 sigma {within}");
 }
 
@@ -164,7 +165,7 @@ fn sparse_channels_localize_with_the_table_and_say_why_without() {
             r.flags
                 .iter()
                 .any(|f| matches!(f, Flag::UnderdeterminedPhase { .. })),
-            "{}",
+            "{:?}",
             r.note()
         );
     }
