@@ -230,6 +230,49 @@ fn sparse_reads_say_unwrapping_is_unreliable_and_still_localize() {
     assert!((p - tag).norm() < 1e-3, "{p:?}");
 }
 
+/// Phases that carry nothing (uniform, independent) must not give a
+/// confident position: the peak the global search finds is no higher than
+/// noise gives somewhere in the region, so the row says so and its sigma
+/// covers the region. The same geometry with true phase stays significant.
+#[test]
+fn random_phases_are_not_significant_and_get_a_wide_sigma() {
+    let pos: Vec<Vector3<f64>> = (0..30)
+        .map(|i| Vector3::new(0.07 * f64::from(i) - 1.0, 0.0, 0.03 * f64::from(i % 5)))
+        .collect();
+    let tag = Vector3::new(0.1, 0.8, 0.05);
+    let mut reads = synthetic(&pos, tag);
+    let mut m = PhaseSar::default();
+    m.config.region = Some(tagtwin_locate::steps::Region::from_array([
+        -1.0, 0.3, -0.3, 1.0, 1.3, 0.4,
+    ]));
+    let truth = run(&reads, &pos, &Device::default(), &m);
+    assert!(
+        !truth
+            .flags
+            .iter()
+            .any(|f| matches!(f, tagtwin_core::Flag::PhaseNotSignificant { .. })),
+        "{:?}",
+        truth.note()
+    );
+    // A fixed linear congruential sequence: uniform phases.
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    for r in &mut reads {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        r.phase_rad = Some((state >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU);
+    }
+    let e = run(&reads, &pos, &Device::default(), &m);
+    let fa = e.flags.iter().find_map(|f| match f {
+        tagtwin_core::Flag::PhaseNotSignificant { false_alarm } => Some(*false_alarm),
+        _ => None,
+    });
+    assert!(fa.is_some_and(|p| p > 0.01), "{:?}", e.note());
+    let s = e.sigma.unwrap();
+    // The region is 2 x 1 x 0.7 m: a uniform spread of size / sqrt(12).
+    assert!(s.x >= 0.5 && s.y >= 0.25 && s.z >= 0.2, "{s:?}");
+}
+
 #[test]
 fn stop_and_go_reads_are_merged_and_recovered() {
     // 30 stops 3 cm apart on a bent path, 20 identical reads at each.

@@ -878,6 +878,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn gamma_survival_matches_closed_forms() {
+        for t in [0.1, 1.0, 5.0, 40.0] {
+            assert!((ln_gamma_sf(1, t) + t).abs() < 1e-12);
+            assert!((ln_gamma_sf(2, t) - (-t + (1.0 + t).ln())).abs() < 1e-12);
+            assert!((ln_gamma_sf(3, t) - (-t + (1.0 + t + t * t / 2.0).ln())).abs() < 1e-12);
+        }
+        assert_eq!(ln_gamma_sf(4, 0.0), 0.0);
+        // Many groups: the mean of Gamma(k, 1) is k, survival about half.
+        let p = ln_gamma_sf(200, 200.0).exp();
+        assert!((p - 0.5).abs() < 0.03, "{p}");
+    }
+
+    #[test]
+    fn chance_correction_is_zero_when_chance_explains_all() {
+        assert_eq!(chance_corrected(1.0, 1.0), 0.0);
+        assert!((chance_corrected(0.6, 0.2) - 0.5).abs() < 1e-12);
+        assert_eq!(chance_corrected(0.1, 0.2), 0.0);
+    }
+
+    #[test]
     fn wrap_lands_in_half_open_interval() {
         for a in [-7.0, -PI, 0.0, PI, 3.0 * PI, 10.0] {
             let w = wrap(a);
