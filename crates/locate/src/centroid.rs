@@ -5,8 +5,16 @@
 //! 10^(-(P_rx - P_tx + 2 L_c + 2 L_pol + L_bs - 2 G_r - 2 G_t) / 40)`, and votes for the
 //! point at that range along the antenna's boresight. Votes are weighted
 //! by received power in milliwatts, so close, strong reads dominate. The
-//! sigma is the weighted spread of the votes divided by the square root of
-//! the effective number of votes (Kish), floored at 5 cm.
+//! sigma per axis is the weighted spread of the votes (or the beam term
+//! below, the larger) and, in quadrature, the range bias a wrong link budget gives every vote alike: a budget off
+//! by `e` dB scales every range by `10^(e/40)`, so a budget known to
+//! [`RssiCentroid::link_sigma_db`] puts `d̄ · ln 10 / 40 · σ_dB` along the
+//! mean boresight (`d̄` the weighted mean range); and across the mean
+//! boresight the offset a tag can keep from it in every read, anywhere in
+//! the beam: `d̄ · tan(θ/2) / √3` (uniform over the half-power cone of
+//! beamwidth `θ`), weighted per axis by `1 − b̄_a²`, where it is larger
+//! than the votes' spread (which does not show a tag off the boresight in
+//! every read, below a walker's sweep, say). Floored at 5 cm.
 //!
 //! It is a baseline, not a method to trust: it ignores off-boresight reads
 //! (it puts them on the boresight) and multipath.
@@ -28,6 +36,12 @@ pub struct RssiCentroid {
     pub range_clamp_m: (f64, f64),
     /// Range used for reads without RSSI, metres.
     pub default_range_m: f64,
+    /// One-sigma uncertainty of the link budget as a whole, dB (chip and
+    /// reader sensitivities, cable, polarization and backscatter losses of
+    /// a reader and tags not calibrated together). Default 4 dB: UHF chip
+    /// sensitivities alone span about -24 to -15 dBm across current and
+    /// older generations (Impinj Monza/M700, NXP UCODE datasheets).
+    pub link_sigma_db: f64,
 }
 
 impl Default for RssiCentroid {
@@ -36,6 +50,7 @@ impl Default for RssiCentroid {
             link: LinkBudget::default(),
             range_clamp_m: (0.1, 10.0),
             default_range_m: 1.0,
+            link_sigma_db: 4.0,
         }
     }
 }
@@ -69,6 +84,9 @@ impl Localizer for RssiCentroid {
         let mut sw = 0.0;
         let mut sum = Vector3::zeros();
         let mut sum2 = Vector3::zeros();
+        let mut bore = Vector3::zeros();
+        let mut range = 0.0;
+        let mut half_beam = 0.0;
         for (r, wa) in &obs.reads {
             let gain = device.antenna(r.antenna).map_or(6.0, |a| a.gain_dbi);
             let tx = r.tx_power_dbm.unwrap_or(device.reader.tx_power_dbm);
@@ -78,6 +96,14 @@ impl Localizer for RssiCentroid {
                 None => (self.default_range_m, 1.0),
             };
             let p = wa * Point3::new(0.0, 0.0, d);
+            bore += (wa.rotation * Vector3::z()) * w;
+            half_beam += w * device
+                .antenna(r.antenna)
+                .map_or(70.0, |a| a.beamwidth_deg)
+                .to_radians()
+                .min(3.0)
+                / 2.0;
+            range += d * w;
             sw += w;
             sum += p.coords * w;
             sum2 += p.coords.component_mul(&p.coords) * w;
@@ -92,7 +118,12 @@ impl Localizer for RssiCentroid {
         }
         let mean = sum / sw;
         let var = (sum2 / sw - mean.component_mul(&mean)).map(|v| v.max(0.0));
-        let sigma = var.map(|v| v.sqrt().max(0.05));
+        let bias = (range / sw) * std::f64::consts::LN_10 / 40.0 * self.link_sigma_db.max(0.0);
+        let b = bore.try_normalize(1e-12).unwrap_or_else(Vector3::zeros);
+        let along = b * bias;
+        let cross = (range / sw) * (half_beam / sw).tan() / 3f64.sqrt();
+        let across = b.map(|v| cross * cross * (1.0 - v * v).max(0.0));
+        let sigma = (var.sup(&across) + along.component_mul(&along)).map(|v| v.sqrt().max(0.05));
         TagEstimate {
             epc: obs.epc.clone(),
             position: Some(mean),
