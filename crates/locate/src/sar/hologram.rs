@@ -5,7 +5,8 @@ use std::f64::consts::TAU;
 
 use nalgebra::Vector3;
 
-use super::ReadSet;
+use super::batch::{BLOCK, Kernel};
+use super::{CoarseSearch, ReadSet};
 use crate::steps::Region;
 
 impl ReadSet {
@@ -121,18 +122,54 @@ impl Grid {
     }
 }
 
-/// Evaluate the hologram on a grid; local maxima (face neighbours), best
-/// first, at most `keep`.
-fn grid_peaks(set: &ReadSet, s: f64, grid: &Grid, keep: usize) -> Vec<(f64, Vector3<f64>)> {
+/// The hologram at every point of `grid`, in [`Grid::index`] order.
+fn grid_values(set: &ReadSet, s: f64, grid: &Grid, search: CoarseSearch) -> Vec<f64> {
     let mut h = vec![0.0; grid.count()];
-    for iz in 0..grid.n[2] {
-        for iy in 0..grid.n[1] {
-            for ix in 0..grid.n[0] {
-                let i = [ix, iy, iz];
-                h[grid.index(i)] = set.hologram_fast(s, &grid.point(i));
+    match search {
+        CoarseSearch::Exhaustive => {
+            for iz in 0..grid.n[2] {
+                for iy in 0..grid.n[1] {
+                    for ix in 0..grid.n[0] {
+                        let i = [ix, iy, iz];
+                        h[grid.index(i)] = set.hologram_fast(s, &grid.point(i));
+                    }
+                }
+            }
+        }
+        CoarseSearch::Batched => {
+            let kernel = Kernel::new(set, s, grid.min);
+            let nx = grid.n[0];
+            let x: Vec<f32> = (0..nx)
+                .map(|ix| kernel.local(&grid.point([ix, 0, 0]))[0])
+                .collect();
+            let mut out = [0f32; BLOCK];
+            for iz in 0..grid.n[2] {
+                for iy in 0..grid.n[1] {
+                    let [_, y, z] = kernel.local(&grid.point([0, iy, iz]));
+                    for (c, xs) in x.chunks(BLOCK).enumerate() {
+                        kernel.eval_row(xs, y, z, &mut out);
+                        let at = grid.index([c * BLOCK, iy, iz]);
+                        for (v, o) in h[at..at + xs.len()].iter_mut().zip(&out) {
+                            *v = f64::from(*o);
+                        }
+                    }
+                }
             }
         }
     }
+    h
+}
+
+/// Evaluate the hologram on a grid; local maxima (face neighbours), best
+/// first, at most `keep`.
+fn grid_peaks(
+    set: &ReadSet,
+    s: f64,
+    grid: &Grid,
+    keep: usize,
+    search: CoarseSearch,
+) -> Vec<(f64, Vector3<f64>)> {
+    let h = grid_values(set, s, grid, search);
     let mut peaks = Vec::new();
     for iz in 0..grid.n[2] {
         for iy in 0..grid.n[1] {
@@ -164,49 +201,74 @@ fn grid_peaks(set: &ReadSet, s: f64, grid: &Grid, keep: usize) -> Vec<(f64, Vect
     peaks
 }
 
-/// Best point of a local grid of `2 half + 1` points per free axis around
-/// `c`, kept inside `region`.
-fn local_best(
-    set: &ReadSet,
-    s: f64,
-    c: &Vector3<f64>,
-    step: f64,
-    half: i64,
-    region: &Region,
-) -> (f64, Vector3<f64>) {
+/// The points of a local grid of `2 half + 1` points per free axis around
+/// `c`, kept inside `region`, in the order [`local_best`] scans them.
+fn local_points(c: &Vector3<f64>, step: f64, half: i64, region: &Region) -> Vec<Vector3<f64>> {
     let size = region.size();
     let free = [size.x > 1e-9, size.y > 1e-9, size.z > 1e-9];
     let r = |a: usize| if free[a] { -half..=half } else { 0..=0 };
-    let mut best = (f64::NEG_INFINITY, *c);
+    let mut points = Vec::new();
     for dz in r(2) {
         for dy in r(1) {
             for dx in r(0) {
-                let p = region.clamp(&(c + Vector3::new(dx as f64, dy as f64, dz as f64) * step));
-                let v = set.hologram_fast(s, &p);
-                if v > best.0 {
-                    best = (v, p);
-                }
+                points.push(
+                    region.clamp(&(c + Vector3::new(dx as f64, dy as f64, dz as f64) * step)),
+                );
             }
         }
     }
-    best
+    points
 }
 
 /// Hologram peaks over `region` (module doc, step 4): local maxima of a
-/// grid at `cell`, each refined on a local grid a quarter of the cell, best
-/// first, at most `keep`.
+/// grid at `cell`, each refined on a local grid a quarter of the cell
+/// (the best of `5` points per free axis around it, the first in scan
+/// order on a tie), best first, at most `keep`.
 pub(super) fn hologram_peaks(
     coarse: &ReadSet,
     s: f64,
     region: &Region,
     cell: f64,
     keep: usize,
+    search: CoarseSearch,
 ) -> Vec<(f64, Vector3<f64>)> {
     let grid = Grid::new(region, cell);
-    let peaks = grid_peaks(coarse, s, &grid, keep.max(1));
-    let mut mid: Vec<(f64, Vector3<f64>)> = peaks
+    let peaks = grid_peaks(coarse, s, &grid, keep.max(1), search);
+    let local: Vec<Vec<Vector3<f64>>> = peaks
         .iter()
-        .map(|(_, p)| local_best(coarse, s, p, cell / 4.0, 2, region))
+        .map(|(_, p)| local_points(p, cell / 4.0, 2, region))
+        .collect();
+    let values: Vec<Vec<f64>> = match search {
+        CoarseSearch::Exhaustive => local
+            .iter()
+            .map(|pts| pts.iter().map(|p| coarse.hologram_fast(s, p)).collect())
+            .collect(),
+        CoarseSearch::Batched => {
+            let kernel = Kernel::new(coarse, s, region.min);
+            let all: Vec<Vector3<f64>> = local.iter().flatten().copied().collect();
+            let h = kernel.eval_points(&all);
+            let mut at = 0;
+            local
+                .iter()
+                .map(|pts| {
+                    at += pts.len();
+                    h[at - pts.len()..at].to_vec()
+                })
+                .collect()
+        }
+    };
+    let mut mid: Vec<(f64, Vector3<f64>)> = local
+        .iter()
+        .zip(&values)
+        .map(|(pts, hs)| {
+            let mut best = (f64::NEG_INFINITY, pts[0]);
+            for (p, v) in pts.iter().zip(hs) {
+                if *v > best.0 {
+                    best = (*v, *p);
+                }
+            }
+            best
+        })
         .collect();
     mid.sort_by(|a, b| b.0.total_cmp(&a.0));
     mid

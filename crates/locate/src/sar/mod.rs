@@ -62,11 +62,24 @@
 //!    [`SarConfig::global_search`]), hologram peaks are looked for on a grid
 //!    at [`SarConfig::coarse_cell_m`] (with at most
 //!    [`SarConfig::coarse_reads_total`] reads, evenly spread) in a box of
-//!    [`SarConfig::local_search_m`] around it and over the whole region
-//!    (the only search when the phase does not unwrap); the best
-//!    [`SarConfig::refine_candidates`] of each are refined as in step 3,
-//!    and the refined candidate of the highest hologram among those in
-//!    front of the antennas ([`SarConfig::min_frontness`]) wins.
+//!    [`SarConfig::local_search_m`] around it, and over the whole region
+//!    (the only search when the phase does not unwrap) on a grid whose cell
+//!    grows by 1.25 until it has at most [`SarConfig::max_coarse_points`]
+//!    points. Of each grid, the best [`SarConfig::coarse_candidates`] local
+//!    maxima (over the face neighbours) are moved to the best point of a
+//!    grid a quarter cell fine around them; the best
+//!    [`SarConfig::refine_candidates`] of each search are refined as in
+//!    step 3, and the refined candidate of the highest hologram among those
+//!    in front of the antennas ([`SarConfig::min_frontness`]) wins. Every
+//!    grid point is evaluated ([`SarConfig::coarse_search`]): by default
+//!    the coarse reads are laid out once in `f32` arrays and applied to
+//!    blocks of points (a grid row) in a loop the compiler vectorizes,
+//!    which gives `H` to about `1e-5` of the point-by-point evaluation
+//!    ([`CoarseSearch::Exhaustive`], kept as the reference) at a fifth of
+//!    its time. No cheaper bound prunes these grids: `H` has fringes of
+//!    `2π / k` (16 cm at 2π phase, 8 cm at π), and a box of side `a` lets
+//!    each read's phase move by about `k a`, so a bound on a box tells
+//!    nothing until `a` is a centimetre or two, far under the cell.
 //!
 //! **Sigma**: per axis the largest of the position block of
 //! `(JᵀWJ)⁻¹ σ̂²`, `σ̂² = Σ w r² / (N − p) · (1 + ρ₁)/(1 − ρ₁)` (`ρ₁` the
@@ -102,6 +115,7 @@ use tagtwin_rf::{PatchPattern, Reflector};
 use crate::steps::Region;
 use crate::{Localizer, ScanEvidence, TagEvidence};
 
+mod batch;
 mod hologram;
 mod readset;
 mod refine;
@@ -134,6 +148,8 @@ pub struct SarConfig {
     pub coarse_reads_total: usize,
     /// Local maxima of the coarse grid refined further.
     pub coarse_candidates: usize,
+    /// How the coarse grids of step 4 are evaluated.
+    pub coarse_search: CoarseSearch,
     /// Robust loss on the wrapped residual of the refinement.
     pub loss: PhaseLoss,
     /// User search region (`--region`), world frame; zero extent fixes an
@@ -203,6 +219,7 @@ impl Default for SarConfig {
             max_coarse_points: 60_000,
             coarse_reads_per_channel: 64,
             coarse_candidates: 8,
+            coarse_search: CoarseSearch::Batched,
             loss: PhaseLoss::VonMises,
             region: None,
             default_margin_m: 1.5,
@@ -225,6 +242,18 @@ impl Default for SarConfig {
             reflector_reach_m: 2.0,
         }
     }
+}
+
+/// How step 4 of the module doc evaluates the coarse hologram on its grids.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CoarseSearch {
+    /// Point by point in `f64`: the reference the others are tested
+    /// against.
+    Exhaustive,
+    /// The same grids, with the reads applied to blocks of points at once
+    /// in `f32` (vectorized); `H` agrees with `Exhaustive` to about `1e-5`.
+    #[default]
+    Batched,
 }
 
 /// The phase localizer (`sar`), see the module doc.
@@ -550,9 +579,16 @@ impl PhaseSar {
             .intersect(region)
             .unwrap_or(*region);
             peaks.extend(
-                hologram_peaks(coarse, s, &area, cell, cfg.coarse_candidates)
-                    .into_iter()
-                    .take(cfg.refine_candidates),
+                hologram_peaks(
+                    coarse,
+                    s,
+                    &area,
+                    cell,
+                    cfg.coarse_candidates,
+                    cfg.coarse_search,
+                )
+                .into_iter()
+                .take(cfg.refine_candidates),
             );
         }
         let need_global = !trusted;
@@ -562,9 +598,16 @@ impl PhaseSar {
                 gcell *= 1.25;
             }
             peaks.extend(
-                hologram_peaks(coarse, s, region, gcell, cfg.coarse_candidates)
-                    .into_iter()
-                    .take(cfg.refine_candidates),
+                hologram_peaks(
+                    coarse,
+                    s,
+                    region,
+                    gcell,
+                    cfg.coarse_candidates,
+                    cfg.coarse_search,
+                )
+                .into_iter()
+                .take(cfg.refine_candidates),
             );
         }
         let mut refined: Vec<(f64, Fit)> = Vec::new();

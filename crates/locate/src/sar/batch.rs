@@ -1,0 +1,281 @@
+//! The coarse hologram of step 4 of [`super`] over many points at once.
+//!
+//! [`ReadSet::hologram_fast`] walks the reads once per point, in `f64`,
+//! with a `hypot` (a libm call) per channel. The grid searches evaluate it
+//! at tens of thousands of points, so here the reads are laid out once as
+//! `f32` arrays (positions relative to an origin near the points, so the
+//! ranges keep their precision) and every read is applied to a block of
+//! [`BLOCK`] points in a loop without branches or calls, which the compiler
+//! vectorizes (baseline SSE2: four lanes). The arithmetic is that of
+//! `hologram_fast`: the same polynomial `sin_cos` after the same reduction
+//! to `[−π, π]`, in single precision; the ranges are computed to about
+//! 1 µm and the phase to about `3e-5` rad, so `H` agrees with
+//! `hologram_fast` to about `1e-5` (checked by a test below).
+
+use nalgebra::Vector3;
+
+use super::ReadSet;
+
+/// Points evaluated together.
+pub(super) const BLOCK: usize = 64;
+
+/// One group of reads that share an unknown phase offset (today a
+/// channel): `H` sums the magnitudes of the groups' coherent sums.
+#[derive(Clone, Debug)]
+struct Group {
+    start: usize,
+    end: usize,
+}
+
+/// The reads of a [`ReadSet`] for [`Kernel::eval`], with sign `s`.
+#[derive(Clone, Debug)]
+pub(super) struct Kernel {
+    /// Origin of the `f32` coordinates, world frame, m.
+    origin: Vector3<f64>,
+    px: Vec<f32>,
+    py: Vec<f32>,
+    pz: Vec<f32>,
+    phase: Vec<f32>,
+    w: Vec<f32>,
+    /// `s · k` per read, rad/m.
+    sk: Vec<f32>,
+    groups: Vec<Group>,
+    inv_total_w: f32,
+}
+
+impl Kernel {
+    /// Lay out `set`'s reads for sign `s`, with coordinates relative to
+    /// `origin` (a point near those to be evaluated).
+    pub(super) fn new(set: &ReadSet, s: f64, origin: Vector3<f64>) -> Kernel {
+        let n = set.len();
+        let mut k = Kernel {
+            origin,
+            px: Vec::with_capacity(n),
+            py: Vec::with_capacity(n),
+            pz: Vec::with_capacity(n),
+            phase: Vec::with_capacity(n),
+            w: Vec::with_capacity(n),
+            sk: Vec::with_capacity(n),
+            groups: Vec::with_capacity(set.ranges.len()),
+            inv_total_w: (1.0 / set.total_w.max(1e-300)) as f32,
+        };
+        for (g, r) in set.ranges.iter().enumerate() {
+            if r.is_empty() {
+                continue;
+            }
+            k.groups.push(Group {
+                start: k.phase.len(),
+                end: k.phase.len() + r.len(),
+            });
+            for i in r.clone() {
+                let p = set.pos[i] - origin;
+                k.px.push(p.x as f32);
+                k.py.push(p.y as f32);
+                k.pz.push(p.z as f32);
+                k.phase.push(set.phase[i] as f32);
+                k.w.push(set.w[i] as f32);
+                // A per-read wavenumber is this line: `s * k_of_read[i]`.
+                k.sk.push((s * set.k[g]) as f32);
+            }
+        }
+        k
+    }
+
+    /// Coordinates of `p` as [`Kernel::eval`] takes them.
+    pub(super) fn local(&self, p: &Vector3<f64>) -> [f32; 3] {
+        let v = p - self.origin;
+        [v.x as f32, v.y as f32, v.z as f32]
+    }
+
+    /// `H` at the points `(x[j], y[j], z[j])` (from [`Kernel::local`]) into
+    /// `out[j]`, for up to [`BLOCK`] points; unused lanes are ignored.
+    pub(super) fn eval(
+        &self,
+        x: &[f32; BLOCK],
+        y: &[f32; BLOCK],
+        z: &[f32; BLOCK],
+        out: &mut [f32; BLOCK],
+    ) {
+        let mut total = [0f32; BLOCK];
+        for g in &self.groups {
+            let mut re = [0f32; BLOCK];
+            let mut im = [0f32; BLOCK];
+            for i in g.start..g.end {
+                let (px, py, pz) = (self.px[i], self.py[i], self.pz[i]);
+                let (ph, sk, w) = (self.phase[i], self.sk[i], self.w[i]);
+                for j in 0..BLOCK {
+                    let (dx, dy, dz) = (x[j] - px, y[j] - py, z[j] - pz);
+                    let d = (dx * dx + dy * dy + dz * dz).sqrt();
+                    let (sn, cs) = sin_cos_f32(ph - sk * d);
+                    re[j] += w * cs;
+                    im[j] += w * sn;
+                }
+            }
+            for j in 0..BLOCK {
+                total[j] += (re[j] * re[j] + im[j] * im[j]).sqrt();
+            }
+        }
+        for j in 0..BLOCK {
+            out[j] = total[j] * self.inv_total_w;
+        }
+    }
+
+    /// `H` at the points `(x[j], y, z)` (coordinates as from
+    /// [`Kernel::local`]) into `out[j]`, `x.len() == out.len() <= BLOCK`:
+    /// a row of a grid, where each read's `(y − p_y)² + (z − p_z)²` is
+    /// shared by the row.
+    pub(super) fn eval_row(&self, x: &[f32], y: f32, z: f32, out: &mut [f32]) {
+        let n = x.len().min(out.len()).min(BLOCK);
+        let (x, out) = (&x[..n], &mut out[..n]);
+        let mut total = [0f32; BLOCK];
+        let total = &mut total[..n];
+        for g in &self.groups {
+            let mut re = [0f32; BLOCK];
+            let mut im = [0f32; BLOCK];
+            let (re, im) = (&mut re[..n], &mut im[..n]);
+            for i in g.start..g.end {
+                let (dy, dz) = (y - self.py[i], z - self.pz[i]);
+                let c = dy * dy + dz * dz;
+                let (px, ph, sk, w) = (self.px[i], self.phase[i], self.sk[i], self.w[i]);
+                for ((xj, r), m) in x.iter().zip(re.iter_mut()).zip(im.iter_mut()) {
+                    let dx = xj - px;
+                    let d = (dx * dx + c).sqrt();
+                    let (sn, cs) = sin_cos_f32(ph - sk * d);
+                    *r += w * cs;
+                    *m += w * sn;
+                }
+            }
+            for ((t, r), m) in total.iter_mut().zip(re.iter()).zip(im.iter()) {
+                *t += (r * r + m * m).sqrt();
+            }
+        }
+        for (o, t) in out.iter_mut().zip(total.iter()) {
+            *o = t * self.inv_total_w;
+        }
+    }
+
+    /// `H` at every point of `points` (world frame), in order.
+    pub(super) fn eval_points(&self, points: &[Vector3<f64>]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(points.len());
+        let (mut x, mut y, mut z) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
+        let mut h = [0f32; BLOCK];
+        for chunk in points.chunks(BLOCK) {
+            for (j, p) in chunk.iter().enumerate() {
+                [x[j], y[j], z[j]] = self.local(p);
+            }
+            self.eval(&x, &y, &z, &mut h);
+            out.extend(h[..chunk.len()].iter().map(|v| f64::from(*v)));
+        }
+        out
+    }
+}
+
+/// `(sin a, cos a)` as `hologram_fast`'s `fast_sin_cos`, in `f32`: reduce
+/// to `[−π, π]` (round to nearest by the 1.5·2^23 trick, exact for
+/// `|a| < 2^21` rad), Taylor series at `a / 2` (to `h⁹` and `h⁸`, in
+/// Horner form), double angle.
+#[inline(always)]
+fn sin_cos_f32(a: f32) -> (f32, f32) {
+    const MAGIC: f32 = 12_582_912.0;
+    const TAU: f32 = std::f32::consts::TAU;
+    const S3: f32 = -1.0 / 6.0;
+    const S5: f32 = 1.0 / 120.0;
+    const S7: f32 = -1.0 / 5040.0;
+    const S9: f32 = 1.0 / 362_880.0;
+    const C2: f32 = -0.5;
+    const C4: f32 = 1.0 / 24.0;
+    const C6: f32 = -1.0 / 720.0;
+    const C8: f32 = 1.0 / 40_320.0;
+    let turns = (a * (1.0 / TAU) + MAGIC) - MAGIC;
+    let t = a - TAU * turns;
+    let h = 0.5 * t;
+    let h2 = h * h;
+    let sh = h * (1.0 + h2 * (S3 + h2 * (S5 + h2 * (S7 + h2 * S9))));
+    let ch = 1.0 + h2 * (C2 + h2 * (C4 + h2 * (C6 + h2 * C8)));
+    (2.0 * sh * ch, 1.0 - 2.0 * sh * sh)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::f64::consts::{PI, TAU};
+
+    use super::*;
+
+    /// Antennas on two rings around a tag, 8 channels with their own
+    /// offsets, phase with a little deterministic noise.
+    fn ring_set() -> ReadSet {
+        let tag = Vector3::new(0.3, -0.2, 1.1);
+        let mut set = ReadSet::default();
+        for f in 0..8 {
+            let lambda = tagtwin_core::wavelength_m(902.75e6 + 3e6 * f64::from(f));
+            let k = 4.0 * PI / lambda;
+            let start = set.len();
+            for i in 0..40 {
+                let a = TAU * f64::from(i) / 40.0 + 0.07 * f64::from(f);
+                let p = Vector3::new(1.4 * a.cos(), 1.2 * a.sin(), 0.6 + 0.5 * f64::from(i % 2));
+                set.pos.push(p);
+                set.bore.push((tag - p).normalize());
+                let noise = 0.1 * (13.0 * f64::from(i) + 7.0 * f64::from(f)).sin();
+                set.phase
+                    .push((k * (tag - p).norm() + 0.9 * f64::from(f) + noise).rem_euclid(TAU));
+                let w = 1.0 + 0.5 * f64::from(i % 3);
+                set.w.push(w);
+                set.total_w += w;
+            }
+            set.ranges.push(start..set.len());
+            set.k.push(k);
+        }
+        set
+    }
+
+    #[test]
+    fn kernel_agrees_with_hologram_fast() {
+        let set = ring_set();
+        let origin = Vector3::new(-2.0, -2.0, -0.5);
+        for s in [1.0, -1.0] {
+            let kernel = Kernel::new(&set, s, origin);
+            // Points over a 4 x 4 x 2.5 m box, and the tag's neighbourhood.
+            let mut points: Vec<Vector3<f64>> = (0..700)
+                .map(|i| {
+                    let u = |m: f64| (f64::from(i) * m).fract();
+                    origin + Vector3::new(4.0 * u(0.618), 4.0 * u(0.414), 2.5 * u(0.732))
+                })
+                .collect();
+            points.extend((0..100).map(|i| {
+                Vector3::new(0.3, -0.2, 1.1) + Vector3::repeat(0.001 * f64::from(i - 50))
+            }));
+            let batched = kernel.eval_points(&points);
+            let mut worst: f64 = 0.0;
+            for (p, b) in points.iter().zip(&batched) {
+                worst = worst.max((set.hologram_fast(s, p) - b).abs());
+            }
+            // Row evaluation, as the grids use it.
+            let xs: Vec<f32> = (0..37).map(|i| -1.9 + 0.1 * i as f32).collect();
+            let mut out = [0f32; BLOCK];
+            kernel.eval_row(&xs, 1.8, 1.6, &mut out);
+            for (x, o) in xs.iter().zip(&out) {
+                let p = origin + Vector3::new(f64::from(*x), 1.8, 1.6);
+                worst = worst.max((set.hologram_fast(s, &p) - f64::from(*o)).abs());
+            }
+            assert!(worst < 2e-5, "sign {s}: largest difference {worst:.2e}");
+            let peak = kernel.eval_points(&[Vector3::new(0.3, -0.2, 1.1)])[0];
+            assert!(
+                if s > 0.0 { peak > 0.95 } else { peak < 0.9 },
+                "{s}: {peak}"
+            );
+        }
+    }
+
+    #[test]
+    fn sin_cos_f32_is_close() {
+        for i in -30000..30000 {
+            let a = i as f32 * 0.01;
+            let (s, c) = sin_cos_f32(a);
+            let (se, ce) = f64::from(a).sin_cos();
+            assert!(
+                (f64::from(s) - se).abs() < 1e-4 && (f64::from(c) - ce).abs() < 1e-4,
+                "{a}"
+            );
+        }
+    }
+}
