@@ -1,0 +1,106 @@
+//! Issue 14, "Scale": the coarse hologram search of `sar` (step 4 of the
+//! module doc) on one rack-like tag, single-threaded, evaluated point by
+//! point ([`CoarseSearch::Exhaustive`], the reference) and in blocks
+//! ([`CoarseSearch::Batched`], the default).
+//! `cargo bench -p tagtwin-locate --bench hologram`.
+//!
+//! The tag: the retail-rack tag with the most reads (seed 1, the preset's
+//! physics: 50 FCC channels hopping, multipath, a 360° walk of two laps
+//! around the rack), placed with the estimated trajectory as `localize`
+//! places it. Its closed-form result is not coherent, so `sar` searches the
+//! box of 0.5 m around it and the whole default region (the antenna box
+//! grown by 1.5 m, about 6 x 5.5 x 4.2 m, a grid of about 40,000 points at
+//! 15 cm, the cell grown from λ/8 to stay under
+//! [`SarConfig::max_coarse_points`]) with about 490 coarse reads, then
+//! refines the best peaks with all reads. Cases:
+//! - `default_exhaustive`, `default_batched`: the default settings; the
+//!   time per tag is the whole `localize` (search, refinement, sigma).
+//! - `search_exhaustive`, `search_batched`: the search alone, as near as
+//!   the public settings allow: [`SarConfig::max_iterations`] 0 (every
+//!   refinement returns its start) and [`SarConfig::global_search`] on;
+//!   what is left besides the two grids is unwrapping, the closed-form
+//!   start and the sigma, well under a millisecond.
+//!
+//! The setup prints the reads, channels and both answers once (they are
+//! the same: `tests/sar_search.rs` checks that on 150 tags).
+#![allow(missing_docs)]
+
+use std::time::Instant;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use tagtwin_core::{AlignOptions, align_reads};
+use tagtwin_locate::sar::{CoarseSearch, PhaseSar, SarConfig};
+use tagtwin_locate::{Localizer, ScanEvidence, group_by_tag};
+
+fn hologram(c: &mut Criterion) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool");
+    let mut sc = tagtwin_sim::preset("retail-rack", 1).expect("the retail-rack preset");
+    sc.config.map.enabled = false;
+    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).expect("retail-rack simulates");
+    let al = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_est),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    let groups = group_by_tag(&ds.reads, &al);
+    let obs = groups
+        .into_iter()
+        .max_by_key(|g| g.reads.len())
+        .expect("a tag with reads");
+    let truth = ds
+        .truth
+        .iter()
+        .find(|t| &t.epc == obs.epc)
+        .expect("the tag's truth")
+        .position;
+    let channels: std::collections::BTreeSet<(u32, i64)> = obs
+        .reads
+        .iter()
+        .filter_map(|(r, _)| Some((r.antenna, (r.frequency_hz? / 1e3).round() as i64)))
+        .collect();
+    let log = Default::default();
+    let none = Default::default();
+    let scan = ScanEvidence::new(&log, None, &ds.device, &none);
+    let mut g = c.benchmark_group("sar_coarse_search_rack_tag");
+    g.sample_size(10);
+    for (name, search, search_only) in [
+        ("default_exhaustive", CoarseSearch::Exhaustive, false),
+        ("default_batched", CoarseSearch::Batched, false),
+        ("search_exhaustive", CoarseSearch::Exhaustive, true),
+        ("search_batched", CoarseSearch::Batched, true),
+    ] {
+        let mut cfg = SarConfig {
+            coarse_search: search,
+            ..SarConfig::default()
+        };
+        if search_only {
+            cfg.max_iterations = 0;
+            cfg.global_search = true;
+        }
+        let m = PhaseSar::new(cfg);
+        let t0 = Instant::now();
+        let est = pool.install(|| m.localize(&obs, &scan));
+        let once_ms = t0.elapsed().as_secs_f64() * 1e3;
+        eprintln!(
+            "{name}: {} reads, {} channels; position {:?}, error {}; first run {once_ms:.1} ms",
+            obs.reads.len(),
+            channels.len(),
+            est.position.map(|p| [p.x, p.y, p.z]),
+            est.position.map_or_else(
+                || "unlocalized".into(),
+                |p| format!("{:.1} mm", (p - truth).norm() * 1e3)
+            ),
+        );
+        g.bench_function(name, |b| {
+            b.iter(|| pool.install(|| m.localize(&obs, &scan)))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, hologram);
+criterion_main!(benches);
