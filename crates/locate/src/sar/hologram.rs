@@ -1,5 +1,7 @@
 //! Step 0 and the lobe search of step 4 of [`super`]: the hologram `H(x)`,
-//! the per-channel offsets it maximises out, and its peaks on a grid.
+//! the per-channel offsets it maximises out, and its peaks on a grid (every
+//! grid point evaluated point by point, or in blocks by [`super::batch`],
+//! as [`CoarseSearch`] says).
 
 use std::f64::consts::TAU;
 
@@ -257,11 +259,11 @@ pub(super) fn hologram_peaks(
                 .collect()
         }
     };
-    let mut mid: Vec<(f64, Vector3<f64>)> = local
+    let mut mid: Vec<(f64, Vector3<f64>)> = peaks
         .iter()
-        .zip(&values)
-        .map(|(pts, hs)| {
-            let mut best = (f64::NEG_INFINITY, pts[0]);
+        .zip(local.iter().zip(&values))
+        .map(|((_, c), (pts, hs))| {
+            let mut best = (f64::NEG_INFINITY, *c);
             for (p, v) in pts.iter().zip(hs) {
                 if *v > best.0 {
                     best = (*v, *p);
