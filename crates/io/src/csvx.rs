@@ -9,12 +9,20 @@
 //! Columns are found by name (trimmed, case-sensitive), in any order; unknown
 //! columns are ignored; a repeated name is an error, and so is a row whose
 //! field count differs from the header's.
+//!
+//! A table splits either one text in memory ([`Table::new`]) or a stream
+//! ([`Table::stream`]): then the buffer holds whole lines from the row being
+//! split on (a [`crate::feed::Feed`] refills it), so memory stays at about
+//! one chunk whatever the file's size, and rows, positions and errors are
+//! the same as for the whole text.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 use tagtwin_core::Epc;
 
 use crate::error::IoError;
+use crate::feed::Feed;
 use crate::input::char_col;
 
 /// Where one field sits.
@@ -35,7 +43,10 @@ struct Span {
 /// A CSV table being read row by row.
 pub(crate) struct Table<'a> {
     name: &'a str,
-    text: &'a str,
+    /// The text, or (streaming) the lines from the current row on.
+    text: Cow<'a, str>,
+    /// Refills `text` when streaming; `None` for a text in memory.
+    feed: Option<Feed<'a>>,
     pos: usize,
     line: usize,
     line_start: usize,
@@ -50,13 +61,36 @@ fn is_space(c: u8) -> bool {
     c == b' ' || c == b'\t'
 }
 
+/// What splitting one record found.
+enum Split {
+    /// A record (possibly blank) is in `spans`.
+    Record,
+    /// The end of the input.
+    End,
+    /// A quoted field runs past the buffered lines: refill and split again.
+    Incomplete,
+}
+
 impl<'a> Table<'a> {
     /// Split the header of `text` (BOM already stripped). No header → `Empty`.
     pub(crate) fn new(name: &'a str, text: &'a str) -> Result<Self, IoError> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        Self::build(name, Cow::Borrowed(text), None)
+    }
+
+    /// Split the header of the text `feed` delivers (a BOM is stripped;
+    /// nothing but whitespace → `Empty`, invalid UTF-8 → `NotUtf8`).
+    pub(crate) fn stream(name: &'a str, mut feed: Feed<'a>) -> Result<Self, IoError> {
+        let mut text = String::new();
+        feed.start(&mut text)?;
+        Self::build(name, Cow::Owned(text), Some(feed))
+    }
+
+    fn build(name: &'a str, text: Cow<'a, str>, feed: Option<Feed<'a>>) -> Result<Self, IoError> {
         let mut t = Table {
             name,
             text,
+            feed,
             pos: 0,
             line: 1,
             line_start: 0,
@@ -79,7 +113,7 @@ impl<'a> Table<'a> {
                         file: name.into(),
                         column: h,
                         line: s.line,
-                        col: char_col(text, s.line_start, s.cell),
+                        col: char_col(&t.text, s.line_start, s.cell),
                     });
                 }
                 t.index.insert(h.clone(), i);
@@ -132,7 +166,7 @@ impl<'a> Table<'a> {
                 return Err(IoError::Bad {
                     file: self.name.into(),
                     line: s.line,
-                    col: char_col(self.text, s.line_start, s.cell),
+                    col: char_col(&self.text, s.line_start, s.cell),
                     column: None,
                     message: format!("this row has {n} fields but the header has {m} columns"),
                     hint: Some("remove the extra cells, or put a cell that contains a comma in double quotes".into()),
@@ -148,7 +182,7 @@ impl<'a> Table<'a> {
                 return Err(IoError::Bad {
                     file: self.name.into(),
                     line: s.line,
-                    col: char_col(self.text, s.line_start, end.max(s.cell)),
+                    col: char_col(&self.text, s.line_start, end.max(s.cell)),
                     column: Some(self.header[n].clone()),
                     message: format!("this row has {n} fields but the header has {m} columns"),
                     hint: Some(
@@ -177,7 +211,7 @@ impl<'a> Table<'a> {
         hint: impl Into<String>,
     ) -> IoError {
         let (line, col) = match self.spans.get(i) {
-            Some(s) => (s.line, char_col(self.text, s.line_start, s.cell)),
+            Some(s) => (s.line, char_col(&self.text, s.line_start, s.cell)),
             None => (self.row_line, 1),
         };
         let hint: String = hint.into();
@@ -293,14 +327,60 @@ impl<'a> Table<'a> {
 
     /// Split the next record (possibly blank) into `spans`. `Ok(false)` at EOF.
     fn next_record(&mut self) -> Result<bool, IoError> {
-        let b = self.text.as_bytes();
+        loop {
+            if self.pos >= self.text.len() && !self.refill()? {
+                return Ok(false);
+            }
+            match self.split()? {
+                Split::Record => return Ok(true),
+                Split::End => return Ok(false),
+                Split::Incomplete => {
+                    self.refill()?;
+                }
+            }
+        }
+    }
+
+    /// Streaming: drop the text before the current record and append the
+    /// next lines. `Ok(false)` when nothing was added (the end of the input,
+    /// or a text in memory).
+    fn refill(&mut self) -> Result<bool, IoError> {
+        let Some(feed) = self.feed.as_mut() else {
+            return Ok(false);
+        };
+        let Cow::Owned(text) = &mut self.text else {
+            return Ok(false);
+        };
+        // Records start at line starts, so `line_start == pos` here.
+        text.drain(..self.pos);
+        self.line_start -= self.pos.min(self.line_start);
+        self.pos = 0;
+        let before = text.len();
+        feed.fill(text)?;
+        Ok(text.len() > before)
+    }
+
+    /// Whether the input may hold more than the buffer: a stream not read
+    /// to its end.
+    fn more_to_come(&self) -> bool {
+        self.feed.as_ref().is_some_and(|f| !f.at_end())
+    }
+
+    /// Split the record at `pos` into `spans`. A stream's buffer always
+    /// ends with a line break until its last line, so only a quoted field
+    /// with line breaks can run past it ([`Split::Incomplete`]).
+    fn split(&mut self) -> Result<Split, IoError> {
+        let more = self.more_to_come();
+        let text: &str = &self.text;
+        let b = text.as_bytes();
         let n = b.len();
         self.spans.clear();
         self.scratch.clear();
         if self.pos >= n {
-            return Ok(false);
+            return Ok(Split::End);
         }
         self.row_line = self.line;
+        let (line0, line_start0) = (self.line, self.line_start);
         let mut pos = self.pos;
         loop {
             while pos < n && is_space(b[pos]) {
@@ -315,10 +395,15 @@ impl<'a> Table<'a> {
                 let end;
                 loop {
                     if pos >= n {
+                        if more {
+                            self.line = line0;
+                            self.line_start = line_start0;
+                            return Ok(Split::Incomplete);
+                        }
                         return Err(IoError::Bad {
                             file: self.name.into(),
                             line,
-                            col: char_col(self.text, line_start, cell),
+                            col: char_col(text, line_start, cell),
                             column: self.header.get(self.spans.len()).cloned(),
                             message: "a quoted field is never closed".into(),
                             hint: Some("add the closing double quote; write a quote inside a quoted field as \"\"".into()),
@@ -345,7 +430,7 @@ impl<'a> Table<'a> {
                 let span = if escaped {
                     let s0 = self.scratch.len();
                     self.scratch
-                        .push_str(&self.text[start..end].replace("\"\"", "\""));
+                        .push_str(&text[start..end].replace("\"\"", "\""));
                     Span {
                         start: s0,
                         end: self.scratch.len(),
@@ -378,7 +463,7 @@ impl<'a> Table<'a> {
                     return Err(IoError::Bad {
                         file: self.name.into(),
                         line: l,
-                        col: char_col(self.text, ls, pos),
+                        col: char_col(text, ls, pos),
                         column: self.header.get(self.spans.len() - 1).cloned(),
                         message: "text after the closing quote of a quoted field".into(),
                         hint: Some("put the whole cell inside the quotes, and write a quote inside it as \"\"".into()),
@@ -433,7 +518,7 @@ impl<'a> Table<'a> {
             break;
         }
         self.pos = pos;
-        Ok(true)
+        Ok(Split::Record)
     }
 }
 

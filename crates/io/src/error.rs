@@ -101,6 +101,19 @@ pub enum IoError {
         /// 1-based character column of the second occurrence.
         col: usize,
     },
+    /// A compressed file whose data ends early or fails its checksum
+    /// (a gz file cut short): nothing read from it is used.
+    #[error("{file}:{line}: {message}. Fix: {hint}")]
+    Compressed {
+        /// File name or path.
+        file: String,
+        /// 1-based line where the data stops (the first line not read whole).
+        line: usize,
+        /// What is wrong, with the decompressor's reason.
+        message: String,
+        /// How to fix it.
+        hint: String,
+    },
     /// An image file that is not what is expected (not a PNG, a broken
     /// PNG, the wrong channel count or bit depth).
     #[error("{file}: {message}. Fix: {hint}")]
@@ -165,7 +178,7 @@ impl IoError {
             | IoError::Toml { line, col, .. }
             | IoError::DuplicateColumn { line, col, .. } => Some((*line, *col)),
             IoError::MissingColumn { .. } => Some((1, 1)),
-            IoError::NotUtf8 { line, .. } => Some((*line, 1)),
+            IoError::NotUtf8 { line, .. } | IoError::Compressed { line, .. } => Some((*line, 1)),
             _ => None,
         }
     }

@@ -69,6 +69,7 @@ mod csvx;
 pub mod dataset;
 pub mod device;
 pub mod error;
+pub mod feed;
 pub mod frames;
 mod geom;
 pub mod image;

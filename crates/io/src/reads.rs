@@ -5,6 +5,12 @@
 //! `tilt_rad` and `antenna_x`/`antenna_y`/`antenna_z` are optional, an empty
 //! cell meaning "not reported". Rows are kept in file order (they need not be
 //! sorted; [`ReadLog::sort_by_time`] sorts them).
+//!
+//! The file streams in: it is split a chunk of lines at a time straight
+//! into the log (EPCs interned, one [`Read`] per row), so a 1 M-read file
+//! never sits in memory as text. `reads.csv.gz` is read directly (gzip is
+//! recognised by its magic bytes); a gz file cut short is an error naming
+//! the file and the line where its data stops, never a shorter log.
 
 use std::collections::HashMap;
 use std::io::{Read as IoRead, Write};
@@ -15,23 +21,31 @@ use tagtwin_core::{Read, ReadLog, TagId};
 use crate::atomic::write_atomic;
 use crate::csvx::{Table, opt_num};
 use crate::error::IoError;
-use crate::input::{read_all, read_input, text};
+use crate::feed::{Feed, is_gz_name, open_file, open_stream};
 
-/// Read reads.csv from `r`; `name` is used in error messages.
+/// Read reads.csv from `r`, plain or gzip-compressed (recognised by its
+/// magic bytes); `name` is used in error messages.
 pub fn read_reads(r: impl IoRead, name: &str) -> Result<ReadLog, IoError> {
-    parse_reads(&read_all(r, name)?, name)
+    let (src, compression) = open_stream(r, name)?;
+    parse_table(Table::stream(name, Feed::new(src, name, compression))?)
 }
 
-/// Read a reads.csv file.
+/// Read a reads.csv (or reads.csv.gz) file.
 pub fn read_reads_file(path: impl AsRef<Path>) -> Result<ReadLog, IoError> {
     let path = path.as_ref();
-    parse_reads(&read_input(path)?, &path.display().to_string())
+    let name = path.display().to_string();
+    let (src, compression) = open_file(path)?;
+    parse_table(Table::stream(&name, Feed::new(src, &name, compression))?)
 }
 
-/// Parse reads.csv from bytes; `name` is used in error messages.
+/// Parse reads.csv from bytes (plain or gzip); `name` is used in error
+/// messages.
 pub fn parse_reads(bytes: &[u8], name: &str) -> Result<ReadLog, IoError> {
-    let text = text(bytes, name)?;
-    let mut t = Table::new(name, text)?;
+    read_reads(bytes, name)
+}
+
+/// The rows of a reads.csv table, into a log.
+pub(crate) fn parse_table(mut t: Table<'_>) -> Result<ReadLog, IoError> {
     let c_time = t.require("time_s")?;
     let c_epc = t.require("epc")?;
     let c_ant = t.find("antenna");
@@ -204,7 +218,204 @@ pub fn write_reads(mut w: impl Write, log: &ReadLog) -> std::io::Result<()> {
     w.flush()
 }
 
-/// Write a reads.csv file atomically.
+/// Write a reads.csv file atomically; a name ending in `.gz` is written
+/// gzip-compressed.
 pub fn write_reads_file(path: impl AsRef<Path>, log: &ReadLog) -> Result<(), IoError> {
-    write_atomic(path.as_ref(), |w| write_reads(w, log))
+    let path = path.as_ref();
+    if is_gz_name(&path.display().to_string()) {
+        write_atomic(path, |w| {
+            let mut gz = flate2::write::GzEncoder::new(w, flate2::Compression::default());
+            write_reads(&mut gz, log)?;
+            gz.finish()?.flush()
+        })
+    } else {
+        write_atomic(path, |w| write_reads(w, log))
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use std::io::Write as _;
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// The whole-text path: the text in memory, split in one go.
+    fn whole(text: &str) -> Result<ReadLog, IoError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        if text.trim().is_empty() {
+            return Err(IoError::Empty {
+                file: "r.csv".into(),
+            });
+        }
+        parse_table(Table::new("r.csv", text)?)
+    }
+
+    /// The streaming path, `chunk` bytes per read.
+    fn streamed(bytes: &[u8], chunk: usize) -> Result<ReadLog, IoError> {
+        let (src, c) = open_stream(bytes, "r.csv")?;
+        parse_table(Table::stream(
+            "r.csv",
+            Feed::new(src, "r.csv", c).with_chunk(chunk),
+        )?)
+    }
+
+    fn same(a: &Result<ReadLog, IoError>, b: &Result<ReadLog, IoError>) -> bool {
+        match (a, b) {
+            (Ok(x), Ok(y)) => x == y,
+            (Err(x), Err(y)) => x.to_string() == y.to_string(),
+            _ => false,
+        }
+    }
+
+    const TRICKY: &str = "\u{feff}note,time_s,epc,rssi_dbm\r\n\r\n\"caf\u{e9}, \"\"x\"\"\nsecond line\",1.5,AABB,-60\r\n\n  ,2, bb ,\n\"\u{263a}\u{263a}\",3,aabb,-61.5\n\"\",4,cc,\"-1\"";
+
+    #[test]
+    fn streaming_equals_the_whole_text_for_every_chunk_size() {
+        let want = whole(TRICKY);
+        assert_eq!(want.as_ref().unwrap().reads.len(), 4);
+        for chunk in 1..=64 {
+            let got = streamed(TRICKY.as_bytes(), chunk);
+            assert!(same(&want, &got), "chunk {chunk}: {got:?} vs {want:?}");
+        }
+        // Errors too: a bad cell after multi-byte characters and a quoted
+        // field with a line break.
+        let bad = "note,time_s,epc\n\"\u{e9}\u{e9}\n\u{e9}\",1,aa\n\u{263a},x,aa\n";
+        let want = whole(bad);
+        assert!(want.is_err());
+        for chunk in 1..=32 {
+            assert!(
+                same(&want, &streamed(bad.as_bytes(), chunk)),
+                "chunk {chunk}"
+            );
+        }
+    }
+
+    #[test]
+    fn streaming_reports_utf8_and_unclosed_quotes_on_their_line() {
+        for chunk in [1, 3, 7, 1000] {
+            let e = streamed(b"time_s,epc\n1,aa\n2,\xff\n", chunk).unwrap_err();
+            assert!(matches!(e, IoError::NotUtf8 { line: 3, .. }), "{e:?}");
+            let e = streamed(b"time_s,epc\n1,\"aa\n\n", chunk).unwrap_err();
+            assert_eq!(e.position(), Some((2, 3)), "{e}");
+            assert!(matches!(
+                streamed(b"\xEF\xBB\xBF \n\t\n", chunk),
+                Err(IoError::Empty { .. })
+            ));
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// Streaming in chunks of any size gives what the whole text gives.
+        #[test]
+        fn streaming_equals_whole_text(
+            head in prop::sample::select(vec![
+                "time_s,epc\n", "epc,time_s,rssi_dbm,note\n", "\u{feff}time_s, epc ,phase_rad\r\n", "",
+            ]),
+            body in "[0-9a-f.,\"\r\n \u{e9}\u{263a}eE+\\-]{0,160}",
+            chunk in 1usize..24,
+        ) {
+            let text = format!("{head}{body}");
+            let want = whole(&text);
+            let got = streamed(text.as_bytes(), chunk);
+            prop_assert!(same(&want, &got), "{:?}\nwhole: {:?}\nstream: {:?}", text, want, got);
+        }
+    }
+
+    fn sample_log(n: usize) -> ReadLog {
+        let mut log = ReadLog::new();
+        for i in 0..n {
+            let epc: tagtwin_core::Epc = format!("3034{:08x}", i % 37).parse().unwrap();
+            let mut r = Read::new(i as f64 * 0.01, TagId(0));
+            r.rssi_dbm = Some(-50.0 - (i % 20) as f64 * 0.5);
+            r.phase_rad = Some((i as f64 * 0.37).rem_euclid(std::f64::consts::TAU));
+            r.round = Some(i as u64 / 10);
+            log.push(&epc, r);
+        }
+        log
+    }
+
+    fn gzip(bytes: &[u8]) -> Vec<u8> {
+        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+        gz.write_all(bytes).unwrap();
+        gz.finish().unwrap()
+    }
+
+    #[test]
+    fn gz_round_trip_equals_plain() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = sample_log(5000);
+        let plain = dir.path().join("reads.csv");
+        let gz = dir.path().join("reads.csv.gz");
+        write_reads_file(&plain, &log).unwrap();
+        write_reads_file(&gz, &log).unwrap();
+        let gz_bytes = std::fs::read(&gz).unwrap();
+        assert_eq!(gz_bytes[..2], [0x1f, 0x8b], "written compressed");
+        assert!(gz_bytes.len() < std::fs::metadata(&plain).unwrap().len() as usize / 2);
+        let from_plain = read_reads_file(&plain).unwrap();
+        assert_eq!(from_plain, log);
+        assert_eq!(read_reads_file(&gz).unwrap(), from_plain);
+        // Recognised by its magic bytes whatever the name, from a reader too.
+        let renamed = dir.path().join("reads.bin");
+        std::fs::copy(&gz, &renamed).unwrap();
+        assert_eq!(read_reads_file(&renamed).unwrap(), from_plain);
+        assert_eq!(read_reads(gz_bytes.as_slice(), "x").unwrap(), from_plain);
+        // Concatenated members (cat a.gz b.gz) are one stream.
+        let text = std::fs::read(&plain).unwrap();
+        let cut = text.iter().position(|&c| c == b'\n').unwrap() + 1 + 4000;
+        let cut = cut + text[cut..].iter().position(|&c| c == b'\n').unwrap() + 1;
+        let mut two = gzip(&text[..cut]);
+        two.extend(gzip(&text[cut..]));
+        assert_eq!(read_reads(two.as_slice(), "two.gz").unwrap(), from_plain);
+    }
+
+    #[test]
+    fn gz_cut_short_is_an_error_naming_file_and_line_at_every_cut() {
+        let mut text = Vec::new();
+        write_reads(&mut text, &sample_log(300)).unwrap();
+        let lines = text.iter().filter(|&&c| c == b'\n').count();
+        let gz = gzip(&text);
+        for cut in 0..gz.len() {
+            let r = read_reads(&gz[..cut], "reads.csv.gz");
+            let e = match r {
+                Ok(log) => panic!(
+                    "cut at {cut} of {} gave {} reads",
+                    gz.len(),
+                    log.reads.len()
+                ),
+                Err(e) => e,
+            };
+            let msg = e.to_string();
+            assert!(msg.starts_with("reads.csv.gz"), "{msg}");
+            match cut {
+                0 => assert!(matches!(e, IoError::Empty { .. }), "{e:?}"),
+                1 => assert!(msg.contains("gzip magic"), "{msg}"),
+                _ => {
+                    let IoError::Compressed { line, .. } = e else {
+                        panic!("cut at {cut}: {e:?}")
+                    };
+                    assert!((1..=lines + 1).contains(&line), "{line}");
+                    assert!(msg.contains("cut short"), "{msg}");
+                }
+            }
+        }
+        // Cut near the end: the line is where the data stops.
+        let e = read_reads(&gz[..gz.len() - 8], "reads.csv.gz").unwrap_err();
+        assert!(e.position().unwrap().0 > lines / 2, "{e}");
+        // A flipped byte inside the data: never a silent log.
+        let mut bad = gz.clone();
+        let mid = bad.len() / 2;
+        bad[mid] ^= 0x55;
+        assert!(read_reads(bad.as_slice(), "reads.csv.gz").is_err());
+        // Named .gz but plain text.
+        let e = read_reads(&text[..], "reads.csv.gz").unwrap_err();
+        assert!(
+            e.to_string().contains("does not start with the gzip magic"),
+            "{e}"
+        );
+    }
 }
