@@ -37,10 +37,12 @@ pub mod model;
 pub mod pipeline;
 pub mod rounds;
 pub mod sar;
+pub mod shard;
 pub mod steps;
 
-pub use evidence::{ScanEvidence, TagEvidence, group_by_tag};
+pub use evidence::{EvidenceTimes, ScanEvidence, TagEvidence, TagIndex, group_by_tag};
 pub use pipeline::{Localized, Method, PipelineConfig};
+pub use shard::EpcShard;
 
 use rayon::prelude::*;
 use tagtwin_core::TagEstimate;
@@ -62,17 +64,19 @@ pub(crate) fn no_reads_row(tag: &TagEvidence<'_>, method: &str) -> TagEstimate {
     TagEstimate::unlocalized(tag.epc.clone(), 0, method, "no reads inside the trajectory")
 }
 
-/// Localize every tag of the scan with `method`, in parallel; rows come
-/// back in tag-id order whatever the thread count.
+/// Localize every selected tag of the scan ([`ScanEvidence::selected`]:
+/// every tag unless the scan was limited) with `method`, in parallel; rows
+/// come back in tag-id order whatever the thread count. Each tag's evidence
+/// is assembled when its turn comes and dropped after.
 pub fn localize_all(
     scan: &ScanEvidence<'_>,
     method: &dyn Localizer,
     progress: &(dyn Fn() + Sync),
 ) -> Vec<TagEstimate> {
-    scan.tags()
+    scan.selected()
         .par_iter()
-        .map(|g| {
-            let est = method.localize(g, scan);
+        .map(|&i| {
+            let est = method.localize(&scan.tag(i), scan);
             progress();
             est
         })

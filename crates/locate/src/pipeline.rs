@@ -249,7 +249,7 @@ pub fn run(
 /// One localizer over every tag.
 fn single(scan: &ScanEvidence<'_>, m: &dyn Localizer, progress: &dyn Progress) -> Localized {
     let t0 = Instant::now();
-    progress.start(m.name(), scan.n_tags());
+    progress.start(m.name(), scan.n_selected());
     let rows = localize_all(scan, m, &|| progress.inc());
     progress.finish();
     Localized {
@@ -317,9 +317,8 @@ fn bayes(
 ) -> Localized {
     let t0 = Instant::now();
     let mut opts = bayes_options(method, cfg);
-    let tags = scan.tags();
     let pass = |m: &BayesLocalizer| -> Vec<TagEstimate> {
-        let n = subset.map_or(tags.len(), |s| s.ids.len());
+        let n = subset.map_or(scan.n_selected(), |s| s.ids.len());
         progress.start(m.name(), n);
         let rows = match subset {
             None => localize_all(scan, m, &|| progress.inc()),
@@ -329,7 +328,7 @@ fn bayes(
                 .ids
                 .par_iter()
                 .map(|&i| {
-                    let e = m.localize(&tags[i], scan);
+                    let e = m.localize(&scan.tag(i), scan);
                     progress.inc();
                     e
                 })
@@ -346,6 +345,7 @@ fn bayes(
         // The efficiency is a property of the scan: estimate it at every
         // position known, this pass's and the other tags'.
         let all: Cow<'_, [TagEstimate]> = match subset {
+            None if scan.is_partial() => Cow::Owned(scan.rows_by_id(&rows)),
             None => Cow::Borrowed(&rows),
             Some(s) => {
                 let mut all = s.others.to_vec();
@@ -399,24 +399,18 @@ fn auto(
     let t0 = Instant::now();
     let sar = phase_sar(cfg);
     let min_phase = sar.config.min_reads;
-    let tags = scan.tags();
-    let n_phase: Vec<usize> = tags
-        .iter()
-        .map(|g| {
-            g.reads
-                .iter()
-                .filter(|(r, _)| r.phase_rad.is_some())
-                .count()
-        })
+    let n_tags = scan.n_tags();
+    let n_phase: Vec<usize> = (0..n_tags)
+        .map(|i| scan.reads_of(i).filter(|r| r.phase_rad.is_some()).count())
         .collect();
-    let sar_ids: Vec<usize> = (0..tags.len())
-        .filter(|&i| n_phase[i] >= min_phase)
+    let sar_ids: Vec<usize> = (0..n_tags)
+        .filter(|&i| n_phase[i] >= min_phase && scan.is_selected(i))
         .collect();
     progress.start(sar.name(), sar_ids.len());
     let sar_rows: Vec<TagEstimate> = sar_ids
         .par_iter()
         .map(|&i| {
-            let e = sar.localize(&tags[i], scan);
+            let e = sar.localize(&scan.tag(i), scan);
             progress.inc();
             e
         })
@@ -425,8 +419,8 @@ fn auto(
     let sar_s = t0.elapsed().as_secs_f64();
 
     // One slot per tag; `None` until a method has given the row.
-    let mut rows: Vec<Option<TagEstimate>> = vec![None; tags.len()];
-    let mut failed: Vec<Option<TagEstimate>> = vec![None; tags.len()];
+    let mut rows: Vec<Option<TagEstimate>> = vec![None; n_tags];
+    let mut failed: Vec<Option<TagEstimate>> = vec![None; n_tags];
     for (&i, r) in sar_ids.iter().zip(sar_rows) {
         if sar_row_is_good(&r) {
             rows[i] = Some(r);
@@ -434,7 +428,9 @@ fn auto(
             failed[i] = Some(r);
         }
     }
-    let pf_ids: Vec<usize> = (0..tags.len()).filter(|&i| rows[i].is_none()).collect();
+    let pf_ids: Vec<usize> = (0..n_tags)
+        .filter(|&i| rows[i].is_none() && scan.is_selected(i))
+        .collect();
     if pf_ids.is_empty() {
         return Localized {
             rows: rows.into_iter().flatten().collect(),
@@ -448,11 +444,10 @@ fn auto(
     }
     let others: Vec<TagEstimate> = rows
         .iter()
-        .zip(tags)
-        .map(|(r, g)| {
-            r.clone().unwrap_or_else(|| {
-                TagEstimate::unlocalized(g.epc.clone(), 0, "auto", Flag::LeftToPf)
-            })
+        .zip(&scan.log.epcs)
+        .map(|(r, epc)| {
+            r.clone()
+                .unwrap_or_else(|| TagEstimate::unlocalized(epc.clone(), 0, "auto", Flag::LeftToPf))
         })
         .collect();
     let subset = Subset {
