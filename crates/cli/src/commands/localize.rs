@@ -1,19 +1,22 @@
 //! `tagtwin localize`.
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use tagtwin_core::{Flag, ReadLog};
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::model::ReadModel;
 use tagtwin_locate::pipeline::{self, BayesConfig, Localized, PipelineConfig};
 use tagtwin_locate::rounds::RoundSource;
 use tagtwin_locate::sar::SarConfig;
 use tagtwin_locate::steps::Region;
-use tagtwin_locate::{Method, ScanEvidence};
+use tagtwin_locate::{EpcShard, Method, ScanEvidence};
 use tagtwin_rf::Reflector;
 
 use super::Loaded;
 use crate::progress;
+pub use crate::progress::Bars;
 
 /// Flags of `localize`.
 #[derive(clap::Args, Debug, Clone)]
@@ -45,6 +48,31 @@ pub struct Args {
     /// columns; positions are unchanged. Default 0.
     #[arg(long, default_value_t = 0.0)]
     pub pose_sigma_m: f64,
+    /// Localize only shard K of N of the tags (numbered 1..N, e.g. 1/4 ..
+    /// 4/4): the tags whose FNV-1a 64 hash of the lower-case EPC hex, mod
+    /// N, is K - 1 (docs/FORMATS.md, "EPC shards"). Every shard reads the
+    /// whole scan (the rounds come from every tag's reads); the N outputs,
+    /// concatenated with one header, hold the rows of the unsharded run.
+    /// Scan-level quantities must then come from outside: pass
+    /// `--efficiency X` (from an unsharded run) with pf, grid and auto.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub epc_shard: Option<EpcShard>,
+}
+
+fn parse_shard(s: &str) -> Result<EpcShard, String> {
+    s.parse::<EpcShard>().map_err(|e| e.to_string())
+}
+
+/// With `--epc-shard`, every scan-level quantity must come from a file or
+/// a flag, the same for every shard: refuse the options that would estimate
+/// one from the shard's tags alone.
+pub fn check_shard(shard: EpcShard, method: Method, b: &BayesArgs) -> Result<()> {
+    if method.uses_model() && b.efficiency == Efficiency::Auto {
+        bail!(
+            "--epc-shard {shard}: --efficiency auto (the default) would estimate the scan's read efficiency from this shard's tags alone, so every shard would use another value and the shards would not add up to the unsharded result. Fix: compute it once on the whole scan (`tagtwin localize` without --epc-shard prints `read efficiency X`) and pass --efficiency X to every shard"
+        );
+    }
+    Ok(())
 }
 
 /// Flags of the Bayesian methods (pf, grid, and the pf of auto).
@@ -285,32 +313,6 @@ impl BayesArgs {
     }
 }
 
-/// Progress bars for the pipeline's passes (hidden off a terminal).
-#[derive(Default)]
-pub struct Bars(std::sync::Mutex<Option<indicatif::ProgressBar>>);
-
-impl pipeline::Progress for Bars {
-    fn start(&self, stage: &str, total: usize) {
-        if let Ok(mut g) = self.0.lock() {
-            *g = Some(progress::bar(total as u64, stage));
-        }
-    }
-    fn inc(&self) {
-        if let Ok(g) = self.0.lock()
-            && let Some(pb) = g.as_ref()
-        {
-            pb.inc(1);
-        }
-    }
-    fn finish(&self) {
-        if let Ok(mut g) = self.0.lock()
-            && let Some(pb) = g.take()
-        {
-            pb.finish_and_clear();
-        }
-    }
-}
-
 /// Run the library's pipeline on a loaded scan, with progress bars.
 pub fn localize(
     l: &Loaded,
@@ -319,20 +321,44 @@ pub fn localize(
     model: &dyn ReadModel,
     pose_sigma_m: f64,
 ) -> Localized {
-    let scan = ScanEvidence::new(&l.log, l.trajectory.as_ref(), &l.device, &l.alignment)
-        .with_round_source(b.round_source())
-        .with_align_options(l.align);
     pipeline::run(
-        &scan,
+        &scan_of(l, b, None),
         model,
         &b.config(method, pose_sigma_m),
         &Bars::default(),
     )
 }
 
+/// The evidence of a loaded scan, limited to `shard`'s tags when given.
+fn scan_of<'a>(l: &'a Loaded, b: &BayesArgs, shard: Option<EpcShard>) -> ScanEvidence<'a> {
+    let scan = ScanEvidence::new(&l.log, l.trajectory.as_ref(), &l.device, &l.alignment)
+        .with_round_source(b.round_source())
+        .with_align_options(l.align);
+    match shard {
+        Some(s) => scan.with_tags(|e| s.contains(e)),
+        None => scan,
+    }
+}
+
+/// Read reads.csv (or .gz), with a bar over the file's bytes on a terminal.
+fn read_reads_with_bar(path: &Path) -> Result<ReadLog> {
+    let name = path.display().to_string();
+    let file = tagtwin_io::feed::open_checked(path)?;
+    let len = file.metadata().map_or(0, |m| m.len());
+    let bar = progress::bytes_bar(len, "reading");
+    let log = tagtwin_io::read_reads(progress::CountingReader::new(file, bar.clone()), &name);
+    bar.finish_and_clear();
+    Ok(log?)
+}
+
 /// Run `localize`.
 pub fn run(mut a: Args) -> Result<()> {
+    let t_start = Instant::now();
     a.bayes.validate()?;
+    let method = Method::from(a.method);
+    if let Some(shard) = a.epc_shard {
+        check_shard(shard, method, &a.bayes)?;
+    }
     if let Some(path) = &a.bayes.reflectors {
         if !matches!(a.method, MethodArg::Sar | MethodArg::Auto) {
             use clap::ValueEnum;
@@ -351,16 +377,29 @@ pub fn run(mut a: Args) -> Result<()> {
         );
     }
     super::prepare_out_file(&a.out)?;
-    let l = super::load_and_align(
-        &a.reads,
-        a.trajectory.as_deref(),
-        Some(&a.device),
-        a.max_gap_s,
-    )?;
+    // The small files first: a mistake in them fails before the long read.
+    let (trajectory, device) = super::load_scan_files(a.trajectory.as_deref(), Some(&a.device))?;
+    let mut stages = Stages::new(t_start);
+    stages.mark("device + trajectory files");
+    let log = read_reads_with_bar(&a.reads)?;
+    stages.mark("read reads");
+    let n_reads = log.reads.len();
+    let l = super::align_log(log, &a.reads, trajectory, device, a.max_gap_s)?;
+    stages.mark("align");
     let model = load_model(a.bayes.model.as_deref(), &l)?;
-    let method = Method::from(a.method);
-    let out = localize(&l, method, &a.bayes, model.as_ref(), a.pose_sigma_m);
+    stages.mark("model");
+    let scan = scan_of(&l, &a.bayes, a.epc_shard);
+    scan.index();
+    let bars = Bars::default();
+    let out = pipeline::run(
+        &scan,
+        model.as_ref(),
+        &a.bayes.config(method, a.pose_sigma_m),
+        &bars,
+    );
+    stages.mark("localize");
     tagtwin_io::write_tags_file(&a.out, &out.rows)?;
+    stages.mark("write");
     let rows = &out.rows;
     let secs = out.timings.tags_s;
     outln!(
@@ -403,6 +442,194 @@ pub fn run(mut a: Args) -> Result<()> {
     if notes > 0 {
         outln!("  {notes} tag(s) carry a note (see the note column)");
     }
+    let ev = scan.stage_times();
+    print_summary(&Summary {
+        out: &out,
+        n_reads,
+        n_tags: scan.n_tags(),
+        shard: a.epc_shard,
+        stages: &stages,
+        group_s: ev.group_s,
+        rounds_s: ev.rounds_s,
+        passes: &bars.passes(),
+    });
     outln!("wrote {}", a.out.display());
     Ok(())
+}
+
+/// Wall time of each stage of a run, in order.
+struct Stages {
+    start: Instant,
+    last: Instant,
+    done: Vec<(&'static str, f64)>,
+}
+
+impl Stages {
+    fn new(start: Instant) -> Self {
+        Stages {
+            start,
+            last: start,
+            done: Vec::new(),
+        }
+    }
+
+    /// The stage `name` ends now.
+    fn mark(&mut self, name: &'static str) {
+        let now = Instant::now();
+        self.done
+            .push((name, now.duration_since(self.last).as_secs_f64()));
+        self.last = now;
+    }
+
+    fn get(&self, name: &str) -> f64 {
+        self.done
+            .iter()
+            .filter(|(n, _)| *n == name)
+            .map(|(_, s)| s)
+            .sum()
+    }
+
+    fn total(&self) -> f64 {
+        self.last.duration_since(self.start).as_secs_f64()
+    }
+}
+
+/// What the end-of-run summary reports.
+struct Summary<'a> {
+    out: &'a Localized,
+    n_reads: usize,
+    n_tags: usize,
+    shard: Option<EpcShard>,
+    stages: &'a Stages,
+    group_s: f64,
+    rounds_s: f64,
+    passes: &'a [progress::Pass],
+}
+
+/// A short name for a flag's kind, to count rows by (values left out, so
+/// every low-coherence row counts as one kind).
+pub fn flag_kind(f: &Flag) -> String {
+    let nested = |why: &[Flag]| -> String {
+        if why.is_empty() {
+            "no position".to_string()
+        } else {
+            why.iter().map(flag_kind).collect::<Vec<_>>().join(", ")
+        }
+    };
+    match f {
+        Flag::NoReads => "no reads inside the trajectory".into(),
+        Flag::NoRoundPose => "never read in a round with a known pose".into(),
+        Flag::NoPlacedRead => "no read with a known pose".into(),
+        Flag::RegionExcludesReads => "--region excludes its reads".into(),
+        Flag::OutsideRegion => "no read inside the search region".into(),
+        Flag::Degenerate => "degenerate posterior".into(),
+        Flag::WeakEvidence { .. } => "few reads (weak estimate)".into(),
+        Flag::TooFewReads { .. } => "too few reads with phase".into(),
+        Flag::NoUsableReads => "no usable reads".into(),
+        Flag::NoPhase => "no phase".into(),
+        Flag::LowCoherence { .. } => "low phase coherence".into(),
+        Flag::AmbiguousAperture => "straight-line aperture".into(),
+        Flag::SarFailed(why) => format!("sar failed ({})", nested(why)),
+        Flag::PfFailedToo(why) => format!("pf failed too ({})", nested(why)),
+        Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
+        Flag::LeftToPf => "left to pf".into(),
+        Flag::Note(_) => "note".into(),
+        // A kind added later is shown as it renders.
+        #[allow(unreachable_patterns)]
+        other => other.to_string(),
+    }
+}
+
+/// `(kind, count)`, most frequent first (then by name).
+fn tally(kinds: impl Iterator<Item = String>) -> Vec<(String, usize)> {
+    let mut m: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
+    for k in kinds {
+        *m.entry(k).or_default() += 1;
+    }
+    let mut v: Vec<(String, usize)> = m.into_iter().collect();
+    v.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    v
+}
+
+fn list(v: &[(String, usize)]) -> String {
+    v.iter()
+        .map(|(k, n)| format!("{n} {k}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The end-of-run summary: tags localized and skipped (and why, by flag
+/// kind), per-method counts, time per stage.
+fn print_summary(s: &Summary<'_>) {
+    let rows = &s.out.rows;
+    let localized = s.out.localized();
+    let scope = match s.shard {
+        Some(k) => format!("shard {k}: {} of the scan's {} tags", rows.len(), s.n_tags),
+        None => format!("{} tags", rows.len()),
+    };
+    outln!(
+        "summary: {scope}; {localized} localized, {} skipped",
+        rows.len() - localized
+    );
+    let skipped = tally(
+        rows.iter()
+            .filter(|r| r.position.is_none())
+            .map(|r| r.flags.first().map_or("no reason given".into(), flag_kind)),
+    );
+    if !skipped.is_empty() {
+        outln!("  skipped: {}", list(&skipped));
+    }
+    let caveats = tally(
+        rows.iter()
+            .filter(|r| r.position.is_some())
+            .flat_map(|r| r.flags.iter().filter(|f| f.is_warning()).map(flag_kind)),
+    );
+    if !caveats.is_empty() {
+        outln!("  localized with a caveat: {}", list(&caveats));
+    }
+    let methods = tally(rows.iter().map(|r| r.method.clone()));
+    outln!("  methods: {}", list(&methods));
+    if s.out.used_model {
+        outln!(
+            "  read efficiency {:.4}{}",
+            s.out.efficiency,
+            if s.shard.is_none() {
+                " (pass --efficiency with this value to every --epc-shard run)"
+            } else {
+                ""
+            }
+        );
+    }
+    let st = s.stages;
+    let read_s = st.get("read reads");
+    let mut parts = vec![
+        format!("files {:.2} s", st.get("device + trajectory files")),
+        format!(
+            "read {:.2} s ({} reads, {:.0} k reads/s)",
+            read_s,
+            s.n_reads,
+            s.n_reads as f64 / read_s.max(1e-9) / 1e3
+        ),
+        format!("align {:.2} s", st.get("align")),
+        format!("model {:.2} s", st.get("model")),
+        format!("group {:.3} s", s.group_s),
+    ];
+    if s.rounds_s > 0.0 {
+        parts.push(format!("rounds {:.2} s", s.rounds_s));
+    }
+    let mut in_passes = 0.0;
+    for p in s.passes {
+        in_passes += p.secs;
+        parts.push(format!(
+            "{} {:.2} s ({} tags, {:.2} ms/tag)",
+            p.stage,
+            p.secs,
+            p.tags,
+            1e3 * p.secs / p.tags.max(1) as f64
+        ));
+    }
+    let other = (st.get("localize") - in_passes - s.rounds_s - s.group_s).max(0.0);
+    parts.push(format!("model tables and efficiency {other:.2} s"));
+    parts.push(format!("write {:.2} s", st.get("write")));
+    outln!("  time: {}; total {:.2} s", parts.join(", "), st.total());
 }

@@ -36,16 +36,12 @@ pub struct Loaded {
     pub align: AlignOptions,
 }
 
-/// Load reads (+ trajectory, device) and align them; a log that needs a
-/// trajectory but has none, or whose times miss the trajectory entirely,
-/// is an error with a fix.
-pub fn load_and_align(
-    reads: &Path,
+/// The trajectory (when given) and the device file (a default antenna
+/// without one).
+pub fn load_scan_files(
     trajectory: Option<&Path>,
     device: Option<&Path>,
-    max_gap_s: f64,
-) -> Result<Loaded> {
-    let log = tagtwin_io::read_reads_file(reads)?;
+) -> Result<(Option<Trajectory>, Device)> {
     let trajectory = trajectory.map(tagtwin_io::read_tum_file).transpose()?;
     let device = match device {
         Some(p) => tagtwin_io::read_device_file(p)?,
@@ -54,6 +50,19 @@ pub fn load_and_align(
             ..Device::default()
         },
     };
+    Ok((trajectory, device))
+}
+
+/// Align a log read from `reads` (named in errors); a log that needs a
+/// trajectory but has none, or whose times miss the trajectory entirely,
+/// is an error with a fix.
+pub fn align_log(
+    log: ReadLog,
+    reads: &Path,
+    trajectory: Option<Trajectory>,
+    device: Device,
+    max_gap_s: f64,
+) -> Result<Loaded> {
     let align = AlignOptions {
         max_gap_s,
         ..AlignOptions::default()
