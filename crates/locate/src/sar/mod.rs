@@ -75,7 +75,7 @@
 //!    the coarse reads are laid out once in `f32` arrays and applied to
 //!    blocks of points (a grid row) in a loop the compiler vectorizes,
 //!    which gives `H` to about `1e-5` of the point-by-point evaluation
-//!    ([`CoarseSearch::Exhaustive`], kept as the reference) at a fifth of
+//!    ([`CoarseSearch::Exhaustive`], kept as the reference) at a sixth of
 //!    its time. No cheaper bound prunes these grids: `H` has fringes of
 //!    `2π / k` (16 cm at 2π phase, 8 cm at π), and a box of side `a` lets
 //!    each read's phase move by about `k a`, so a bound on a box tells
