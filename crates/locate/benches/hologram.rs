@@ -22,7 +22,15 @@
 //!   start and the sigma, well under a millisecond.
 //!
 //! The setup prints the reads, channels and both answers once (they are
-//! the same: `tests/sar_search.rs` checks that on 150 tags).
+//! the same: `tests/sar_search.rs` checks that on 152 tags).
+//!
+//! Measured on the 2-core development machine while it was shared (load
+//! 4-8, so wall times are inflated about twofold), ms per tag, criterion's
+//! median: `default_exhaustive` 750, `default_batched` 258,
+//! `search_exhaustive` 706, `search_batched` 116; the same four as CPU time
+//! of the thread (from `/proc/thread-self/schedstat`, 8 runs each): 467,
+//! 127, 407, 67. The tag: 1706 reads on 50 channels, a global grid of
+//! about 42,500 points at 15 cm with 488 coarse reads.
 #![allow(missing_docs)]
 
 use std::time::Instant;
