@@ -617,6 +617,12 @@ pub fn flag_kind(f: &Flag) -> String {
         Flag::NoPhase => "no phase".into(),
         Flag::LowCoherence { .. } => "low phase coherence".into(),
         Flag::AmbiguousAperture => "straight-line aperture".into(),
+        Flag::UnderdeterminedPhase { .. } => {
+            "too few phase reads for the unknown channel offsets".into()
+        }
+        Flag::AmbiguousPeaks { .. } => "comparable hologram peaks (sigma covers them)".into(),
+        Flag::PhaseNotSignificant { .. } => "phase not significant".into(),
+        Flag::SarDisagrees { .. } => "sar outside the centroid's 95 % region".into(),
         Flag::SarFailed(why) => format!("sar failed ({})", nested(why)),
         Flag::PfFailedToo(why) => format!("pf failed too ({})", nested(why)),
         Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
@@ -708,6 +714,11 @@ fn print_summary(s: &Summary<'_>) {
     let mut in_passes = 0.0;
     for p in s.passes {
         in_passes += p.secs;
+        if p.tags == 0 {
+            // A scan-level stage (the phase offsets): no per-tag rate.
+            parts.push(format!("{} {:.2} s", p.stage, p.secs));
+            continue;
+        }
         parts.push(format!(
             "{} {:.2} s ({} tags, {:.2} ms/tag)",
             p.stage,

@@ -372,7 +372,7 @@ impl Localizer for PhaseSar {
                 .find(|o| o.port == port && o.khz() == khz)
                 .map(|o| o.offset_rad)
         };
-        let mut channels: Vec<((u32, i64), Vec<usize>, Option<f64>)> = channels
+        let mut channels: Vec<KnownChannel> = channels
             .into_iter()
             .map(|(key, idx)| (key, idx, lookup(key.0, key.1)))
             .collect();
@@ -619,6 +619,9 @@ impl Localizer for PhaseSar {
         }
     }
 }
+
+/// A channel `(port, kHz)`, its reads and its known reader offset.
+type KnownChannel = ((u32, i64), Vec<usize>, Option<f64>);
 
 /// One sign's solution.
 struct Solution {

@@ -95,6 +95,10 @@ pub struct OffsetEstimate {
     pub median_coherence: f64,
 }
 
+/// One channel's fit: `(offset, circular sd of its residuals, tags)`, scaled
+/// phase; `None` for a channel no fitted tag was read on.
+type ChannelFit = Option<(f64, f64, usize)>;
+
 /// One read with phase of a tag, as the fit uses it.
 #[derive(Clone)]
 struct PhaseRead {
@@ -116,8 +120,8 @@ struct Channels {
 impl Channels {
     fn of(scan: &ScanEvidence<'_>, scale: f64) -> Channels {
         let mut index = BTreeMap::new();
-        for t in scan.tags() {
-            for (r, _) in &t.reads {
+        for i in 0..scan.n_tags() {
+            for r in scan.reads_of(i) {
                 if r.phase_rad.is_some() {
                     let f = r.frequency_hz.unwrap_or(scan.device.reader.frequency_hz);
                     if f.is_finite() && f > 0.0 {
@@ -193,7 +197,7 @@ fn coherence(reads: &[PhaseRead], res: &[f64], c: Option<&[Option<f64>]>) -> f64
 
 /// Coordinate ascent for the offsets `c_f` and the tag constants (module
 /// doc): returns per channel `(offset, circular sd, tags)`, scaled phase.
-fn fit(sets: &[(Vec<PhaseRead>, Vec<f64>)], n_ch: usize) -> Vec<Option<(f64, f64, usize)>> {
+fn fit(sets: &[(Vec<PhaseRead>, Vec<f64>)], n_ch: usize) -> Vec<ChannelFit> {
     let mut c = vec![0.0f64; n_ch];
     // Start from the tag with the most reads: its per-channel means.
     if let Some((reads, res)) = sets.iter().max_by_key(|(r, _)| r.len()) {
@@ -288,19 +292,22 @@ pub fn estimate_phase_offsets(
     if ch.keys.is_empty() {
         return Err("no read carries phase".into());
     }
-    let tags = scan.tags();
-    let reads: Vec<Vec<PhaseRead>> = tags.par_iter().map(|t| ch.reads(t, scan, scale)).collect();
-    // Bootstrap tags: the most channels read at least twice.
-    let mut order: Vec<(usize, usize)> = reads
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| r.len() >= sar.min_reads)
-        .map(|(i, r)| {
+    // Bootstrap tags: the most channels read at least twice (counted on
+    // the reads alone; every tag of the scan, whatever its selection, so
+    // every EPC shard gets the same table).
+    let mut order: Vec<(usize, usize)> = (0..scan.n_tags())
+        .into_par_iter()
+        .filter_map(|i| {
             let mut n = vec![0u32; ch.keys.len()];
-            for x in r {
-                n[x.ch] += 1;
+            let mut total = 0;
+            for r in scan.reads_of(i).filter(|r| r.phase_rad.is_some()) {
+                let f = r.frequency_hz.unwrap_or(scan.device.reader.frequency_hz);
+                if let Some(&c) = ch.index.get(&(r.antenna, (f / 1e3).round() as i64)) {
+                    n[c] += 1;
+                    total += 1;
+                }
             }
-            (n.iter().filter(|v| **v >= 2).count(), i)
+            (total >= sar.min_reads).then(|| (n.iter().filter(|v| **v >= 2).count(), i))
         })
         .collect();
     order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
@@ -309,23 +316,22 @@ pub fn estimate_phase_offsets(
         .take(cfg.bootstrap_tags.max(1))
         .map(|(_, i)| *i)
         .collect();
+    let tags: Vec<TagEvidence<'_>> = boot.iter().map(|&i| scan.tag(i)).collect();
+    let reads: Vec<Vec<PhaseRead>> = tags.par_iter().map(|t| ch.reads(t, scan, scale)).collect();
     let mut table: Option<Vec<Option<f64>>> = None;
     let mut tried = 0;
-    let mut last: Option<(Vec<Option<(f64, f64, usize)>>, usize, f64)> = None;
+    let mut last: Option<(Vec<ChannelFit>, usize, f64)> = None;
     for _round in 0..=cfg.rounds {
         let offsets = table.as_ref().map(|t| to_offsets(t, &ch, scale, None));
         let loc = PhaseSar::new(SarConfig {
             phase_offsets: Some(offsets.unwrap_or_default()),
             ..sar.clone()
         });
-        let rows: Vec<TagEstimate> = boot
-            .par_iter()
-            .map(|&i| loc.localize(&tags[i], scan))
-            .collect();
+        let rows: Vec<TagEstimate> = tags.par_iter().map(|t| loc.localize(t, scan)).collect();
         tried += rows.len();
         let mut used: Vec<(Vec<PhaseRead>, Vec<f64>)> = Vec::new();
         let mut kappas = Vec::new();
-        for (&i, row) in boot.iter().zip(&rows) {
+        for (i, row) in rows.iter().enumerate() {
             let Some(x) = row.position else { continue };
             if row.flags.iter().any(|f| {
                 matches!(
@@ -401,7 +407,7 @@ fn to_offsets(
     known: &[Option<f64>],
     ch: &Channels,
     scale: f64,
-    fitted: Option<&[Option<(f64, f64, usize)>]>,
+    fitted: Option<&[ChannelFit]>,
 ) -> Vec<PhaseOffset> {
     let (mut re, mut im) = (0.0, 0.0);
     for c in known.iter().flatten() {
