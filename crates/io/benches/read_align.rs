@@ -1,4 +1,5 @@
-//! Parse a 1,000,000-row reads.csv, and parse + align it to a 30 Hz trajectory.
+//! Parse a 1,000,000-row reads.csv (plain, and gzip-compressed: both
+//! stream in), and parse + align it to a 30 Hz trajectory.
 //!
 //! `cargo bench -p tagtwin-io --bench read_align -- --warm-up-time 1 --measurement-time 5 --sample-size 10`
 #![allow(clippy::unwrap_used)]
@@ -75,6 +76,15 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("parse", |b| {
         b.iter(|| parse_reads(black_box(csv.as_bytes()), "bench.csv").unwrap())
+    });
+    let gz = {
+        use std::io::Write as _;
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+        e.write_all(csv.as_bytes()).unwrap();
+        e.finish().unwrap()
+    };
+    g.bench_function("parse_gz", |b| {
+        b.iter(|| parse_reads(black_box(&gz), "bench.csv.gz").unwrap())
     });
     g.bench_function("parse_align", |b| {
         b.iter(|| {
