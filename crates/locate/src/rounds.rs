@@ -493,13 +493,13 @@ mod tests {
             let epc: Epc = format!("30{:04x}", x % 40).parse().unwrap();
             let mut r = Read::new(0.003 * i as f64 + 0.001 * (x % 7) as f64, TagId(0));
             r.antenna = [1, 2, 1, 3][(x >> 8) as usize % 4];
-            r.rssi_dbm = (x % 5 != 0).then(|| -60.0 + (x % 13) as f64 * 0.5);
-            r.tx_power_dbm = (x % 3 != 0).then_some(27.0 + (x % 2) as f64);
+            r.rssi_dbm = (!x.is_multiple_of(5)).then(|| -60.0 + (x % 13) as f64 * 0.5);
+            r.tx_power_dbm = (!x.is_multiple_of(3)).then_some(27.0 + (x % 2) as f64);
             if with_round {
                 // Ids jump now and then: the rounds between are filled.
                 r.round = Some(i as u64 / 17 + 3 * (i as u64 / 500));
             }
-            if xyz && x % 4 != 0 {
+            if xyz && !x.is_multiple_of(4) {
                 r.antenna_in_world = Some([i as f64 * 1e-3, 0.5, (x % 3) as f64]);
             }
             log.push(&epc, r);
