@@ -58,7 +58,7 @@ fn simulate_writes_a_cloud_that_reads_back() {
     assert_eq!(cloud.len(), printed);
     assert_eq!(scene["stats"]["map_points"].as_u64(), Some(printed as u64));
     assert!(cloud.len() > 50_000, "{} points", cloud.len());
-    assert_eq!(cloud.colors.as_ref().map(Vec::len), Some(cloud.len()));
+    assert_eq!(cloud.colours.as_ref().map(Vec::len), Some(cloud.len()));
     // Header (with the colour properties) plus 15 bytes a point.
     let header = bytes
         .windows(11)

@@ -128,7 +128,7 @@ fn synthetic(n: usize) -> PointCloud {
     };
     let total: f64 = rs.iter().map(area).sum();
     let mut points = Vec::with_capacity(n);
-    let mut colors = Vec::with_capacity(n);
+    let mut colours = Vec::with_capacity(n);
     for r in &rs {
         let k = ((area(r) / total) * n as f64).round() as usize;
         for _ in 0..k {
@@ -140,18 +140,18 @@ fn synthetic(n: usize) -> PointCloud {
                 (r.o[a] + s * r.a[a] + t * r.b[a] + along_normal) as f32
             });
             points.push(p);
-            colors.push(r.rgb);
+            colours.push(r.rgb);
         }
     }
     // Shuffle (Fisher-Yates on the hash).
     for i in (1..points.len()).rev() {
         let j = (u(0xABCD_0000 + i as u64) * (i + 1) as f64) as usize;
         points.swap(i, j);
-        colors.swap(i, j);
+        colours.swap(i, j);
     }
     PointCloud {
         points,
-        colors: Some(colors),
+        colours: Some(colours),
     }
 }
 

@@ -13,7 +13,7 @@ pub struct PointCloud {
     /// Positions in `W`, metres.
     pub points: Vec<[f32; 3]>,
     /// RGB per point, when the source has colour (same length as `points`).
-    pub colors: Option<Vec<[u8; 3]>>,
+    pub colours: Option<Vec<[u8; 3]>>,
 }
 
 /// Voxel counts within this fraction below the target stop the search of
@@ -38,8 +38,8 @@ impl PointCloud {
     }
 
     /// The colours, when present and as many as the points.
-    fn valid_colors(&self) -> Option<&[[u8; 3]]> {
-        self.colors
+    fn valid_colours(&self) -> Option<&[[u8; 3]]> {
+        self.colours
             .as_deref()
             .filter(|c| c.len() == self.points.len())
     }
@@ -55,24 +55,24 @@ impl PointCloud {
     /// // The grid starts at the bounding box's corner (0, 0, 0).
     /// let c = PointCloud {
     ///     points: vec![[0.0, 0.0, 0.0], [0.3, 0.2, 0.0], [1.2, 0.1, 0.0]],
-    ///     colors: None,
+    ///     colours: None,
     /// };
     /// let d = c.voxel_downsample(0.5);
     /// assert_eq!(d.points, vec![[0.15, 0.1, 0.0], [1.2, 0.1, 0.0]]);
     /// ```
     pub fn voxel_downsample(&self, voxel_m: f64) -> PointCloud {
-        let colors = self.valid_colors();
+        let colours = self.valid_colours();
         let finite = finite_indices(&self.points);
         if !(voxel_m.is_finite() && voxel_m > 0.0) {
             return PointCloud {
                 points: finite.iter().map(|&i| self.points[i]).collect(),
-                colors: colors.map(|c| finite.iter().map(|&i| c[i]).collect()),
+                colours: colours.map(|c| finite.iter().map(|&i| c[i]).collect()),
             };
         }
         let Some(grid) = Grid::new(&self.points, &finite, voxel_m) else {
             return PointCloud {
                 points: Vec::new(),
-                colors: colors.map(|_| Vec::new()),
+                colours: colours.map(|_| Vec::new()),
             };
         };
         if grid.fits_packed() {
@@ -80,13 +80,13 @@ impl PointCloud {
                 .iter()
                 .map(|&i| (grid.packed(&self.points[i]), i))
                 .collect();
-            average(&self.points, colors, keys)
+            average(&self.points, colours, keys)
         } else {
             let keys = finite
                 .iter()
                 .map(|&i| (grid.index(&self.points[i]), i))
                 .collect();
-            average(&self.points, colors, keys)
+            average(&self.points, colours, keys)
         }
     }
 
@@ -111,7 +111,7 @@ impl PointCloud {
             return (
                 PointCloud {
                     points: Vec::new(),
-                    colors: self.valid_colors().map(|_| Vec::new()),
+                    colours: self.valid_colours().map(|_| Vec::new()),
                 },
                 None,
             );
@@ -251,12 +251,12 @@ fn count_voxels(points: &[[f32; 3]], finite: &[usize], voxel_m: f64) -> usize {
 /// Sort `(voxel key, point index)` and average each run of equal keys.
 fn average<K: Ord + Copy>(
     points: &[[f32; 3]],
-    colors: Option<&[[u8; 3]]>,
+    colours: Option<&[[u8; 3]]>,
     mut keys: Vec<(K, usize)>,
 ) -> PointCloud {
     keys.sort_unstable();
     let mut out_p = Vec::new();
-    let mut out_c = colors.map(|_| Vec::new());
+    let mut out_c = colours.map(|_| Vec::new());
     let mut start = 0;
     while start < keys.len() {
         let mut end = start + 1;
@@ -272,7 +272,7 @@ fn average<K: Ord + Copy>(
             }
         }
         out_p.push(sum.map(|s| (s / n) as f32));
-        if let (Some(c), Some(oc)) = (colors, out_c.as_mut()) {
+        if let (Some(c), Some(oc)) = (colours, out_c.as_mut()) {
             let mut rgb = [0u64; 3];
             for &(_, i) in run {
                 for a in 0..3 {
@@ -286,7 +286,7 @@ fn average<K: Ord + Copy>(
     }
     PointCloud {
         points: out_p,
-        colors: out_c,
+        colours: out_c,
     }
 }
 
@@ -297,7 +297,7 @@ mod tests {
     fn cloud(points: Vec<[f32; 3]>) -> PointCloud {
         PointCloud {
             points,
-            colors: None,
+            colours: None,
         }
     }
 
@@ -352,7 +352,7 @@ mod tests {
                 assert!((f64::from(p[a]) - w[a]).abs() < 1e-6, "{p:?} vs {w:?}");
             }
         }
-        assert!(d.colors.is_none());
+        assert!(d.colours.is_none());
     }
 
     #[test]
@@ -364,13 +364,13 @@ mod tests {
                 [0.02, 0.0, 0.0],
                 [5.0, 5.0, 5.0],
             ],
-            colors: Some(vec![[10, 0, 255], [20, 1, 255], [31, 1, 0], [7, 8, 9]]),
+            colours: Some(vec![[10, 0, 255], [20, 1, 255], [31, 1, 0], [7, 8, 9]]),
         };
         let d = c.voxel_downsample(0.1);
         assert_eq!(d.len(), 2);
         // (10 + 20 + 31) / 3 = 20.33 -> 20; (0 + 1 + 1) / 3 = 0.67 -> 1;
         // (255 + 255 + 0) / 3 = 170.
-        assert_eq!(d.colors, Some(vec![[20, 1, 170], [7, 8, 9]]));
+        assert_eq!(d.colours, Some(vec![[20, 1, 170], [7, 8, 9]]));
         assert!((d.points[0][0] - 0.01).abs() < 1e-7);
     }
 
@@ -386,11 +386,11 @@ mod tests {
                 [1.0, 1.0, 1.0],
                 [1.01, 1.0, 1.0],
             ],
-            colors: Some(vec![[1, 1, 1], [2, 2, 2], [3, 3, 3], [5, 5, 5]]),
+            colours: Some(vec![[1, 1, 1], [2, 2, 2], [3, 3, 3], [5, 5, 5]]),
         };
         let d = c.voxel_downsample(0.1);
         assert_eq!(d.len(), 1);
-        assert_eq!(d.colors, Some(vec![[4, 4, 4]]));
+        assert_eq!(d.colours, Some(vec![[4, 4, 4]]));
         // Only NaN: nothing left.
         assert!(cloud(vec![[f32::NAN; 3]]).voxel_downsample(0.1).is_empty());
         // Under the limit: the finite points, unchanged, and no voxel.

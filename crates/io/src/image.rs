@@ -51,7 +51,7 @@ fn image_error(name: &str, message: impl Into<String>, hint: impl Into<String>) 
     }
 }
 
-fn color_name(c: ColorType) -> &'static str {
+fn colour_type_name(c: ColorType) -> &'static str {
     match c {
         ColorType::Grayscale => "1-channel (greyscale)",
         ColorType::GrayscaleAlpha => "2-channel (greyscale + alpha)",
@@ -74,7 +74,7 @@ fn bits(b: BitDepth) -> u8 {
 /// A decoder past the PNG header, and what the header says.
 struct Header<'a> {
     dec: png::Decoder<&'a [u8]>,
-    color: ColorType,
+    colour: ColorType,
     depth: BitDepth,
     width: u32,
     height: u32,
@@ -95,7 +95,7 @@ fn decoder<'a>(bytes: &'a [u8], name: &str) -> Result<Header<'a>, IoError> {
         ));
     }
     let mut dec = png::Decoder::new(bytes);
-    let (color, depth, w, h) = {
+    let (colour, depth, w, h) = {
         let info = dec
             .read_header_info()
             .map_err(|e| broken(name, &e.to_string()))?;
@@ -104,7 +104,7 @@ fn decoder<'a>(bytes: &'a [u8], name: &str) -> Result<Header<'a>, IoError> {
     check_pixels(w, h, name)?;
     Ok(Header {
         dec,
-        color,
+        colour,
         depth,
         width: w,
         height: h,
@@ -170,12 +170,12 @@ pub fn read_rgb_png_file(path: impl AsRef<Path>) -> Result<RgbImage, IoError> {
 pub fn parse_rgb_png(bytes: &[u8], name: &str) -> Result<RgbImage, IoError> {
     let Header {
         dec,
-        color,
+        colour,
         depth,
         width,
         height,
     } = decoder(bytes, name)?;
-    match color {
+    match colour {
         ColorType::Grayscale | ColorType::GrayscaleAlpha => {
             let what = if depth == BitDepth::Sixteen {
                 " with 16-bit samples (a depth image?)"
@@ -186,7 +186,7 @@ pub fn parse_rgb_png(bytes: &[u8], name: &str) -> Result<RgbImage, IoError> {
                 name,
                 format!(
                     "{} image{what}, expected a colour image (RGB or RGBA)",
-                    color_name(color)
+                    colour_type_name(colour)
                 ),
                 "give the colour image here (depth images go to --depth), or save it as RGB",
             ));
@@ -196,7 +196,7 @@ pub fn parse_rgb_png(bytes: &[u8], name: &str) -> Result<RgbImage, IoError> {
                 name,
                 format!(
                     "{} image with {}-bit samples, expected 8 bits per channel",
-                    color_name(color),
+                    colour_type_name(colour),
                     bits(depth)
                 ),
                 "save the image with 8 bits per channel",
@@ -211,7 +211,7 @@ pub fn parse_rgb_png(bytes: &[u8], name: &str) -> Result<RgbImage, IoError> {
             name,
             format!(
                 "{} image with {}-bit samples after expanding the palette, expected 8-bit RGB",
-                color_name(info.color_type),
+                colour_type_name(info.color_type),
                 bits(info.bit_depth)
             ),
             "save the image as 8-bit RGB",
@@ -245,17 +245,17 @@ pub fn read_depth_png_file(path: impl AsRef<Path>) -> Result<DepthImage, IoError
 pub fn parse_depth_png(bytes: &[u8], name: &str) -> Result<DepthImage, IoError> {
     let Header {
         dec,
-        color,
+        colour,
         depth,
         width,
         height,
     } = decoder(bytes, name)?;
-    if color != ColorType::Grayscale {
+    if colour != ColorType::Grayscale {
         return Err(image_error(
             name,
             format!(
                 "{} image, expected a 1-channel 16-bit depth image",
-                color_name(color)
+                colour_type_name(colour)
             ),
             "give the registered depth image here (16-bit greyscale PNG in millimetres), not the colour image",
         ));
@@ -317,13 +317,13 @@ pub fn parse_gray_image(bytes: &[u8], name: &str) -> Result<GrayImage, IoError> 
     }
     let Header {
         dec,
-        color,
+        colour,
         depth,
         width,
         height,
     } = decoder(bytes, name)?;
     if depth == BitDepth::Sixteen {
-        let what = if color == ColorType::Grayscale {
+        let what = if colour == ColorType::Grayscale {
             " (a depth image?)"
         } else {
             ""
@@ -332,7 +332,7 @@ pub fn parse_gray_image(bytes: &[u8], name: &str) -> Result<GrayImage, IoError> 
             name,
             format!(
                 "{} image with 16-bit samples{what}, expected an 8-bit camera image",
-                color_name(color)
+                colour_type_name(colour)
             ),
             "give the camera's colour or greyscale image here (8 bits per channel); depth images go in frames.csv's depth_file column",
         ));
@@ -344,7 +344,7 @@ pub fn parse_gray_image(bytes: &[u8], name: &str) -> Result<GrayImage, IoError> 
             name,
             format!(
                 "{} image with {}-bit samples after expanding, expected 8-bit samples",
-                color_name(info.color_type),
+                colour_type_name(info.color_type),
                 bits(info.bit_depth)
             ),
             "save the image as 8-bit greyscale or RGB",
@@ -440,12 +440,12 @@ fn encode(
     w: impl Write,
     width: u32,
     height: u32,
-    color: ColorType,
+    colour: ColorType,
     depth: BitDepth,
     data: &[u8],
 ) -> std::io::Result<()> {
     let mut enc = png::Encoder::new(w, width, height);
-    enc.set_color(color);
+    enc.set_color(colour);
     enc.set_depth(depth);
     enc.set_compression(png::Compression::Fast);
     let mut writer = enc.write_header().map_err(std::io::Error::other)?;
@@ -497,18 +497,18 @@ pub fn write_depth_png_file(path: impl AsRef<Path>, img: &DepthImage) -> Result<
 mod tests {
     use super::*;
 
-    fn png_bytes(width: u32, height: u32, color: ColorType, depth: BitDepth) -> Vec<u8> {
+    fn png_bytes(width: u32, height: u32, colour: ColorType, depth: BitDepth) -> Vec<u8> {
         let mut out = Vec::new();
         let mut enc = png::Encoder::new(&mut out, width, height);
-        enc.set_color(color);
+        enc.set_color(colour);
         enc.set_depth(depth);
-        if color == ColorType::Indexed {
+        if colour == ColorType::Indexed {
             enc.set_palette(vec![0u8, 0, 0, 255, 128, 1]);
         }
         let mut w = enc.write_header().unwrap();
         // One byte row at a time is what the encoder wants: the size it
         // computes from the header.
-        let row = (width as usize * color.samples() * usize::from(bits(depth))).div_ceil(8);
+        let row = (width as usize * colour.samples() * usize::from(bits(depth))).div_ceil(8);
         let data: Vec<u8> = (0..row * height as usize).map(|i| (i % 2) as u8).collect();
         w.write_image_data(&data).unwrap();
         w.finish().unwrap();

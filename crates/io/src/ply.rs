@@ -298,7 +298,7 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
     let body = &bytes[pos..];
     let cap = vert.count.min(body.len());
     let mut points = Vec::with_capacity(cap);
-    let mut colors = rgb.map(|_| Vec::with_capacity(cap));
+    let mut colours = rgb.map(|_| Vec::with_capacity(cap));
     let mut values = vec![0.0f64; vert.props.len()];
     let mut src = match encoding {
         PlyEncoding::Ascii => {
@@ -371,13 +371,13 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
                     values[xyz[1]] as f32,
                     values[xyz[2]] as f32,
                 ]);
-                if let (Some(c), Some([r, g, b])) = (colors.as_mut(), rgb) {
+                if let (Some(c), Some([r, g, b])) = (colours.as_mut(), rgb) {
                     c.push([values[r] as u8, values[g] as u8, values[b] as u8]);
                 }
             }
         }
     }
-    Ok((PointCloud { points, colors }, unused))
+    Ok((PointCloud { points, colours }, unused))
 }
 
 fn truncate(s: &str) -> String {
@@ -465,8 +465,8 @@ pub fn write_ply(
     cloud: &PointCloud,
     encoding: PlyEncoding,
 ) -> std::io::Result<()> {
-    let colors = cloud
-        .colors
+    let colours = cloud
+        .colours
         .as_ref()
         .filter(|c| c.len() == cloud.points.len());
     let fmt = match encoding {
@@ -477,7 +477,7 @@ pub fn write_ply(
     writeln!(w, "ply\nformat {fmt} 1.0\ncomment written by tagtwin")?;
     writeln!(w, "element vertex {}", cloud.points.len())?;
     writeln!(w, "property float x\nproperty float y\nproperty float z")?;
-    if colors.is_some() {
+    if colours.is_some() {
         writeln!(
             w,
             "property uchar red\nproperty uchar green\nproperty uchar blue"
@@ -485,7 +485,7 @@ pub fn write_ply(
     }
     writeln!(w, "end_header")?;
     for (i, p) in cloud.points.iter().enumerate() {
-        let c = colors.map(|c| c[i]);
+        let c = colours.map(|c| c[i]);
         match encoding {
             PlyEncoding::Ascii => {
                 write!(w, "{} {} {}", p[0], p[1], p[2])?;

@@ -474,14 +474,14 @@ fn frames_dir_round_trip_and_checks() {
 
 // ---------------------------------------------------------------- PLY
 
-fn cloud(color: bool) -> PointCloud {
+fn cloud(colour: bool) -> PointCloud {
     let points = vec![
         [0.0, 1.5, -2.25],
         [1e-7, 3.4e38, -0.1],
         [std::f32::consts::PI, 0.5, 7.0],
     ];
-    let colors = color.then(|| vec![[255, 0, 7], [1, 2, 3], [128, 64, 32]]);
-    PointCloud { points, colors }
+    let colours = colour.then(|| vec![[255, 0, 7], [1, 2, 3], [128, 64, 32]]);
+    PointCloud { points, colours }
 }
 
 #[test]
@@ -491,14 +491,14 @@ fn ply_round_trip_all_encodings() {
         PlyEncoding::BinaryLittleEndian,
         PlyEncoding::BinaryBigEndian,
     ] {
-        for color in [false, true] {
-            let c = cloud(color);
+        for colour in [false, true] {
+            let c = cloud(colour);
             let mut out = Vec::new();
             write_ply(&mut out, &c, enc).unwrap();
             assert_eq!(
                 read_ply(out.as_slice(), "c.ply").unwrap(),
                 c,
-                "{enc:?} colour {color}"
+                "{enc:?} colour {colour}"
             );
         }
     }
@@ -529,7 +529,7 @@ fn ply_skips_other_properties_and_faces() {
         ]
     );
     assert_eq!(
-        c.colors,
+        c.colours,
         Some(vec![[10, 20, 30], [40, 50, 60], [70, 80, 90]])
     );
 
@@ -550,7 +550,7 @@ fn ply_skips_other_properties_and_faces() {
     }
     let c = read_ply(b.as_slice(), "b.ply").unwrap();
     assert_eq!(c.points, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
-    assert_eq!(c.colors, None);
+    assert_eq!(c.colours, None);
 }
 
 #[test]

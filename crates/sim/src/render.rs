@@ -19,7 +19,7 @@
 //! the camera's model, from the camera at `T_WC = T_WD T_DC`. The nearest
 //! hit gives the colour, shaded as `albedo (ambient + (1 - ambient)
 //! max(0, n . l))` with the normal turned towards the camera, plus noise
-//! ([`ImageConfig::color_noise`] per channel); the depth, the hit's `z` in
+//! ([`ImageConfig::colour_noise`] per channel); the depth, the hit's `z` in
 //! `C` (the ray is scaled to unit depth), with the axial noise
 //! [`ImageConfig::sigma_z`] truncated at 4 sigma, 0 outside the depth range;
 //! and the label, `i + 1` for `Scene.objects[i]`, 0 for the background.
@@ -119,14 +119,14 @@ fn object_item(o: &SceneObject, label: u16) -> Item {
     match o.shape {
         ObjectShape::Box { size } => Item {
             label,
-            ..box_item(o.center, size, o.yaw_rad, o.color, Pattern::Plain)
+            ..box_item(o.center, size, o.yaw_rad, o.colour, Pattern::Plain)
         },
         ObjectShape::Cylinder { radius_m, height_m } => {
             let (r, hh) = (radius_m.abs(), height_m.abs() / 2.0);
             let c = o.center;
             Item {
                 shape: Shape::Cylinder(CylinderShape::new(c, radius_m, height_m)),
-                colour: o.color,
+                colour: o.colour,
                 pattern: Pattern::Plain,
                 label,
                 bounds: Some((
@@ -359,9 +359,9 @@ fn render(
                     }
                 };
                 for ch in base {
-                    let nz = if cfg.color_noise > 0.0 {
+                    let nz = if cfg.colour_noise > 0.0 {
                         let z: f64 = crng.sample(rand_distr::StandardNormal);
-                        cfg.color_noise * z
+                        cfg.colour_noise * z
                     } else {
                         0.0
                     };

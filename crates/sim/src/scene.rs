@@ -95,8 +95,9 @@ pub struct SceneObject {
     pub center: [f64; 3],
     /// Rotation about world z, rad.
     pub yaw_rad: f64,
-    /// Surface colour (albedo), 8-bit RGB.
-    pub color: [u8; 3],
+    /// Surface colour (albedo), 8-bit RGB (`color` in JSON).
+    #[serde(rename = "color", alias = "colour")]
+    pub colour: [u8; 3],
     /// The EPC of its tag (lower-case hex), `null` when untagged.
     pub epc: Option<String>,
     /// Tagged, distractor or clutter.

@@ -39,7 +39,7 @@ fn ray_cast_outputs_match_their_golden_hashes() {
             .points
             .iter()
             .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
-            .chain(cloud.colors.iter().flatten().flatten().copied())),
+            .chain(cloud.colours.iter().flatten().flatten().copied())),
     ));
     let sc = preset("pan-tilt-scene", 1).unwrap();
     let cam = sc.camera.as_ref().unwrap();

@@ -200,9 +200,9 @@ fn objects_are_drawn_where_they_are_with_their_colour_and_depth() {
         let c = o.center_pixel.unwrap();
         let (x, y) = (c.x.round() as u32, c.y.round() as u32);
         assert_eq!(images.object_at(x, y), Some(o.object), "{}", o.name);
-        let (s, res) = shade_fit(images.rgb.get(x, y).unwrap(), obj.color);
+        let (s, res) = shade_fit(images.rgb.get(x, y).unwrap(), obj.colour);
         assert!(
-            (cfg.ambient - 0.02..=1.02).contains(&s) && res <= 4.0 * cfg.color_noise + 1.0,
+            (cfg.ambient - 0.02..=1.02).contains(&s) && res <= 4.0 * cfg.colour_noise + 1.0,
             "{}: shade {s}, residual {res}",
             o.name
         );
@@ -290,7 +290,7 @@ fn object_images_show_their_object() {
         assert_eq!((im.width, im.height), (side, side));
         let centre = im.get(side / 2, side / 2).unwrap();
         assert!(
-            pantilt::similar_hue(centre, obj.color),
+            pantilt::similar_hue(centre, obj.colour),
             "{}: {centre:?}",
             oi.name
         );
@@ -302,7 +302,7 @@ fn object_images_show_their_object() {
                 (0..3).any(|i| (i32::from(p[i]) - i32::from(OBJECT_BACKGROUND[i])).abs() > 25);
             if off {
                 object_px += 1;
-                same += usize::from(pantilt::similar_hue(p, obj.color));
+                same += usize::from(pantilt::similar_hue(p, obj.colour));
             }
         }
         let cover = object_px as f64 / (side * side) as f64;
@@ -348,12 +348,12 @@ fn random_scenes_are_deterministic_with_tags_on_visible_objects() {
         for (i, x) in tagged.iter().enumerate() {
             for y in &tagged[i + 1..] {
                 assert!(
-                    !pantilt::similar_hue(x.color, y.color),
+                    !pantilt::similar_hue(x.colour, y.colour),
                     "seed {seed}: {} {:?} vs {} {:?}",
                     x.name,
-                    x.color,
+                    x.colour,
                     y.name,
-                    y.color
+                    y.colour
                 );
             }
         }
@@ -367,7 +367,7 @@ fn random_scenes_are_deterministic_with_tags_on_visible_objects() {
             assert!(
                 tagged
                     .iter()
-                    .all(|t| !pantilt::similar_hue(t.color, c.color))
+                    .all(|t| !pantilt::similar_hue(t.colour, c.colour))
             );
         }
     }
@@ -406,6 +406,9 @@ fn scene_json_keeps_the_objects() {
     assert_eq!(first["role"], "tagged");
     assert_eq!(first["epc"], pantilt::catalogue_epc(0));
     assert!(first["radius_m"].as_f64().unwrap() > 0.0);
+    // The albedo keeps its JSON key `color` (docs/FORMATS.md).
+    assert_eq!(first["color"].as_array().map(Vec::len), Some(3), "{first}");
+    assert!(first.get("colour").is_none());
     let back: Scene = serde_json::from_value(json).unwrap();
     assert_eq!(back, sc.scene);
     // Scenes of other presets (no objects) read back from files without

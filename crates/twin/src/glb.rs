@@ -18,7 +18,7 @@
 use nalgebra::Vector3;
 use serde_json::{Value, json};
 
-use crate::{Twin, color};
+use crate::{Twin, colour};
 
 const ARRAY_BUFFER: u32 = 34962;
 const ELEMENT_ARRAY_BUFFER: u32 = 34963;
@@ -31,7 +31,7 @@ const MODE_LINE_STRIP: u32 = 3;
 const MODE_TRIANGLES: u32 = 4;
 
 /// Number of colour bins of the tag markers.
-pub const COLOR_BINS: usize = 8;
+pub const COLOUR_BINS: usize = 8;
 
 #[derive(Default)]
 struct Bin {
@@ -95,7 +95,7 @@ impl Bin {
         }))
     }
 
-    fn colors(&mut self, c: &[[u8; 3]]) -> usize {
+    fn colours(&mut self, c: &[[u8; 3]]) -> usize {
         let mut bytes = Vec::with_capacity(c.len() * 4);
         for p in c {
             bytes.extend_from_slice(&[p[0], p[1], p[2], 255]);
@@ -248,8 +248,8 @@ pub fn write_glb(twin: &Twin) -> Vec<u8> {
     if !twin.cloud.is_empty() {
         let a = bin.positions(&twin.cloud.points);
         let mut attrs = json!({"POSITION": a});
-        if let Some(c) = &twin.cloud.colors {
-            attrs["COLOR_0"] = json!(bin.colors(c));
+        if let Some(c) = &twin.cloud.colours {
+            attrs["COLOR_0"] = json!(bin.colours(c));
         }
         meshes.push(json!({"name": "map", "primitives": [{"attributes": attrs, "mode": MODE_POINTS, "material": 0}]}));
         top(&mut nodes, json!({"name": "map", "mesh": meshes.len() - 1}));
@@ -316,8 +316,8 @@ pub fn write_glb(twin: &Twin) -> Vec<u8> {
         let ind = bin.indices(&idx);
         let prim = |mat: usize| json!({"attributes": {"POSITION": pos, "NORMAL": nrm}, "indices": ind, "mode": MODE_TRIANGLES, "material": mat});
         let first_bin_mesh = meshes.len();
-        for k in 0..COLOR_BINS {
-            let c = color::uncertainty((k as f64 + 0.5) / COLOR_BINS as f64);
+        for k in 0..COLOUR_BINS {
+            let c = colour::uncertainty((k as f64 + 0.5) / COLOUR_BINS as f64);
             materials.push(material(
                 &format!("uncertainty-{k}"),
                 [c[0], c[1], c[2], 1.0],
@@ -335,7 +335,7 @@ pub fn write_glb(twin: &Twin) -> Vec<u8> {
         let scale = twin.sigma_scale_m;
         for t in &twin.tags {
             let s = t.sigma.norm();
-            let k = ((s / scale * COLOR_BINS as f64) as usize).min(COLOR_BINS - 1);
+            let k = ((s / scale * COLOUR_BINS as f64) as usize).min(COLOUR_BINS - 1);
             let mut children = Vec::new();
             if t.sigma.iter().all(|v| *v > 0.0) {
                 nodes.push(json!({

@@ -10,12 +10,12 @@
 //! `trajectory.positions`, `tags` (epc, position, sigma, n_reads, method,
 //! zone, confidence, truth, error_m, note), `zones` (name, kind, center,
 //! size, yaw_rad), `skipped` (what, reason), `color_scale` (the stops of
-//! [`crate::color`] and the sigma at its loose end).
+//! [`crate::colour`] and the sigma at its loose end).
 
 use serde_json::{Value, json};
 use tagtwin_core::text::escape_html;
 
-use crate::{Twin, color};
+use crate::{Twin, colour};
 
 const TEMPLATE: &str = include_str!("../assets/template.html");
 const STYLE: &str = include_str!("../assets/viewer.css");
@@ -68,15 +68,15 @@ pub fn viewer_data(twin: &Twin) -> Value {
             .iter()
             .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
             .collect();
-        let colors = twin
+        let colours = twin
             .cloud
-            .colors
+            .colours
             .as_ref()
             .map(|c| base64(&c.iter().flatten().copied().collect::<Vec<u8>>()));
         json!({
             "count": twin.cloud.len(),
             "positions": base64(&pos),
-            "colors": colors,
+            "colors": colours,
             "voxel_m": twin.voxel_m,
             "source_points": twin.source_points,
         })
@@ -120,7 +120,7 @@ pub fn viewer_data(twin: &Twin) -> Value {
         "zones": zones,
         "skipped": twin.skipped,
         "marker_radius_m": twin.marker_radius_m,
-        "color_scale": {"stops": color::stops(), "sigma_max_m": twin.sigma_scale_m},
+        "color_scale": {"stops": colour::stops(), "sigma_max_m": twin.sigma_scale_m},
     })
 }
 

@@ -18,7 +18,7 @@
 //! writes as inventory.csv / inventory.json. Frame changes (eqs. 8-10) are
 //! in [`tagtwin_core::frames`]. No file IO here: the outputs are bytes.
 
-pub mod color;
+pub mod colour;
 pub mod glb;
 pub mod html;
 pub mod inventory;
@@ -225,8 +225,8 @@ impl Twin {
                     });
                     PointCloud {
                         points: finite.iter().map(|&i| c.points[i]).collect(),
-                        colors: c
-                            .colors
+                        colours: c
+                            .colours
                             .as_ref()
                             .map(|col| finite.iter().map(|&i| col[i]).collect()),
                     }

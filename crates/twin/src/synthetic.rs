@@ -25,7 +25,7 @@ pub fn store(n_points: u32, n_tags: u32) -> (PointCloud, Vec<TagEstimate>, Vec<Z
     // Deterministic low-discrepancy samples (no RNG needed for a bench).
     let frac = |x: f64| x - x.floor();
     let mut points = Vec::with_capacity(n_points as usize);
-    let mut colors = Vec::with_capacity(n_points as usize);
+    let mut colours = Vec::with_capacity(n_points as usize);
     for i in 0..n_points {
         let u = frac(f64::from(i) * 0.754_877_666);
         let v = frac(f64::from(i) * 0.569_840_291);
@@ -38,7 +38,7 @@ pub fn store(n_points: u32, n_tags: u32) -> (PointCloud, Vec<TagEstimate>, Vec<Z
             [front.x, front.y, front.z]
         };
         points.push([p[0] as f32, p[1] as f32, p[2] as f32]);
-        colors.push([(200.0 * u) as u8, 120, (200.0 * v) as u8]);
+        colours.push([(200.0 * u) as u8, 120, (200.0 * v) as u8]);
     }
     let tags = (0..n_tags)
         .map(|i| {
@@ -60,7 +60,7 @@ pub fn store(n_points: u32, n_tags: u32) -> (PointCloud, Vec<TagEstimate>, Vec<Z
     (
         PointCloud {
             points,
-            colors: Some(colors),
+            colours: Some(colours),
         },
         tags,
         zones,

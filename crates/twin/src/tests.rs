@@ -25,18 +25,18 @@ fn tag(i: u32, p: Option<[f64; 3]>, s: f64) -> TagEstimate {
 /// A 4 x 2 m floor sampled every 1 cm (80 000 points) plus a NaN point.
 fn floor_cloud() -> PointCloud {
     let mut points = Vec::new();
-    let mut colors = Vec::new();
+    let mut colours = Vec::new();
     for i in 0..400 {
         for j in 0..200 {
             points.push([i as f32 * 0.01, j as f32 * 0.01, 0.0]);
-            colors.push([(i % 256) as u8, 100, 200]);
+            colours.push([(i % 256) as u8, 100, 200]);
         }
     }
     points.push([f32::NAN, 0.0, 0.0]);
-    colors.push([0, 0, 0]);
+    colours.push([0, 0, 0]);
     PointCloud {
         points,
-        colors: Some(colors),
+        colours: Some(colours),
     }
 }
 

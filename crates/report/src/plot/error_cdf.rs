@@ -51,7 +51,7 @@ impl Figure for ErrorCdf<'_> {
             .light_line_style(RGBColor(238, 238, 238))
             .draw()?;
         for (i, method) in eval.methods().into_iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
+            let colour = PALETTE[i % PALETTE.len()];
             let rows = eval.tags.iter().filter(|t| t.method == method);
             let e3: Vec<f64> = rows.clone().map(|t| t.error_3d_m).collect();
             let e2: Vec<f64> = rows.map(|t| t.error_2d_m).collect();
@@ -62,7 +62,7 @@ impl Figure for ErrorCdf<'_> {
             p3.push((x_max, 1.0));
             let mut p2 = ecdf_steps(&e2);
             p2.push((x_max, 1.0));
-            let solid = color.stroke_width(2);
+            let solid = colour.stroke_width(2);
             chart
                 .draw_series(LineSeries::new(p3, solid))?
                 .label(format!("{method} 3D (n = {})", e3.len()))

@@ -77,13 +77,13 @@ impl Figure for Heatmap<'_> {
         chart.draw_series((0..self.ny).flat_map(|iy| {
             (0..self.nx).map(move |ix| {
                 let v = self.values[iy * self.nx + ix];
-                let color = if v.is_finite() {
+                let colour = if v.is_finite() {
                     viridis((v - self.v_min) / span)
                 } else {
                     no_data
                 };
                 let (x0, y0) = (x_min + ix as f64 * dx, y_min + iy as f64 * dy);
-                Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], color.filled())
+                Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], colour.filled())
             })
         }))?;
 
@@ -105,8 +105,8 @@ impl Figure for Heatmap<'_> {
         cb.draw_series((0..steps).map(|i| {
             let a = self.v_min + span * i as f64 / steps as f64;
             let b = self.v_min + span * (i + 1) as f64 / steps as f64;
-            let color = viridis((i as f64 + 0.5) / steps as f64);
-            Rectangle::new([(0.0, a), (1.0, b)], color.filled())
+            let colour = viridis((i as f64 + 0.5) / steps as f64);
+            Rectangle::new([(0.0, a), (1.0, b)], colour.filled())
         }))?;
         cb.draw_series(std::iter::once(Rectangle::new(
             [(0.0, self.v_min), (1.0, self.v_max)],

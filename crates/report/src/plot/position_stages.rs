@@ -65,7 +65,7 @@ impl Figure for PositionStages<'_> {
                 .light_line_style(RGBColor(238, 238, 238))
                 .draw()?;
             for (i, s) in self.series.iter().enumerate() {
-                let color = PALETTE[i % PALETTE.len()];
+                let colour = PALETTE[i % PALETTE.len()];
                 let pts = s
                     .points
                     .iter()
@@ -73,14 +73,14 @@ impl Figure for PositionStages<'_> {
                     .filter(|p| p.1 >= lo && p.1 <= hi);
                 if s.dots {
                     let series = chart
-                        .draw_series(pts.map(|p| Circle::new(p, 2, color.mix(0.5).filled())))?;
+                        .draw_series(pts.map(|p| Circle::new(p, 2, colour.mix(0.5).filled())))?;
                     if axis == 0 {
                         series
                             .label(s.name.clone())
-                            .legend(move |(x, y)| Circle::new((x + 12, y), 3, color.filled()));
+                            .legend(move |(x, y)| Circle::new((x + 12, y), 3, colour.filled()));
                     }
                 } else {
-                    let style = color.stroke_width(2);
+                    let style = colour.stroke_width(2);
                     let series = chart.draw_series(LineSeries::new(pts, style))?;
                     if axis == 0 {
                         series.label(s.name.clone()).legend(move |(x, y)| {

@@ -175,7 +175,9 @@ pub struct ImageConfig {
     /// `[-0.5, 0.3, 1.0]`: above, behind the robot's left shoulder.
     pub light_direction: [f64; 3],
     /// Colour noise, 8-bit levels, one sigma per channel. Default 2.
-    pub color_noise: f64,
+    /// (TOML key `color_noise`; `colour_noise` is read too.)
+    #[serde(rename = "color_noise", alias = "colour_noise")]
+    pub colour_noise: f64,
     /// Nearest depth measured, m. Default 0.3.
     pub min_depth_m: f64,
     /// Farthest depth measured, m. Default 6.
@@ -197,7 +199,7 @@ impl Default for ImageConfig {
             enabled: true,
             ambient: 0.35,
             light_direction: [-0.5, 0.3, 1.0],
-            color_noise: 2.0,
+            colour_noise: 2.0,
             min_depth_m: 0.3,
             max_depth_m: 6.0,
             noise_base_m: 0.0012,
@@ -228,7 +230,7 @@ impl ImageConfig {
             return Err("images.light_direction must be a non-zero vector".into());
         }
         for (name, v) in [
-            ("color_noise", self.color_noise),
+            ("color_noise", self.colour_noise),
             ("min_depth_m", self.min_depth_m),
             ("noise_base_m", self.noise_base_m),
             ("noise_quadratic_per_m", self.noise_quadratic_per_m),
@@ -354,5 +356,21 @@ impl FrameRenderConfig {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colour_noise_keeps_its_key_and_reads_both_spellings() {
+        let v = serde_json::to_value(ImageConfig::default()).unwrap();
+        assert_eq!(v["color_noise"], 2.0, "{v}");
+        assert!(v.get("colour_noise").is_none(), "{v}");
+        for key in ["color_noise", "colour_noise"] {
+            let c: ImageConfig = serde_json::from_str(&format!("{{\"{key}\": 5.0}}")).unwrap();
+            assert_eq!(c.colour_noise, 5.0, "{key}");
+        }
     }
 }

@@ -165,7 +165,7 @@ pub fn build_map(
         stats.hits = hits;
         PointCloud {
             points: voxels.iter().map(|v| grid.mean(v)).collect(),
-            colors: Some(voxels.iter().map(|v| v.colour()).collect()),
+            colours: Some(voxels.iter().map(|v| v.colour()).collect()),
         }
     } else {
         let images: Vec<Vec<DepthPoint>> = poses
@@ -192,7 +192,7 @@ pub fn build_map(
         let colours = images.iter().flatten().map(|p| p.colour).collect();
         PointCloud {
             points,
-            colors: Some(colours),
+            colours: Some(colours),
         }
     };
     if cfg.max_points > 0 && cloud.len() > cfg.max_points {
@@ -316,7 +316,7 @@ mod tests {
         let (c, _) = build_map(&sc.scene, &sc.motion, None, end, &cfg, 4);
         assert_ne!(a, c, "seeds 3 and 4 gave the same cloud");
         assert!(sa.frames > 50 && a.len() > 50_000 && a.len() <= cfg.max_points);
-        assert_eq!(a.colors.as_ref().map(Vec::len), Some(a.len()));
+        assert_eq!(a.colours.as_ref().map(Vec::len), Some(a.len()));
         for f in &sc.scene.fixtures {
             let n = inside(&a, f, 0.02);
             assert!(n > 5000, "{}: {n} points", f.name);

@@ -47,7 +47,7 @@ pub(super) fn standing(
     f: &Fixture,
     local: [f64; 2],
     yaw_rad: f64,
-    color: [u8; 3],
+    colour: [u8; 3],
     role: ObjectRole,
     epc: Option<String>,
 ) -> SceneObject {
@@ -56,7 +56,7 @@ pub(super) fn standing(
         shape,
         center: [0.0; 3],
         yaw_rad,
-        color,
+        colour,
         epc,
         role,
     };

@@ -125,14 +125,14 @@ pub fn paper_scenario(scene: usize, placement: usize) -> Option<Scenario> {
     let mut objects: Vec<SceneObject> = layout
         .untagged
         .iter()
-        .map(|&(name, shape, f, local, yaw, color, role)| {
+        .map(|&(name, shape, f, local, yaw, colour, role)| {
             standing(
                 name.into(),
                 shape,
                 &fixtures[f],
                 local,
                 yaw,
-                color,
+                colour,
                 role,
                 None,
             )

@@ -176,12 +176,12 @@ pub fn random_scenario(seed: u64, spread: Spread) -> Scenario {
     picks.truncate(3);
     // What to place: tagged first, then distractors, then clutter.
     // Objects to place, their centres still to be set.
-    let unplaced = |name: String, shape, color, role, epc| SceneObject {
+    let unplaced = |name: String, shape, colour, role, epc| SceneObject {
         name,
         shape,
         center: [0.0; 3],
         yaw_rad: 0.0,
-        color,
+        colour,
         epc,
         role,
     };
@@ -195,16 +195,16 @@ pub fn random_scenario(seed: u64, spread: Spread) -> Scenario {
             },
             ObjectShape::Cylinder { radius_m, height_m } => cyl(radius_m * s, height_m * s),
         };
-        let color = jitter_colour(&mut rng, t.colour, 4.0);
+        let colour = jitter_colour(&mut rng, t.colour, 4.0);
         wanted.push(unplaced(
             t.name.into(),
             shape,
-            color,
+            colour,
             ObjectRole::Tagged,
             Some(catalogue_epc(k)),
         ));
     }
-    let tagged_colours: Vec<[u8; 3]> = wanted.iter().map(|w| w.color).collect();
+    let tagged_colours: Vec<[u8; 3]> = wanted.iter().map(|w| w.colour).collect();
     let random_shape = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
         if rng.random::<bool>() {
             cyl(rng.random_range(0.025..0.055), rng.random_range(0.06..0.26))
@@ -224,9 +224,9 @@ pub fn random_scenario(seed: u64, spread: Spread) -> Scenario {
         };
         for j in 0..n {
             let shape = random_shape(&mut rng);
-            let color = jitter_colour(&mut rng, CATALOGUE[k].colour, 14.0);
+            let colour = jitter_colour(&mut rng, CATALOGUE[k].colour, 14.0);
             let name = format!("{}-distractor-{}", CATALOGUE[k].name, j + 1);
-            wanted.push(unplaced(name, shape, color, ObjectRole::Distractor, None));
+            wanted.push(unplaced(name, shape, colour, ObjectRole::Distractor, None));
         }
     }
     let palette: Vec<(&str, [u8; 3])> = CLUTTER_COLOURS
@@ -239,13 +239,13 @@ pub fn random_scenario(seed: u64, spread: Spread) -> Scenario {
         let (cname, base) = palette[rng.random_range(0..palette.len())];
         let shape = random_shape(&mut rng);
         let jittered = jitter_colour(&mut rng, base, 8.0);
-        let color = if tagged_colours.iter().any(|t| similar_hue(*t, jittered)) {
+        let colour = if tagged_colours.iter().any(|t| similar_hue(*t, jittered)) {
             base
         } else {
             jittered
         };
         let name = format!("{cname}-clutter-{}", j + 1);
-        wanted.push(unplaced(name, shape, color, ObjectRole::Clutter, None));
+        wanted.push(unplaced(name, shape, colour, ObjectRole::Clutter, None));
     }
     // Place them.
     let areas: Vec<f64> = fixtures.iter().map(|f| f.size[0] * f.size[1]).collect();
@@ -283,7 +283,7 @@ pub fn random_scenario(seed: u64, spread: Spread) -> Scenario {
                 f,
                 local,
                 yaw,
-                w.color,
+                w.colour,
                 w.role,
                 w.epc.clone(),
             );
