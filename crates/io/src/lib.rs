@@ -86,6 +86,7 @@ mod tomlx;
 pub mod transform;
 pub mod truth;
 pub mod tum;
+pub mod twin;
 pub mod zones;
 
 pub use atomic::{create_dir_all, write_atomic, write_dir, write_files};
@@ -129,4 +130,5 @@ pub use tags::{read_tags, read_tags_file, write_tags, write_tags_file};
 pub use transform::{parse_transform, read_transform_file};
 pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file};
 pub use tum::{read_tum, read_tum_file, write_tum, write_tum_file};
+pub use twin::{TwinFiles, TwinSources, read_twin_sources, write_twin};
 pub use zones::{parse_scene_zones, parse_zones, read_zones_file, write_zones, write_zones_file};

@@ -415,10 +415,9 @@ pub struct BenchReport {
     pub rows: Vec<BenchRow>,
 }
 
-/// Simulate `scenario` with `seed` as the bench sees it (no depth map:
-/// the localizers do not read it).
-pub fn simulate(scenario: &str, seed: u64) -> Result<tagtwin_sim::Dataset, BenchError> {
-    let mut sc = tagtwin_sim::preset(scenario, seed).ok_or_else(|| {
+/// The preset `scenario` with `seed`, or an error listing the presets.
+pub fn scenario(scenario: &str, seed: u64) -> Result<tagtwin_sim::Scenario, BenchError> {
+    tagtwin_sim::preset(scenario, seed).ok_or_else(|| {
         BenchError::Scenario(
             scenario.to_string(),
             tagtwin_sim::PRESETS
@@ -427,7 +426,13 @@ pub fn simulate(scenario: &str, seed: u64) -> Result<tagtwin_sim::Dataset, Bench
                 .collect::<Vec<_>>()
                 .join(", "),
         )
-    })?;
+    })
+}
+
+/// Simulate `scenario` with `seed` as the bench sees it (no depth map:
+/// the localizers do not read it).
+pub fn simulate(scenario: &str, seed: u64) -> Result<tagtwin_sim::Dataset, BenchError> {
+    let mut sc = self::scenario(scenario, seed)?;
     if !sc.pan_tilt.is_empty() {
         return Err(BenchError::NotLocalizable(scenario.to_string()));
     }
@@ -440,16 +445,21 @@ pub fn simulate(scenario: &str, seed: u64) -> Result<tagtwin_sim::Dataset, Bench
     Ok(ds)
 }
 
-/// The read model calibrated from the simulated `rack-calibration`
-/// recording with `seed` (the same drawn reader and tags as a scan with
-/// that seed).
-pub fn calibrated_model(seed: u64) -> Result<EmpiricalModel, BenchError> {
+/// The simulated `rack-calibration` recording with `seed` (the same drawn
+/// reader and tags as a scan with that seed), without the depth map.
+pub fn calibration_recording(seed: u64) -> Result<tagtwin_sim::Dataset, BenchError> {
     let mut sc = tagtwin_sim::preset("rack-calibration", seed).ok_or_else(|| {
         BenchError::Calibrate("rack-calibration".into(), seed, "no preset".into())
     })?;
     sc.config.map.enabled = false;
-    let cal = tagtwin_sim::simulate(&sc, seed, &mut |_| {})
-        .map_err(|e| BenchError::Sim("rack-calibration".into(), seed, e.to_string()))?;
+    tagtwin_sim::simulate(&sc, seed, &mut |_| {})
+        .map_err(|e| BenchError::Sim("rack-calibration".into(), seed, e.to_string()))
+}
+
+/// The read model calibrated from a [`calibration_recording`] with `seed`,
+/// as Turner et al. calibrate theirs (the true poses of the fixed reader,
+/// the true tag positions).
+pub fn calibrate(cal: &tagtwin_sim::Dataset, seed: u64) -> Result<EmpiricalModel, BenchError> {
     let (mut model, _) = calibrate_with_stats(
         &cal.reads,
         Some(&cal.trajectory_true),
@@ -460,6 +470,45 @@ pub fn calibrated_model(seed: u64) -> Result<EmpiricalModel, BenchError> {
     .map_err(|e| BenchError::Calibrate("rack-calibration".into(), seed, e.to_string()))?;
     model.source = format!("simulated rack-calibration, seed {seed}");
     Ok(model)
+}
+
+/// The read model calibrated from the simulated `rack-calibration`
+/// recording with `seed` ([`calibration_recording`], [`calibrate`]).
+pub fn calibrated_model(seed: u64) -> Result<EmpiricalModel, BenchError> {
+    calibrate(&calibration_recording(seed)?, seed)
+}
+
+/// Localize `ds` with `method`, the reads placed along `poses` (the
+/// estimated trajectory, the true one, or another, e.g. a tracker's), as
+/// `tagtwin localize` does; the pipeline's result and the wall time, s.
+/// `method.true_poses` is not looked at: the caller chose the poses.
+pub fn localize(
+    ds: &tagtwin_sim::Dataset,
+    poses: &tagtwin_core::Trajectory,
+    method: &BenchMethod,
+    knobs: &Knobs,
+    calibrated: Option<&EmpiricalModel>,
+    seed: u64,
+    progress: &dyn pipeline::Progress,
+) -> (pipeline::Localized, f64) {
+    let align = AlignOptions::default();
+    let al = align_reads(&ds.reads, Some(poses), &ds.device, &align);
+    let scan = ScanEvidence::new(&ds.reads, Some(poses), &ds.device, &al).with_align_options(align);
+    let mut cfg = PipelineConfig::with_method(method.method);
+    cfg.bayes.use_rssi = method.use_rssi;
+    cfg.bayes.seed = seed;
+    if method.true_reflectors {
+        cfg.sar.reflectors = ds.scene.reflectors.clone();
+    }
+    knobs.apply(&mut cfg);
+    let analytic = AnalyticModel::from_device(&ds.device);
+    let model: &dyn ReadModel = match (method.model, calibrated) {
+        (ModelSource::Calibrated, Some(m)) => m,
+        _ => &analytic,
+    };
+    let t0 = Instant::now();
+    let out = pipeline::run(&scan, model, &cfg, progress);
+    (out, t0.elapsed().as_secs_f64())
 }
 
 /// Run `method` on one simulated dataset; the rows (methods named as the
@@ -480,24 +529,7 @@ pub fn run_one(
     } else {
         &ds.trajectory_est
     };
-    let align = AlignOptions::default();
-    let al = align_reads(&ds.reads, Some(poses), &ds.device, &align);
-    let scan = ScanEvidence::new(&ds.reads, Some(poses), &ds.device, &al).with_align_options(align);
-    let mut cfg = PipelineConfig::with_method(method.method);
-    cfg.bayes.use_rssi = method.use_rssi;
-    cfg.bayes.seed = seed;
-    if method.true_reflectors {
-        cfg.sar.reflectors = ds.scene.reflectors.clone();
-    }
-    knobs.apply(&mut cfg);
-    let analytic = AnalyticModel::from_device(&ds.device);
-    let model: &dyn ReadModel = match (method.model, calibrated) {
-        (ModelSource::Calibrated, Some(m)) => m,
-        _ => &analytic,
-    };
-    let t0 = Instant::now();
-    let out = pipeline::run(&scan, model, &cfg, &NoProgress);
-    let wall = t0.elapsed().as_secs_f64();
+    let (out, wall) = localize(ds, poses, method, knobs, calibrated, seed, &NoProgress);
     let (score, errors) = score(&ds.truth, &out.rows, seed, wall, out.efficiency);
     (out.rows, score, errors)
 }

@@ -1,13 +1,21 @@
 //! # tagtwin-lab
 //!
-//! The evaluation lab: what measures the estimators rather than what a user
-//! runs on a scan. It may call every crate below it; nothing calls it but
+//! The evaluation lab: what measures the estimators (the bench, the demo,
+//! the RF Vision evaluation), and the few steps that join several crates
+//! for one command (a simulated dataset on disk, RF Vision fusion). It may call every crate below it; nothing calls it but
 //! the CLI.
 //!
 //! - [`bench`]: every method on every scenario over several seeds, mean ±
 //!   sd of the error, the honesty of the sigmas (share inside the 95 %
 //!   ellipsoid, overconfident share) and the time per tag; oracle rows
 //!   (simulator truth beyond the reads) are named so and never judged.
+//! - [`demo`]: `tagtwin demo`, the whole pipeline on the built-in scenes
+//!   (every method on retail-rack, sar against issue 4's targets with its
+//!   oracle rows labelled, the digital twin, a two-seed bench, RF Vision),
+//!   written into a folder and reported section by section.
+//! - [`dataset`]: a simulated dataset as a folder of files, with the
+//!   rendered camera frames of a marker scan (`tagtwin simulate`, the
+//!   demo's datasets).
 //! - [`rf_vision`]: RF Vision (Deyle et al.): fuse a tag's RSSI image with
 //!   colour and depth to pick the object in 3D, learn the RSSI feature
 //!   model, and the paper's evaluation in simulation (its 18 trials with
@@ -22,4 +30,6 @@
 //! ```
 
 pub mod bench;
+pub mod dataset;
+pub mod demo;
 pub mod rf_vision;

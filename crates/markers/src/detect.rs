@@ -66,8 +66,12 @@ impl Lens<'_> {
 }
 
 /// Detector settings (defaults after OpenCV's `DetectorParameters` where
-/// there is an equivalent).
-#[derive(Clone, Debug, PartialEq)]
+/// there is an equivalent). Read from the `[detect]` table of `tagtwin
+/// track --config`: every key optional, unknown keys are errors; the two
+/// geometric tolerances (`polygon_accuracy_rate`, `edge_search_px`) are not
+/// settable there.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DetectConfig {
     /// Window sizes of the adaptive threshold, pixels (odd).
     pub threshold_windows: Vec<u32>,
@@ -82,10 +86,12 @@ pub struct DetectConfig {
     pub max_perimeter_rate: f64,
     /// Polygon tolerance as a fraction of the contour perimeter
     /// (`polygonalApproxAccuracyRate`, 0.03).
+    #[serde(skip)]
     pub polygon_accuracy_rate: f64,
     /// Minimum corner-to-corner distance, pixels.
     pub min_side_px: f64,
     /// Half-length of the edge search along the normal, pixels.
+    #[serde(skip)]
     pub edge_search_px: f64,
     /// Border cells that may be white, as a fraction of all border cells
     /// (`maxErroneousBitsInBorderRate`, 0.35).
@@ -111,6 +117,44 @@ impl Default for DetectConfig {
             error_correction_rate: 0.6,
             min_contrast: 20.0,
         }
+    }
+}
+
+impl DetectConfig {
+    /// Check the values (the `[detect]` table of `tagtwin track --config`
+    /// names them `detect.<field>` in the message).
+    pub fn validate(&self) -> Result<(), String> {
+        if self.threshold_windows.is_empty() || self.threshold_windows.iter().any(|w| *w < 3) {
+            return Err("detect.threshold_windows must list window sizes of at least 3 px".into());
+        }
+        let checks = [
+            ("threshold_offset", self.threshold_offset, 0.0, 255.0),
+            ("min_perimeter_rate", self.min_perimeter_rate, 0.0, 4.0),
+            ("max_perimeter_rate", self.max_perimeter_rate, 0.0, 16.0),
+            ("min_side_px", self.min_side_px, 0.0, 1e6),
+            (
+                "max_border_error_rate",
+                self.max_border_error_rate,
+                0.0,
+                1.0,
+            ),
+            (
+                "error_correction_rate",
+                self.error_correction_rate,
+                0.0,
+                1.0,
+            ),
+            ("min_contrast", self.min_contrast, 0.0, 255.0),
+        ];
+        for (key, v, lo, hi) in checks {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(format!("detect.{key} = {v} is outside [{lo}, {hi}]"));
+            }
+        }
+        if self.max_perimeter_rate <= self.min_perimeter_rate {
+            return Err("detect.max_perimeter_rate must exceed min_perimeter_rate".into());
+        }
+        Ok(())
     }
 }
 
@@ -705,4 +749,47 @@ fn otsu(values: &[f64]) -> f64 {
         }
     }
     best
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_read_what_is_settable_and_validate_ranges() {
+        let c: DetectConfig = serde_json::from_str(r#"{"min_side_px": 10.0}"#).unwrap();
+        let d = DetectConfig::default();
+        assert_eq!(c.min_side_px, 10.0);
+        assert_eq!(
+            (c.polygon_accuracy_rate, c.edge_search_px),
+            (d.polygon_accuracy_rate, d.edge_search_px)
+        );
+        assert!(c.validate().is_ok());
+        for fixed in ["edge_search_px", "polygon_accuracy_rate", "min_sid_px"] {
+            let json = format!("{{\"{fixed}\": 1.0}}");
+            assert!(
+                serde_json::from_str::<DetectConfig>(&json).is_err(),
+                "{fixed}"
+            );
+        }
+        let bad = DetectConfig {
+            min_side_px: -1.0,
+            ..DetectConfig::default()
+        };
+        assert_eq!(
+            bad.validate().unwrap_err(),
+            "detect.min_side_px = -1 is outside [0, 1000000]"
+        );
+        let bad = DetectConfig {
+            max_perimeter_rate: 0.01,
+            ..DetectConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("must exceed"));
+        let bad = DetectConfig {
+            threshold_windows: vec![1],
+            ..DetectConfig::default()
+        };
+        assert!(bad.validate().is_err());
+    }
 }

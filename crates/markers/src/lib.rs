@@ -21,7 +21,9 @@
 //!   planar ambiguity refined by Levenberg-Marquardt on the reprojection
 //!   error);
 //! - [`detect_poses`]: both for one frame, the per-image step of `tagtwin
-//!   track --frames`.
+//!   track --frames`; [`detect_frames`]: every frame of a folder in
+//!   parallel (the caller reads the images), the observations the tracker
+//!   takes and a report per frame.
 //!
 //! ```
 //! use tagtwin_markers::{detect, DetectConfig, Dictionary, GrayImage};
@@ -46,6 +48,7 @@ mod detect;
 mod dictionaries;
 mod dictionary;
 mod frame;
+mod frames;
 
 mod homography;
 mod pose;
@@ -53,6 +56,7 @@ mod pose;
 pub use detect::{DetectConfig, Detection, detect, detect_with_camera};
 pub use dictionary::{Decoded, Dictionary, MarkerError};
 pub use frame::{PosedDetection, detect_poses};
+pub use frames::{DetectedFrames, FrameReport, FramesError, detect_frames, marker_side_lookup};
 pub use homography::Homography;
 pub use pose::{MarkerPose, estimate_pose};
 pub use tagtwin_core::GrayImage;

@@ -22,6 +22,7 @@ pub mod colour;
 pub mod glb;
 pub mod html;
 pub mod inventory;
+pub mod map_frame;
 pub mod synthetic;
 
 use std::collections::{HashMap, HashSet};
@@ -389,6 +390,48 @@ impl Twin {
     /// `index.html`: the viewer with the twin inlined.
     pub fn html(&self) -> String {
         html::write_html(self)
+    }
+
+    /// One paragraph on what the twin holds and what it left out (the first
+    /// ten skipped items), ending with where its `index.html` is in the
+    /// folder `out`; no newline at the end.
+    pub fn summary(&self, out: &std::path::Path) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let kept = match self.voxel_m {
+            Some(v) => format!(
+                "{} of {} map points (voxel {:.1} cm)",
+                self.cloud.len(),
+                self.source_points,
+                100.0 * v
+            ),
+            None => format!("{} map points", self.cloud.len()),
+        };
+        let zoned = self.inventory.iter().filter(|i| i.zone.is_some()).count();
+        let _ = writeln!(
+            s,
+            "twin: {kept}, {} tags shown, {} skipped items, {} zones ({zoned} of {} tags filed under one)",
+            self.tags.len(),
+            self.skipped.len(),
+            self.zones.len(),
+            self.inventory.len(),
+        );
+        for k in &self.skipped[..self.skipped.len().min(10)] {
+            let _ = writeln!(s, "  skipped {}: {}", k.what, k.reason);
+        }
+        if self.skipped.len() > 10 {
+            let _ = writeln!(
+                s,
+                "  ... and {} more (all listed in index.html and inventory.csv)",
+                self.skipped.len() - 10
+            );
+        }
+        let _ = write!(
+            s,
+            "open {} in a browser (works offline)",
+            out.join("index.html").display()
+        );
+        s
     }
 }
 

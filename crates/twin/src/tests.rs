@@ -147,6 +147,23 @@ fn build_keeps_the_valid_and_lists_the_skipped() {
     assert_relative_eq!(t.trajectory.last().unwrap().x, 4.0, epsilon = 1e-12);
     // Bounds hold the map, tags and trajectory but not the skipped tag.
     assert!(t.bounds[1].x < 4.5 && t.bounds[1].z >= 1.0);
+    // The summary says the same in words.
+    let s = t.summary(std::path::Path::new("out"));
+    let lines: Vec<&str> = s.lines().collect();
+    assert!(
+        lines[0].starts_with(&format!(
+            "twin: {} of 80000 map points (voxel ",
+            t.cloud.len()
+        )) && lines[0]
+            .ends_with("3 tags shown, 4 skipped items, 2 zones (2 of 5 tags filed under one)"),
+        "{s}"
+    );
+    assert_eq!(lines.len(), 6, "{s}");
+    assert!(
+        lines[2].starts_with("  skipped tag 303400000003: not localized"),
+        "{s}"
+    );
+    assert_eq!(lines[5], "open out/index.html in a browser (works offline)");
 }
 
 #[test]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use tagtwin_core::{Epc, RgbImage};
-use tagtwin_lab::rf_vision::{self, Case, EvalReport, Montage, RfVisionEval, RssiUse};
+use tagtwin_lab::rf_vision::{self, Case, Montage, RfVisionEval, RssiUse};
 use tagtwin_rfvision::fusion::RssiModel;
 
 use super::localize::Bars;
@@ -303,26 +303,20 @@ fn train(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// Run the evaluation with progress bars; the montage (the first paper
-/// trial's Fig. 6) is always rendered, `--montage` only says where `fuse
-/// eval` writes it.
-pub fn evaluate(a: &EvalArgs) -> Result<(EvalReport, Option<RgbImage>)> {
+fn eval(a: EvalArgs) -> Result<()> {
+    if let Some(m) = &a.montage {
+        super::prepare_out_file(m)?;
+    }
     let cfg = RfVisionEval {
         scenes: a.scenes,
         bearing_scenes: a.bearing_scenes,
         train_scenes: a.train_scenes,
         seed: a.seed,
         margin_m: a.margin,
+        // Always rendered; `--montage` only says where it goes.
         montage: Montage::Render,
     };
-    Ok(rf_vision::evaluate(&cfg, &Bars::default())?)
-}
-
-fn eval(a: EvalArgs) -> Result<()> {
-    if let Some(m) = &a.montage {
-        super::prepare_out_file(m)?;
-    }
-    let (report, montage) = evaluate(&a)?;
+    let (report, montage) = rf_vision::evaluate(&cfg, &Bars::default())?;
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {

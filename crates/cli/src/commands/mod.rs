@@ -5,7 +5,6 @@ pub mod bench;
 pub mod calibrate;
 pub mod demo;
 pub mod eval;
-pub mod frames_detect;
 pub mod fuse;
 pub mod import;
 pub mod inspect;

@@ -6,6 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use tagtwin_sim::{Dataset, PRESETS, Scenario, SimConfig};
 
+use super::localize::Bars;
 use crate::progress;
 
 /// Flags of `simulate`.
@@ -75,7 +76,16 @@ pub fn run(a: Args) -> Result<()> {
     let ds = run_scenario(&sc, a.seed)?;
     let secs = t0.elapsed().as_secs_f64();
     let t_frames = Instant::now();
-    let frames = write_dataset_with(&ds, &sc, a.seed, out, renderer.as_ref())?;
+    let bars = Bars::default();
+    let frames = tagtwin_lab::dataset::write(
+        &ds,
+        &sc,
+        a.seed,
+        out,
+        renderer
+            .as_ref()
+            .map(|r| (r, &bars as &dyn tagtwin_locate::pipeline::Progress)),
+    )?;
     let s = ds.stats;
     outln!(
         "simulated {name} (seed {}): {} tags, {} reads in {} rounds over {:.1} s of scan, in {:.2} s",
@@ -138,56 +148,8 @@ fn frame_renderer(sc: &Scenario, seed: u64) -> Result<tagtwin_sim::ImageRenderer
         .with_context(|| format!("--frames: scenario '{}'", sc.name))
 }
 
-/// The folder of rendered frames inside a dataset.
-pub const FRAMES_DIR: &str = "frames";
-
-/// Render every frame into `dir` (created): frames.csv, `NNNNNN.png` and
-/// trajectory_true.tum at the frame times, in parallel with a progress
-/// bar. Returns the number of frames.
-pub fn write_frames(ds: &Dataset, r: &tagtwin_sim::ImageRenderer, dir: &Path) -> Result<usize> {
-    use rayon::prelude::*;
-    tagtwin_io::create_dir_all(dir)?;
-    let truth = &ds.trajectory_true;
-    let times = tagtwin_sim::image_times(truth, r.config());
-    if times.is_empty() {
-        bail!("--frames: the scan has no frame times (empty trajectory or frames.rate_hz)");
-    }
-    let pb = progress::bar(times.len() as u64, "rendering");
-    let files: Vec<Result<tagtwin_core::Frame>> = times
-        .par_iter()
-        .enumerate()
-        .map(|(i, &t)| {
-            let img = r
-                .render(i, t, |s| truth.interpolate(s))
-                .with_context(|| format!("frame {i} at {t} s has no true pose"))?;
-            let file = format!("{i:06}.png");
-            tagtwin_io::write_gray_png_file(dir.join(&file), &img)?;
-            pb.inc(1);
-            Ok(tagtwin_core::Frame {
-                time_s: t,
-                file,
-                depth_file: None,
-            })
-        })
-        .collect();
-    pb.finish_and_clear();
-    let frames = files.into_iter().collect::<Result<Vec<_>>>()?;
-    tagtwin_io::write_frames_dir(dir, &frames)?;
-    let poses = times
-        .iter()
-        .map(|t| {
-            truth
-                .interpolate(*t)
-                .context("a frame time without a true pose")
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let at_frames = tagtwin_core::Trajectory::new(times.clone(), poses)?;
-    tagtwin_io::write_tum_file(dir.join("trajectory_true.tum"), &at_frames)?;
-    Ok(frames.len())
-}
-
 /// A preset by name, or an error listing the names.
-pub fn scenario(name: &str, seed: u64) -> Result<Scenario> {
+fn scenario(name: &str, seed: u64) -> Result<Scenario> {
     tagtwin_sim::preset(name, seed).with_context(|| {
         let names: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
         format!(
@@ -198,7 +160,7 @@ pub fn scenario(name: &str, seed: u64) -> Result<Scenario> {
 }
 
 /// Simulate with a progress bar.
-pub fn run_scenario(sc: &Scenario, seed: u64) -> Result<Dataset> {
+fn run_scenario(sc: &Scenario, seed: u64) -> Result<Dataset> {
     let pb = progress::bar(1000, "simulating");
     let ds = tagtwin_sim::simulate(sc, seed, &mut |f| pb.set_position((f * 1000.0) as u64))?;
     pb.finish_and_clear();
@@ -207,7 +169,7 @@ pub fn run_scenario(sc: &Scenario, seed: u64) -> Result<Dataset> {
 
 /// Merge a TOML file over a config; unknown keys and wrong types are errors
 /// naming the file.
-pub fn override_config(base: &SimConfig, path: &Path) -> Result<SimConfig> {
+fn override_config(base: &SimConfig, path: &Path) -> Result<SimConfig> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read the config file", path.display()))?;
     let over: toml::Table =
@@ -234,68 +196,4 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
             }
         }
     }
-}
-
-/// Write every file of a dataset into `out`, all or nothing
-/// ([`tagtwin_io::write_dataset`]).
-pub fn write_dataset(ds: &Dataset, sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
-    write_dataset_with(ds, sc, seed, out, None).map(|_| ())
-}
-
-/// [`write_dataset`], with the rendered frames in `frames/` when a
-/// renderer is given (their number is returned). An older `frames/` is
-/// replaced only once the new one is complete.
-pub fn write_dataset_with(
-    ds: &Dataset,
-    sc: &Scenario,
-    seed: u64,
-    out: &Path,
-    renderer: Option<&tagtwin_sim::ImageRenderer>,
-) -> Result<Option<usize>> {
-    let scene = serde_json::json!({
-        "scenario": sc.name,
-        "description": sc.description,
-        "seed": seed,
-        "config": sc.config,
-        "stats": ds.stats,
-        "scene": ds.scene,
-        "link": ds.link,
-    });
-    let objects = match &ds.images {
-        Some(im) => im
-            .object_images
-            .iter()
-            .map(|o| {
-                Ok(tagtwin_io::DatasetObject {
-                    epc: o.epc.parse().with_context(|| {
-                        format!("object {}: EPC '{}' is not hex", o.name, o.epc)
-                    })?,
-                    name: &o.name,
-                    image: &o.image,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?,
-        None => Vec::new(),
-    };
-    let files = tagtwin_io::Dataset {
-        reads: &ds.reads,
-        trajectory_est: &ds.trajectory_est,
-        trajectory_true: &ds.trajectory_true,
-        truth: &ds.truth,
-        device: &ds.device,
-        markers: &ds.markers,
-        camera: ds.camera.as_ref(),
-        observations: &ds.observations,
-        cloud: &ds.cloud,
-        images: ds.images.as_ref().map(|im| tagtwin_io::DatasetImages {
-            time_s: im.time_s,
-            rgb: &im.rgb,
-            depth: &im.depth,
-            labels: &im.labels,
-            objects: &objects,
-        }),
-        scene: &scene,
-    };
-    let frames = renderer.map(|r| (FRAMES_DIR, move |dir: &Path| write_frames(ds, r, dir)));
-    tagtwin_io::write_dataset_with(out, &files, frames)
 }

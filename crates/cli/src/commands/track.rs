@@ -1,5 +1,5 @@
 //! `tagtwin track`: the device trajectory from camera frames (markers
-//! detected and posed in every image, [`super::frames_detect`]) or from
+//! detected and posed in every image, [`tagtwin_markers::detect_frames`]) or from
 //! per-frame marker detections (observations.csv), with per-frame
 //! diagnostics and, against a reference, the ATE of every stage of the
 //! pipeline.
@@ -7,10 +7,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
-use tagtwin_core::Trajectory;
+use serde::Deserialize;
+use tagtwin_core::{Camera, Trajectory};
+use tagtwin_markers::{DetectConfig, DetectedFrames, Dictionary, FrameReport};
 use tagtwin_track::{FrameDiagnostics, MarkerMap, Rejection, Track, TrackConfig};
-
-use super::frames_detect::{self, DetectToml, DetectedFrames, FrameReport};
 
 /// Flags of `track`.
 #[derive(clap::Args, Debug)]
@@ -71,6 +71,24 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
+/// The dictionary: `--dictionary` first, else camera.toml's.
+fn dictionary(flag: Option<&str>, camera: &Camera, camera_path: &Path) -> Result<Dictionary> {
+    let name = flag.or(camera.dictionary.as_deref()).ok_or_else(|| {
+        anyhow!(
+            "{}: no marker dictionary. Fix: add e.g. dictionary = \"DICT_4X4_50\" to camera.toml or pass --dictionary",
+            camera_path.display()
+        )
+    })?;
+    Dictionary::named(name).map_err(|e| {
+        let from = if flag.is_some() {
+            "--dictionary".to_string()
+        } else {
+            camera_path.display().to_string()
+        };
+        anyhow!("{from}: {e}")
+    })
+}
+
 impl Args {
     /// The input named on the command line (frames folder or
     /// observations.csv).
@@ -86,10 +104,9 @@ impl Args {
 /// file, line and column in every error.
 ///
 /// The file is parsed once, keeping spans; the `detect` table is taken out
-/// and read as [`DetectToml`], the rest as [`TrackConfig`] (strict: unknown
-/// keys are errors in both).
-fn load_config(path: &Path) -> Result<(TrackConfig, DetectToml)> {
-    use serde::Deserialize;
+/// and read as [`DetectConfig`], the rest as [`TrackConfig`] (strict:
+/// unknown keys are errors in both).
+fn load_config(path: &Path) -> Result<(TrackConfig, DetectConfig)> {
     use toml::de::{DeTable, Deserializer, ValueDeserializer};
 
     let text = std::fs::read_to_string(path)
@@ -102,7 +119,7 @@ fn load_config(path: &Path) -> Result<(TrackConfig, DetectToml)> {
     let mut root = DeTable::parse(&text).map_err(bad)?;
     let detect = root.get_mut().remove("detect");
     let detect = detect
-        .map(|v| DetectToml::deserialize(ValueDeserializer::from(v)))
+        .map(|v| DetectConfig::deserialize(ValueDeserializer::from(v)))
         .transpose()
         .map_err(bad)?
         .unwrap_or_default();
@@ -128,7 +145,7 @@ pub fn run(a: Args) -> Result<()> {
         .transpose()?;
     let (mut cfg, detect) = match &a.config {
         Some(p) => load_config(p)?,
-        None => (TrackConfig::default(), DetectToml::default()),
+        None => (TrackConfig::default(), DetectConfig::default()),
     };
     if let Some(g) = a.max_gap_s {
         cfg.max_gap_s = g;
@@ -143,7 +160,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut detected = None;
     let frames = match (&a.frames, &a.observations) {
         (Some(dir), _) => {
-            let detect_cfg = detect.config().map_err(|e| {
+            detect.validate().map_err(|e| {
                 anyhow!(
                     "{}: {e}",
                     a.config
@@ -152,8 +169,21 @@ pub fn run(a: Args) -> Result<()> {
                         .display()
                 )
             })?;
-            let dict = frames_detect::dictionary(a.dictionary.as_deref(), &camera, &a.camera)?;
-            let mut d = frames_detect::detect_frames(dir, &camera, &dict, &markers, &detect_cfg)?;
+            let dict = dictionary(a.dictionary.as_deref(), &camera, &a.camera)?;
+            let list = tagtwin_io::read_frames_dir(dir)?;
+            let pb = crate::progress::bar(list.len() as u64, "frames");
+            let d = tagtwin_markers::detect_frames(
+                dir,
+                &list,
+                |p: &Path| tagtwin_io::read_gray_image_file(p).map_err(|e| e.to_string()),
+                &camera,
+                &dict,
+                &markers,
+                &detect,
+                &|| pb.inc(1),
+            );
+            pb.finish_and_clear();
+            let mut d = d?;
             if let Some(p) = &a.write_observations {
                 tagtwin_io::write_observations_file(p, &d.observations)?;
             }
