@@ -70,7 +70,7 @@ pub use inspect::{
 };
 pub use plot::{
     Extent, HeatmapLabels, PlotError, PositionSeries, plot_error_cdf, plot_heatmap,
-    plot_position_stages, plot_read_rate, plot_trajectories,
+    plot_position_stages, plot_read_rate, plot_track_stages, plot_trajectories,
 };
 pub use rate::Rate;
 pub use traj::{
@@ -78,5 +78,6 @@ pub use traj::{
     DEFAULT_REL_DELTA_TOL, MIN_POSES_FOR_ALIGNMENT, PairsFrom, PoseErrorStats, RpeConfig, RpeDelta,
     RpePairs, RpeResult, StageAte, TrajEvalConfig, TrajEvalError, TrajEvaluation, ape_translation,
     associate, evaluate_trajectories, rotation_rmse_deg, rpe_pairs, rpe_translation,
-    stage_ate_scattered, stage_ate_table, stage_ate_trajectory, umeyama,
+    stage_ate_scattered, stage_ate_table, stage_ate_trajectory, track_stage_ates, track_summary,
+    umeyama,
 };

@@ -196,7 +196,7 @@ mod trajectories;
 
 pub use error_cdf::plot_error_cdf;
 pub use heatmap::{Extent, HeatmapLabels, plot_heatmap};
-pub use position_stages::{PositionSeries, plot_position_stages};
+pub use position_stages::{PositionSeries, plot_position_stages, plot_track_stages};
 pub use read_rate::plot_read_rate;
 pub use trajectories::plot_trajectories;
 

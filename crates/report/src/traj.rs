@@ -44,6 +44,7 @@ pub use umeyama::{Alignment, umeyama};
 
 pub use stages::{
     StageAte, rotation_rmse_deg, stage_ate_scattered, stage_ate_table, stage_ate_trajectory,
+    track_stage_ates, track_summary,
 };
 
 /// evo's default maximum time difference for associating poses, seconds.
@@ -112,6 +113,14 @@ pub enum TrajEvalError {
         mode: AlignMode,
         /// Associated poses.
         n: usize,
+    },
+    /// A stage's states do not form a trajectory (e.g. times out of order).
+    #[error("the {stage} states are not a trajectory: {source}")]
+    NotATrajectory {
+        /// The stage.
+        stage: &'static str,
+        /// Why.
+        source: tagtwin_core::TrajectoryError,
     },
     /// The RPE delta selects no pair of poses.
     #[error("RPE delta {delta} gives no pose pair: {reason}. Fix: use a smaller --rpe-delta")]

@@ -214,7 +214,11 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(d) = &detected {
         print_detection_summary(d, &markers);
     }
-    print_summary(&a, &out, cfg.max_gap_s);
+    super::print_block(&tagtwin_report::track_summary(
+        &out,
+        &a.input().display().to_string(),
+        cfg.max_gap_s,
+    ));
     if let (Some(t), Some(path)) = (&truth, &a.truth) {
         super::print_block(&ate_table(&out, t, path)?);
     }
@@ -226,73 +230,11 @@ pub fn run(a: Args) -> Result<()> {
         outln!("  wrote {}", p.display());
     }
     if let Some(p) = &a.plot {
-        for f in plot_stages(&out, truth.as_ref(), p)? {
+        for f in tagtwin_report::plot_track_stages(&out, truth.as_ref(), p)? {
             outln!("  wrote {}", f.display());
         }
     }
     Ok(())
-}
-
-/// The Fig. 3 plot: every stage's positions over time.
-fn plot_stages(out: &Track, truth: Option<&Trajectory>, path: &Path) -> Result<Vec<PathBuf>> {
-    use tagtwin_report::PositionSeries;
-    let series = |name: &str, dots: bool, pts: Vec<(f64, nalgebra::Vector3<f64>)>| PositionSeries {
-        name: name.to_string(),
-        points: pts,
-        dots,
-    };
-    let mut all = vec![
-        series(
-            "raw (accepted observations)",
-            true,
-            out.accepted()
-                .map(|r| (r.time_s, r.world_from_device.translation.vector))
-                .collect(),
-        ),
-        series(
-            "windows (k-means)",
-            false,
-            out.windows
-                .iter()
-                .map(|w| (w.time_s, w.world_from_device.translation.vector))
-                .collect(),
-        ),
-        series(
-            "filtered (Kalman)",
-            false,
-            out.filtered
-                .iter()
-                .map(|s| (s.time_s, s.world_from_device.translation.vector))
-                .collect(),
-        ),
-        series(
-            "smoothed (RTS)",
-            false,
-            out.smoothed
-                .iter()
-                .map(|s| (s.time_s, s.world_from_device.translation.vector))
-                .collect(),
-        ),
-    ];
-    if let (Some(t), Some((t0, t1))) = (truth, out.trajectory.span_s()) {
-        all.push(series(
-            "truth",
-            false,
-            t.times_s()
-                .iter()
-                .zip(t.poses())
-                .filter(|(ts, _)| **ts >= t0 && **ts <= t1)
-                .map(|(ts, p)| (*ts, p.translation.vector))
-                .collect(),
-        ));
-    }
-    let title = format!(
-        "Tracking stages: {} observations, {} windows, {} smoothed poses",
-        out.accepted().count(),
-        out.windows.len(),
-        out.smoothed.len()
-    );
-    Ok(tagtwin_report::plot_position_stages(&title, &all, path)?)
 }
 
 /// A CSV cell, quoted when it must be.
@@ -372,72 +314,11 @@ fn print_detection_summary(d: &DetectedFrames, markers: &[tagtwin_core::Marker])
     }
 }
 
-fn print_summary(a: &Args, out: &Track, max_gap_s: f64) {
-    let (seen, accepted, counts) = out.screened.totals();
-    let frames = out.screened.diagnostics.len();
-    let blind = out
-        .screened
-        .diagnostics
-        .iter()
-        .filter(|d| d.seen == 0)
-        .count();
-    outln!(
-        "tracked {}: {frames} frames ({blind} with no marker), {seen} observations: {accepted} accepted, {} rejected ({counts})",
-        a.input().display(),
-        seen - accepted,
-    );
-    let (t0, t1) = out.trajectory.span_s().unwrap_or((0.0, 0.0));
-    outln!(
-        "  {} window estimates; trajectory: {} poses over {t0:.3}..{t1:.3} s ({:.3} s)",
-        out.windows.len(),
-        out.trajectory.len(),
-        t1 - t0
-    );
-    if out.gaps.is_empty() {
-        outln!("  gaps longer than {max_gap_s} s: none");
-    } else {
-        let list: Vec<String> = out
-            .gaps
-            .iter()
-            .map(|g| format!("{:.3}..{:.3} s", g.start_s, g.end_s))
-            .collect();
-        outln!(
-            "  gaps longer than {max_gap_s} s (not bridged): {}: {}",
-            out.gaps.len(),
-            list.join(", ")
-        );
-    }
-}
-
 /// The ATE (translation part, no alignment) of every stage against the
 /// reference, as a table.
 fn ate_table(out: &Track, truth: &Trajectory, truth_path: &Path) -> Result<String> {
-    use tagtwin_report::{stage_ate_scattered, stage_ate_trajectory};
-    let states = |name: &str, states: &[tagtwin_track::StateSample]| -> Result<_> {
-        let est = Trajectory::new(
-            states.iter().map(|s| s.time_s).collect(),
-            states.iter().map(|s| s.world_from_device).collect(),
-        )?;
-        stage_ate_trajectory(name, &est, truth).with_context(|| {
-            format!(
-                "evaluating the {name} trajectory against {}",
-                truth_path.display()
-            )
-        })
-    };
-    let mut rows = Vec::new();
-    rows.extend(stage_ate_scattered(
-        "raw",
-        out.accepted().map(|r| (r.time_s, r.world_from_device)),
-        truth,
-    ));
-    rows.extend(stage_ate_scattered(
-        "windows",
-        out.windows.iter().map(|w| (w.time_s, w.world_from_device)),
-        truth,
-    ));
-    rows.push(states("filtered", &out.filtered)?);
-    rows.push(states("smoothed", &out.smoothed)?);
+    let rows = tagtwin_report::track_stage_ates(out, truth)
+        .with_context(|| format!("evaluating the stages against {}", truth_path.display()))?;
     let heading = format!(
         "ATE against {} (translation, no alignment; raw = accepted per-observation poses):",
         truth_path.display()

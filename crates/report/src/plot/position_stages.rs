@@ -124,3 +124,65 @@ pub fn plot_position_stages(
     }
     render(&PositionStages { title, series }, path_png)
 }
+
+/// [`plot_position_stages`] of every stage of a marker track (the paper's
+/// Fig. 3): the accepted per-observation poses as dots, the window
+/// estimates, the filtered and smoothed trajectories, and `truth` over the
+/// track's span when given.
+pub fn plot_track_stages(
+    track: &tagtwin_track::Track,
+    truth: Option<&tagtwin_core::Trajectory>,
+    path_png: &Path,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let series =
+        |name: &str, dots: bool, points: Vec<(f64, nalgebra::Vector3<f64>)>| PositionSeries {
+            name: name.to_string(),
+            points,
+            dots,
+        };
+    let states = |s: &[tagtwin_track::StateSample]| {
+        s.iter()
+            .map(|s| (s.time_s, s.world_from_device.translation.vector))
+            .collect()
+    };
+    let mut all = vec![
+        series(
+            "raw (accepted observations)",
+            true,
+            track
+                .accepted()
+                .map(|r| (r.time_s, r.world_from_device.translation.vector))
+                .collect(),
+        ),
+        series(
+            "windows (k-means)",
+            false,
+            track
+                .windows
+                .iter()
+                .map(|w| (w.time_s, w.world_from_device.translation.vector))
+                .collect(),
+        ),
+        series("filtered (Kalman)", false, states(&track.filtered)),
+        series("smoothed (RTS)", false, states(&track.smoothed)),
+    ];
+    if let (Some(t), Some((t0, t1))) = (truth, track.trajectory.span_s()) {
+        all.push(series(
+            "truth",
+            false,
+            t.times_s()
+                .iter()
+                .zip(t.poses())
+                .filter(|(ts, _)| **ts >= t0 && **ts <= t1)
+                .map(|(ts, p)| (*ts, p.translation.vector))
+                .collect(),
+        ));
+    }
+    let title = format!(
+        "Tracking stages: {} observations, {} windows, {} smoothed poses",
+        track.accepted().count(),
+        track.windows.len(),
+        track.smoothed.len()
+    );
+    plot_position_stages(&title, &all, path_png)
+}

@@ -1,8 +1,10 @@
 //! The ATE of every stage of a pipeline (raw observations, window
 //! estimates, filtered and smoothed states) against one reference, without
-//! alignment, as `tagtwin track --truth` reports it.
+//! alignment, as `tagtwin track --truth` reports it ([`track_stage_ates`]
+//! for a [`tagtwin_track::Track`]).
 
 use tagtwin_core::{Pose, Trajectory};
+use tagtwin_track::{StateSample, Track};
 
 use super::{AlignMode, PoseErrorStats, TrajEvalConfig, TrajEvalError, ape_translation};
 
@@ -67,6 +69,78 @@ pub fn stage_ate_trajectory(
         translation_m: ev.ape_translation_m,
         rotation_rmse_deg: rotation_rmse_deg(&ev.reference, &ev.estimate),
     })
+}
+
+/// The ATE of every stage of a marker track against `reference`: "raw"
+/// (the accepted per-observation poses) and "windows" (the k-means
+/// estimates) at their scattered times, when any can be compared; then the
+/// "filtered" and "smoothed" trajectories, associated as evo does.
+pub fn track_stage_ates(
+    track: &Track,
+    reference: &Trajectory,
+) -> Result<Vec<StageAte>, TrajEvalError> {
+    let states = |stage: &'static str, states: &[StateSample]| {
+        let est = Trajectory::new(
+            states.iter().map(|s| s.time_s).collect(),
+            states.iter().map(|s| s.world_from_device).collect(),
+        )
+        .map_err(|source| TrajEvalError::NotATrajectory { stage, source })?;
+        stage_ate_trajectory(stage, &est, reference)
+    };
+    let mut rows = Vec::new();
+    rows.extend(stage_ate_scattered(
+        "raw",
+        track.accepted().map(|r| (r.time_s, r.world_from_device)),
+        reference,
+    ));
+    rows.extend(stage_ate_scattered(
+        "windows",
+        track
+            .windows
+            .iter()
+            .map(|w| (w.time_s, w.world_from_device)),
+        reference,
+    ));
+    rows.push(states("filtered", &track.filtered)?);
+    rows.push(states("smoothed", &track.smoothed)?);
+    Ok(rows)
+}
+
+/// What a marker track made of `input` (its name, e.g. the observations
+/// file): frames, observations accepted and rejected by reason, window
+/// estimates, the trajectory's span and the gaps longer than `max_gap_s`
+/// it did not bridge; three lines, no newline at the end.
+pub fn track_summary(track: &Track, input: &str, max_gap_s: f64) -> String {
+    let (seen, accepted, counts) = track.screened.totals();
+    let frames = track.screened.diagnostics.len();
+    let blind = track
+        .screened
+        .diagnostics
+        .iter()
+        .filter(|d| d.seen == 0)
+        .count();
+    let (t0, t1) = track.trajectory.span_s().unwrap_or((0.0, 0.0));
+    let gaps = if track.gaps.is_empty() {
+        format!("gaps longer than {max_gap_s} s: none")
+    } else {
+        let list: Vec<String> = track
+            .gaps
+            .iter()
+            .map(|g| format!("{:.3}..{:.3} s", g.start_s, g.end_s))
+            .collect();
+        format!(
+            "gaps longer than {max_gap_s} s (not bridged): {}: {}",
+            track.gaps.len(),
+            list.join(", ")
+        )
+    };
+    format!(
+        "tracked {input}: {frames} frames ({blind} with no marker), {seen} observations: {accepted} accepted, {} rejected ({counts})\n  {} window estimates; trajectory: {} poses over {t0:.3}..{t1:.3} s ({:.3} s)\n  {gaps}",
+        seen - accepted,
+        track.windows.len(),
+        track.trajectory.len(),
+        t1 - t0
+    )
 }
 
 /// The stages as a table under `heading` (one line, without its newline):
