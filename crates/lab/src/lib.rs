@@ -2,7 +2,8 @@
 //!
 //! The evaluation lab: what measures the estimators (the bench, the demo,
 //! the RF Vision evaluation), and the few steps that join several crates
-//! for one command (a simulated dataset on disk, RF Vision fusion). It may call every crate below it; nothing calls it but
+//! for one command (a simulated dataset on disk, RF Vision fusion, the
+//! object menu). It may call every crate below it; nothing calls it but
 //! the CLI.
 //!
 //! - [`bench`]: every method on every scenario over several seeds, mean ±
@@ -16,6 +17,8 @@
 //! - [`dataset`]: a simulated dataset as a folder of files, with the
 //!   rendered camera frames of a marker scan (`tagtwin simulate`, the
 //!   demo's datasets).
+//! - [`objects`]: the tagged objects a scan found in a tag-indexed object
+//!   database (Deyle et al., Fig. 7), as JSON and an HTML page.
 //! - [`rf_vision`]: RF Vision (Deyle et al.): fuse a tag's RSSI image with
 //!   colour and depth to pick the object in 3D, learn the RSSI feature
 //!   model, and the paper's evaluation in simulation (its 18 trials with
@@ -32,4 +35,5 @@
 pub mod bench;
 pub mod dataset;
 pub mod demo;
+pub mod objects;
 pub mod rf_vision;
