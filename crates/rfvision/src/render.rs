@@ -1,6 +1,6 @@
 //! Pictures: heatmaps with the viridis colour map (perceptually uniform,
 //! readable in grey and by colour-blind readers), an RSSI image laid out
-//! as seen from the device, and the montage of the fusion's intermediate
+//! as seen from the device (and its numbers as CSV), and the montage of the fusion's intermediate
 //! images as in the paper's Fig. 6.
 
 use tagtwin_core::RgbImage;
@@ -85,6 +85,39 @@ pub fn render_rssi_image(image: &RssiImage, cell_px: u32) -> RgbImage {
         }
     }
     img
+}
+
+/// The RSSI image's numbers as CSV (docs/FORMATS.md, "RSSI image CSV"),
+/// one row per cell, azimuth fastest:
+/// `azimuth_rad,elevation_rad,reads,raw_dbm,smoothed_dbm,normalized`,
+/// unknown values as empty cells.
+pub fn rssi_image_csv(image: &RssiImage) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("azimuth_rad,elevation_rad,reads,raw_dbm,smoothed_dbm,normalized\n");
+    let g = &image.grid;
+    let cell = |v: f64| {
+        if v.is_finite() {
+            v.to_string()
+        } else {
+            String::new()
+        }
+    };
+    for j in 0..g.n_el {
+        for i in 0..g.n_az {
+            let k = j * g.n_az + i;
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{}",
+                g.az_rad(i),
+                g.el_rad(j),
+                image.counts[k],
+                cell(image.raw_dbm[k]),
+                cell(image.smoothed_dbm[k]),
+                cell(image.normalized[k])
+            );
+        }
+    }
+    s
 }
 
 /// Draw a ring with a cross (red on a white outline) centred on `(x, y)`.

@@ -2,7 +2,6 @@
 //! et al., section III): per tag, RSSI over (azimuth, elevation), smoothed
 //! and scaled to [0, 1], as a PNG heatmap and as numbers (CSV).
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -50,35 +49,6 @@ pub enum AggregateArg {
     Mean,
     /// Strongest read in the cell.
     Max,
-}
-
-/// The grid's numbers: one row per cell.
-pub fn image_csv(im: &RssiImage) -> String {
-    let mut s = String::from("azimuth_rad,elevation_rad,reads,raw_dbm,smoothed_dbm,normalized\n");
-    let g = &im.grid;
-    let cell = |v: f64| {
-        if v.is_finite() {
-            v.to_string()
-        } else {
-            String::new()
-        }
-    };
-    for j in 0..g.n_el {
-        for i in 0..g.n_az {
-            let k = j * g.n_az + i;
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{}",
-                g.az_rad(i),
-                g.el_rad(j),
-                im.counts[k],
-                cell(im.raw_dbm[k]),
-                cell(im.smoothed_dbm[k]),
-                cell(im.normalized[k])
-            );
-        }
-    }
-    s
 }
 
 fn png_bytes(img: &tagtwin_core::RgbImage) -> Result<Vec<u8>> {
@@ -156,8 +126,14 @@ pub fn run(a: Args) -> Result<()> {
                 .filter(|p| !p.as_os_str().is_empty())
                 .unwrap_or(Path::new("."));
             let (pn, cn) = (file_name(&a.out)?, file_name(&csv_path)?);
-            tagtwin_io::write_files(dir, &[(&pn, &png), (&cn, image_csv(im).as_bytes())])
-                .with_context(|| format!("writing {}", a.out.display()))?;
+            tagtwin_io::write_files(
+                dir,
+                &[
+                    (&pn, &png),
+                    (&cn, tagtwin_rfvision::render::rssi_image_csv(im).as_bytes()),
+                ],
+            )
+            .with_context(|| format!("writing {}", a.out.display()))?;
             outln!("{}", show(im));
             eprintln!("wrote {} and {}", a.out.display(), csv_path.display());
         }
@@ -176,7 +152,10 @@ pub fn run(a: Args) -> Result<()> {
                         png_bytes(&tagtwin_rfvision::render::render_rssi_image(im, a.cell_px));
                     [
                         png.map(|b| (format!("{}.png", im.epc), b)),
-                        Ok((format!("{}.csv", im.epc), image_csv(im).into_bytes())),
+                        Ok((
+                            format!("{}.csv", im.epc),
+                            tagtwin_rfvision::render::rssi_image_csv(im).into_bytes(),
+                        )),
                     ]
                 })
                 .collect::<Result<_>>()?;
