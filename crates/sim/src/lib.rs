@@ -50,9 +50,10 @@ mod textures;
 
 pub use camera_images::{ImageError, ImageRenderer, image_times};
 pub use config::{
-    Diffuse, DiffuseModel, FixtureShape, FrameRenderConfig, Gen2Config, HopOrder, ImageConfig,
-    LinkConstants, LinkDraw, LinkRanges, LinkTruth, MapConfig, MarkerObservationConfig,
-    MultipathOrder, PanTiltConfig, Reflection, ReflectionModel, SimConfig, TrajectoryNoise,
+    ConfigError, Diffuse, DiffuseModel, FixtureShape, FrameRenderConfig, Gen2Config, HopOrder,
+    ImageConfig, LinkConstants, LinkDraw, LinkRanges, LinkTruth, MapConfig,
+    MarkerObservationConfig, MultipathOrder, PanTiltConfig, Reflection, ReflectionModel, SimConfig,
+    TrajectoryNoise,
 };
 pub use engine::{Dataset, SimError, SimStats, simulate};
 pub use observe::observe_markers;

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use tagtwin_sim::{Dataset, PRESETS, Scenario, SimConfig};
+use tagtwin_sim::{ConfigError, Dataset, PRESETS, Scenario, SimConfig};
 
 use super::localize::Bars;
 use crate::progress;
@@ -167,33 +167,16 @@ fn run_scenario(sc: &Scenario, seed: u64) -> Result<Dataset> {
     Ok(ds)
 }
 
-/// Merge a TOML file over a config; unknown keys and wrong types are errors
-/// naming the file.
+/// Merge a TOML file over a config ([`SimConfig::with_toml`]); errors
+/// name the file.
 fn override_config(base: &SimConfig, path: &Path) -> Result<SimConfig> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read the config file", path.display()))?;
-    let over: toml::Table =
-        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let mut merged = toml::Table::try_from(base).context("serialising the default config")?;
-    merge(&mut merged, over);
-    let cfg: SimConfig = merged.try_into().map_err(|e| {
-        anyhow::anyhow!(
+    base.with_toml(&text).map_err(|e| match e {
+        ConfigError::Setting(e) => anyhow::anyhow!(
             "{}: {e}Fix: use the setting names listed in docs/SIMULATOR.md",
             path.display()
-        )
-    })?;
-    cfg.validate()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    Ok(cfg)
-}
-
-fn merge(base: &mut toml::Table, over: toml::Table) {
-    for (k, v) in over {
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
-            (_, v) => {
-                base.insert(k, v);
-            }
-        }
-    }
+        ),
+        e => anyhow::anyhow!("{}: {e}", path.display()),
+    })
 }

@@ -6,9 +6,11 @@
 use serde::{Deserialize, Serialize};
 use tagtwin_rf::{ChannelPlan, LinkBudget};
 
+mod overrides;
 mod physics;
 mod render;
 
+pub use overrides::ConfigError;
 pub use physics::{
     Diffuse, DiffuseModel, LinkConstants, LinkDraw, LinkRanges, LinkTruth, MultipathOrder,
     Reflection, ReflectionModel,
