@@ -38,7 +38,7 @@ pub enum Kind {
 /// Run `import`.
 pub fn run(a: Args) -> Result<()> {
     super::prepare_out_dir(&a.out)?;
-    let j = |n: &str| super::join(&a.out, n);
+    let j = |n: &str| a.out.join(n);
     match a.kind {
         Kind::Impinj => {
             let opts = impinj::ImpinjOptions {

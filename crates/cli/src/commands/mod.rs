@@ -16,7 +16,7 @@ pub mod track;
 pub mod traj_eval;
 pub mod twin;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use tagtwin_core::{AlignOptions, Alignment, Device, ReadLog, Trajectory, align_reads};
@@ -124,11 +124,6 @@ pub fn prepare_out_file(path: &Path) -> Result<()> {
         prepare_out_dir(parent)?;
     }
     Ok(())
-}
-
-/// `dir/name`.
-pub fn join(dir: &Path, name: &str) -> PathBuf {
-    dir.join(name)
 }
 
 /// Print a text block, ending it with a newline.
