@@ -5,7 +5,6 @@ pub mod bench;
 pub mod calibrate;
 pub mod demo;
 pub mod eval;
-pub mod frames_detect;
 pub mod fuse;
 pub mod import;
 pub mod inspect;
@@ -17,7 +16,7 @@ pub mod track;
 pub mod traj_eval;
 pub mod twin;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use tagtwin_core::{AlignOptions, Alignment, Device, ReadLog, Trajectory, align_reads};
@@ -134,11 +133,6 @@ pub fn prepare_out_file(path: &Path) -> Result<()> {
         prepare_out_dir(parent)?;
     }
     Ok(())
-}
-
-/// `dir/name`.
-pub fn join(dir: &Path, name: &str) -> PathBuf {
-    dir.join(name)
 }
 
 /// Print a text block, ending it with a newline.
