@@ -62,16 +62,14 @@ fn times(t0: f64, t1: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// `localize --method auto` on `reads` (with [`SQUARE_TRAJ`]); the rows.
-fn auto_on(s: &Small, reads: &str) -> (Run, Vec<tagtwin_core::TagEstimate>) {
+/// `localize --method auto` on `reads` (with [`SQUARE_TRAJ`]) and `extra`
+/// flags; the rows.
+fn auto_on(s: &Small, reads: &str, extra: &[&str]) -> (Run, Vec<tagtwin_core::TagEstimate>) {
     s.write("square.tum", SQUARE_TRAJ);
     s.write("reads.csv", reads);
-    let r = s.localize(
-        "reads.csv",
-        Some("square.tum"),
-        "device.toml",
-        &["--method", "auto"],
-    );
+    let mut args = vec!["--method", "auto"];
+    args.extend_from_slice(extra);
+    let r = s.localize("reads.csv", Some("square.tum"), "device.toml", &args);
     assert!(r.ok, "{}", r.describe());
     let text = fs::read_to_string(s.path("out").join("tags.csv")).unwrap();
     assert!(!text.to_lowercase().contains("nan"), "{text}");
@@ -91,7 +89,7 @@ fn auto_with_phase_uses_sar() {
         tag_rows("3034aa0a", TAG_A, &all, true),
         tag_rows("3034aa0b", TAG_B, &all, true)
     );
-    let (r, rows) = auto_on(&s, &reads);
+    let (r, rows) = auto_on(&s, &reads, &[]);
     r.stdout_has(&[
         "localized 2 of 2 tags with auto",
         "auto: 2 tag(s) by sar (0 of them after sar failed)",
@@ -113,9 +111,24 @@ fn auto_with_phase_uses_sar() {
 }
 
 #[test]
-fn auto_without_phase_uses_pf() {
+fn auto_without_phase_uses_the_centroid_by_default() {
     let s = Small::new();
-    let (r, rows) = auto_on(&s, GOOD_READS);
+    let (r, rows) = auto_on(&s, GOOD_READS, &[]);
+    r.stdout_has(&[
+        "localized 2 of 2 tags with auto",
+        "auto: 2 tag(s) by centroid (0 of them after sar failed)",
+    ]);
+    assert!(!r.stdout.contains("model:"), "{}", r.describe());
+    for row in &rows {
+        assert_eq!(row.method, "centroid", "{row:?}");
+        assert!(row.position.is_some() && row.sigma.is_some(), "{row:?}");
+    }
+}
+
+#[test]
+fn auto_without_phase_uses_pf_when_asked() {
+    let s = Small::new();
+    let (r, rows) = auto_on(&s, GOOD_READS, &["--auto-fallback", "pf"]);
     r.stdout_has(&[
         "localized 2 of 2 tags with auto",
         "auto: 2 tag(s) by pf (0 of them after sar failed)",
@@ -146,7 +159,7 @@ fn auto_on_a_mixed_log_uses_both_in_tag_order() {
         tag_rows("3034aa0d", [0.1, 0.0, 0.5], &times(1.0, 3.0, 3), true),
         tag_rows("3034aa0b", TAG_B, &all, true),
     );
-    let (r, rows) = auto_on(&s, &reads);
+    let (r, rows) = auto_on(&s, &reads, &["--auto-fallback", "pf"]);
     r.stdout_has(&[
         "localized 5 of 5 tags with auto",
         "2 tag(s) by sar",

@@ -16,10 +16,9 @@
 //!   ([`PhaseOffsetSource`]).
 //! - `auto`: sar over the tags with enough reads with phase; a sar row is
 //!   kept when sar flags nothing against it (low coherence, a peak noise
-//!   could give, too few reads for its offsets), it lies inside the 95 %
-//!   region of the RSSI centroid's row, and, when its hologram has
-//!   comparable peaks, its widened sigma is still smaller than the
-//!   centroid's; the other tags
+//!   could give, too few reads for its offsets) and, when its hologram has
+//!   comparable peaks, it lies inside the 95 % region of the RSSI
+//!   centroid's row and its widened sigma is still the smaller; the other tags
 //!   get the fallback ([`Fallback`]: the centroid by default, or pf, which
 //!   then runs over those tags only, the other tags' positions joining its
 //!   efficiency estimate).
@@ -55,9 +54,10 @@ pub enum Method {
     /// Phase: coherent hologram search, then Levenberg-Marquardt on the
     /// wrapped phase with per-channel offsets (needs a phase column).
     Sar,
-    /// Per tag, from what its reads carry: `sar` where its fit is coherent,
-    /// significant against the look-elsewhere of its search, unambiguous,
-    /// and inside the RSSI centroid's 95 % region; the fallback
+    /// Per tag, from what its reads carry: `sar` where its fit is coherent
+    /// and significant against the look-elsewhere of its search (with
+    /// comparable peaks: inside the RSSI centroid's 95 % region and surer
+    /// than it); the fallback
     /// ([`PipelineConfig::fallback`], the centroid by default) for the
     /// others, with sar's reason in the flags.
     Auto,
@@ -571,17 +571,20 @@ fn auto(
             failed[i] = Some(r);
             continue;
         }
+        if !is_ambiguous(&r) {
+            // A single significant peak: the phase outweighs an RSSI guess.
+            rows[i] = Some(r);
+            continue;
+        }
+        // Comparable peaks: kept only inside the centroid's 95 % region
+        // and surer than it.
         match disagreement(&r, &cen[i]) {
             Some((d2, distance_m)) if d2 > crate::CHI2_3_95 => {
                 let mut r = r;
                 r.flags.insert(0, Flag::SarDisagrees { distance_m });
                 failed[i] = Some(r);
             }
-            // Comparable peaks: sar's widened sigma against the centroid's,
-            // the surer of the two.
-            _ if is_ambiguous(&r) && sigma_norm(&r) >= sigma_norm(&cen[i]) => {
-                failed[i] = Some(r);
-            }
+            _ if sigma_norm(&r) >= sigma_norm(&cen[i]) => failed[i] = Some(r),
             _ => rows[i] = Some(r),
         }
     }
