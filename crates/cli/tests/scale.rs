@@ -96,6 +96,15 @@ fn shards_concatenate_into_the_unsharded_tags_csv() {
     for method in ["centroid", "pf", "auto"] {
         let flags: Vec<&str> = match method {
             "centroid" => vec!["--method", "centroid"],
+            // auto's pf fallback: the shards share the scan-level efficiency.
+            "auto" => vec![
+                "--method",
+                "auto",
+                "--efficiency",
+                "0.9",
+                "--auto-fallback",
+                "pf",
+            ],
             m => vec!["--method", m, "--efficiency", "0.9"],
         };
         let whole = s.path(&format!("{method}-whole.csv"));
