@@ -356,7 +356,7 @@ impl<'a> Table<'a> {
         self.line_start -= self.pos.min(self.line_start);
         self.pos = 0;
         let before = text.len();
-        feed.fill(text)?;
+        feed.fill(text, self.line)?;
         Ok(text.len() > before)
     }
 

@@ -112,8 +112,6 @@ pub(crate) struct Feed<'a> {
     eof: bool,
     /// Everything has been handed out.
     done: bool,
-    /// Line breaks handed out so far.
-    lines: usize,
     chunk: usize,
 }
 
@@ -127,7 +125,6 @@ impl<'a> Feed<'a> {
             pending: Vec::new(),
             eof: false,
             done: false,
-            lines: 0,
             chunk: CHUNK,
         }
     }
@@ -144,8 +141,9 @@ impl<'a> Feed<'a> {
         self.done
     }
 
-    /// Read one chunk into `pending`; sets `eof` at the end.
-    fn read_chunk(&mut self) -> Result<(), IoError> {
+    /// Read one chunk into `pending`; sets `eof` at the end. `lines_before`:
+    /// the line breaks before `pending` (for the error's line).
+    fn read_chunk(&mut self, lines_before: usize) -> Result<(), IoError> {
         let old = self.pending.len();
         self.pending.resize(old + self.chunk, 0);
         loop {
@@ -160,15 +158,15 @@ impl<'a> Feed<'a> {
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
                 Err(e) => {
                     self.pending.truncate(old);
-                    return Err(self.read_error(e));
+                    return Err(self.read_error(e, lines_before));
                 }
             }
         }
     }
 
     /// The error for a failed read, at the line where the data stops.
-    fn read_error(&self, e: std::io::Error) -> IoError {
-        let complete = self.lines + self.pending.iter().filter(|&&c| c == b'\n').count();
+    fn read_error(&self, e: std::io::Error, lines_before: usize) -> IoError {
+        let complete = lines_before + newlines(&self.pending);
         match self.compression {
             Compression::Gzip => IoError::Compressed {
                 file: self.name.clone(),
@@ -192,7 +190,7 @@ impl<'a> Feed<'a> {
             if self.pending.len() >= BOM.len() || self.eof {
                 break;
             }
-            self.read_chunk()?;
+            self.read_chunk(0)?;
         }
         if self.pending.starts_with(BOM) {
             self.pending.drain(..BOM.len());
@@ -219,9 +217,9 @@ impl<'a> Feed<'a> {
                 }
                 break;
             }
-            self.read_chunk()?;
+            self.read_chunk(0)?;
         }
-        self.fill(text)?;
+        self.fill(text, 1)?;
         if text.starts_with('\u{feff}') {
             text.drain(..'\u{feff}'.len_utf8());
         }
@@ -230,10 +228,13 @@ impl<'a> Feed<'a> {
 
     /// Append the next whole lines to `text` (at least one, or the rest of
     /// the input at its end); nothing once everything is handed out.
-    pub(crate) fn fill(&mut self, text: &mut String) -> Result<(), IoError> {
+    /// `text_line`: the 1-based line `text` starts on (for errors; line
+    /// breaks are only counted when there is one).
+    pub(crate) fn fill(&mut self, text: &mut String, text_line: usize) -> Result<(), IoError> {
         if self.done {
             return Ok(());
         }
+        let lines_before = || text_line - 1 + newlines(text.as_bytes());
         let mut searched = 0;
         loop {
             if let Some(i) = self.pending[searched..]
@@ -241,35 +242,45 @@ impl<'a> Feed<'a> {
                 .rposition(|&c| c == b'\n')
                 .map(|i| i + searched)
             {
-                return self.hand_out(i + 1, text);
+                let before = lines_before();
+                return self.hand_out(i + 1, text, before);
             }
             if self.eof {
                 let n = self.pending.len();
                 self.done = true;
-                return self.hand_out(n, text);
+                let before = lines_before();
+                return self.hand_out(n, text, before);
             }
             searched = self.pending.len();
-            self.read_chunk()?;
+            let before = lines_before();
+            self.read_chunk(before)?;
         }
     }
 
-    /// Move `pending[..n]` to `text`, checked as UTF-8.
-    fn hand_out(&mut self, n: usize, text: &mut String) -> Result<(), IoError> {
+    /// Move `pending[..n]` to `text`, checked as UTF-8; `lines_before`:
+    /// the line breaks before `pending`.
+    fn hand_out(
+        &mut self,
+        n: usize,
+        text: &mut String,
+        lines_before: usize,
+    ) -> Result<(), IoError> {
         let bytes = &self.pending[..n];
         match std::str::from_utf8(bytes) {
             Ok(s) => {
                 text.push_str(s);
-                self.lines += bytes.iter().filter(|&&c| c == b'\n').count();
                 self.pending.drain(..n);
                 Ok(())
             }
-            Err(e) => {
-                let before = &bytes[..e.valid_up_to()];
-                Err(IoError::NotUtf8 {
-                    file: self.name.clone(),
-                    line: self.lines + before.iter().filter(|&&c| c == b'\n').count() + 1,
-                })
-            }
+            Err(e) => Err(IoError::NotUtf8 {
+                file: self.name.clone(),
+                line: lines_before + newlines(&bytes[..e.valid_up_to()]) + 1,
+            }),
         }
     }
+}
+
+/// Line breaks in `b`.
+fn newlines(b: &[u8]) -> usize {
+    b.iter().filter(|&&c| c == b'\n').count()
 }
