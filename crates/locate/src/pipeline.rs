@@ -174,7 +174,8 @@ pub struct Timings {
 /// The result of [`run`].
 #[derive(Clone, Debug)]
 pub struct Localized {
-    /// A row per tag of the log, in tag-id order.
+    /// A row per tag of the log (per selected tag when the scan is limited,
+    /// [`ScanEvidence::with_tags`]), in tag-id order.
     pub rows: Vec<TagEstimate>,
     /// Where the time went.
     pub timings: Timings,
