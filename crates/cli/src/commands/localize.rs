@@ -365,22 +365,6 @@ impl BayesArgs {
     }
 }
 
-/// Run the library's pipeline on a loaded scan, with progress bars.
-pub fn localize(
-    l: &Loaded,
-    method: Method,
-    b: &BayesArgs,
-    model: &dyn ReadModel,
-    pose_sigma_m: f64,
-) -> Localized {
-    pipeline::run(
-        &scan_of(l, b, None),
-        model,
-        &b.config(method, pose_sigma_m),
-        &Bars::default(),
-    )
-}
-
 /// Where `localize` writes the phase offsets it estimated: next to
 /// `out`, `<stem>.phase_offsets.toml`.
 pub fn offsets_path(out: &Path) -> PathBuf {
