@@ -104,6 +104,8 @@ fn shards_concatenate_into_the_unsharded_tags_csv() {
                 "0.9",
                 "--auto-fallback",
                 "pf",
+                "--phase-offsets",
+                "per-channel",
             ],
             m => vec!["--method", m, "--efficiency", "0.9"],
         };
@@ -180,8 +182,21 @@ fn bad_shard_specs_fail_before_any_work() {
     assert!(r.stderr.contains("numbered 1 to 2"), "{}", r.describe());
     let r = run_into(&s, "reads.csv", &out, &["--epc-shard", "1/0"]);
     assert!(r.stderr.contains("at least 1"), "{}", r.describe());
-    // A scan-level quantity estimated from the shard alone is refused.
-    for method in ["pf", "grid", "auto"] {
+    // A scan-level quantity estimated from the shard alone is refused: the
+    // read efficiency (pf, grid, auto with the pf fallback) ...
+    for method in [&["pf"][..], &["grid"], &["auto", "--auto-fallback", "pf"]] {
+        let mut flags = vec!["--epc-shard", "1/2", "--method"];
+        flags.extend(method);
+        flags.extend(["--phase-offsets", "per-channel"]);
+        let r = run_into(&s, "reads.csv", &out, &flags);
+        assert_eq!(r.code, Some(1), "{}", r.describe());
+        r.stderr_has(&["--efficiency auto", "compute it once", "--efficiency X"]);
+        assert!(!r.stderr.contains("reads.csv"), "{}", r.describe());
+        assert!(!out.exists());
+    }
+    // ... and the reader's phase offsets (sar, auto), when device.toml has
+    // no table.
+    for method in ["sar", "auto"] {
         let r = run_into(
             &s,
             "reads.csv",
@@ -189,10 +204,25 @@ fn bad_shard_specs_fail_before_any_work() {
             &["--method", method, "--epc-shard", "1/2"],
         );
         assert_eq!(r.code, Some(1), "{}", r.describe());
-        r.stderr_has(&["--efficiency auto", "compute it once", "--efficiency X"]);
+        r.stderr_has(&["--phase-offsets estimate", "phase_offsets.toml"]);
         assert!(!r.stderr.contains("reads.csv"), "{}", r.describe());
         assert!(!out.exists());
     }
+    // auto with its default centroid fallback needs no efficiency.
+    let r = run_into(
+        &s,
+        "reads.csv",
+        &out,
+        &[
+            "--method",
+            "auto",
+            "--epc-shard",
+            "1/2",
+            "--phase-offsets",
+            "per-channel",
+        ],
+    );
+    assert!(!r.stderr.contains("--efficiency"), "{}", r.describe());
     assert_no_tmp(&s.path("out"));
 }
 

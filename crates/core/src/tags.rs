@@ -126,6 +126,47 @@ impl Flag {
     pub fn is_warning(&self) -> bool {
         !matches!(self, Flag::Note(_))
     }
+
+    /// A short name for the flag's kind, to count rows by (values left
+    /// out, so every low-coherence row counts as one kind): the summary
+    /// lines of `localize` and the lab's tables.
+    pub fn kind(&self) -> String {
+        let nested = |why: &[Flag]| -> String {
+            if why.is_empty() {
+                "no position".to_string()
+            } else {
+                why.iter().map(Flag::kind).collect::<Vec<_>>().join(", ")
+            }
+        };
+        match self {
+            Flag::NoReads => "no reads inside the trajectory".into(),
+            Flag::NoRoundPose => "never read in a round with a known pose".into(),
+            Flag::NoPlacedRead => "no read with a known pose".into(),
+            Flag::RegionExcludesReads => "--region excludes its reads".into(),
+            Flag::OutsideRegion => "no read inside the search region".into(),
+            Flag::Degenerate => "degenerate posterior".into(),
+            Flag::WeakEvidence { .. } => "few reads (weak estimate)".into(),
+            Flag::TooFewReads { .. } => "too few reads with phase".into(),
+            Flag::NoUsableReads => "no usable reads".into(),
+            Flag::NoPhase => "no phase".into(),
+            Flag::LowCoherence { .. } => "low phase coherence".into(),
+            Flag::AmbiguousAperture => "straight-line aperture".into(),
+            Flag::UnderdeterminedPhase { .. } => {
+                "too few phase reads for the unknown channel offsets".into()
+            }
+            Flag::AmbiguousPeaks { .. } => "comparable hologram peaks (sigma covers them)".into(),
+            Flag::PhaseNotSignificant { .. } => "phase not significant".into(),
+            Flag::SarDisagrees { .. } => "sar outside the centroid's 95 % region".into(),
+            Flag::SarFailed(why) => format!("sar failed ({})", nested(why)),
+            Flag::PfFailedToo(why) => format!("pf failed too ({})", nested(why)),
+            Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
+            Flag::LeftToPf => "left to pf".into(),
+            Flag::Note(_) => "note".into(),
+            // A kind added later is shown as it renders.
+            #[allow(unreachable_patterns)]
+            other => other.to_string(),
+        }
+    }
 }
 
 /// The flags joined as the `note` column writes them.
@@ -245,5 +286,21 @@ impl TagEstimate {
     /// Whether a flag says the position is not to be trusted.
     pub fn is_flagged(&self) -> bool {
         self.flags.iter().any(Flag::is_warning)
+    }
+}
+
+#[cfg(test)]
+mod kind_tests {
+    use super::Flag;
+
+    #[test]
+    fn a_kind_leaves_the_values_out_and_names_nested_reasons() {
+        let a = Flag::LowCoherence { coherence: 0.2 };
+        let b = Flag::LowCoherence { coherence: 0.7 };
+        assert_eq!(a.kind(), b.kind());
+        assert_ne!(a.to_string(), b.to_string());
+        let f = Flag::SarFailed(vec![Flag::NoPhase, a]);
+        assert_eq!(f.kind(), "sar failed (no phase, low phase coherence)");
+        assert_eq!(Flag::SarFailed(vec![]).kind(), "sar failed (no position)");
     }
 }

@@ -67,11 +67,31 @@ fn parse_shard(s: &str) -> Result<EpcShard, String> {
 
 /// With `--epc-shard`, every scan-level quantity must come from a file or
 /// a flag, the same for every shard: refuse the options that would estimate
-/// one from the shard's tags alone.
-pub fn check_shard(shard: EpcShard, method: Method, b: &BayesArgs) -> Result<()> {
-    if method.uses_model() && b.efficiency == Efficiency::Auto {
+/// one from the shard's tags alone. `device_has_offsets`: device.toml has
+/// `[[phase_offset]]` tables (which `--phase-offsets estimate` then uses).
+pub fn check_shard(
+    shard: EpcShard,
+    method: Method,
+    b: &BayesArgs,
+    device_has_offsets: bool,
+) -> Result<()> {
+    let bayes = match method {
+        Method::Pf | Method::Grid => true,
+        Method::Auto => b.auto_fallback == FallbackArg::Pf,
+        Method::Centroid | Method::Sar => false,
+    };
+    if bayes && b.efficiency == Efficiency::Auto {
         bail!(
             "--epc-shard {shard}: --efficiency auto (the default) would estimate the scan's read efficiency from this shard's tags alone, so every shard would use another value and the shards would not add up to the unsharded result. Fix: compute it once on the whole scan (`tagtwin localize` without --epc-shard prints `read efficiency X`) and pass --efficiency X to every shard"
+        );
+    }
+    let phase = matches!(method, Method::Sar | Method::Auto);
+    if phase
+        && matches!(b.phase_offset_source, PhaseOffsetSource::Estimate(_))
+        && !device_has_offsets
+    {
+        bail!(
+            "--epc-shard {shard}: --phase-offsets estimate (the default) would estimate the reader's per-channel phase offsets from this shard's tags alone, so the shards would not add up to the unsharded result. Fix: run once on the whole scan without --epc-shard (it writes <stem>.phase_offsets.toml beside --out) and pass --phase-offsets that file to every shard, or --phase-offsets per-channel"
         );
     }
     Ok(())
@@ -401,9 +421,6 @@ pub fn run(mut a: Args) -> Result<()> {
     let t_start = Instant::now();
     a.bayes.validate()?;
     let method = Method::from(a.method);
-    if let Some(shard) = a.epc_shard {
-        check_shard(shard, method, &a.bayes)?;
-    }
     if let Some(path) = &a.bayes.reflectors {
         if !matches!(a.method, MethodArg::Sar | MethodArg::Auto) {
             use clap::ValueEnum;
@@ -425,6 +442,14 @@ pub fn run(mut a: Args) -> Result<()> {
     super::prepare_out_file(&a.out)?;
     // The small files first: a mistake in them fails before the long read.
     let (trajectory, device) = super::load_scan_files(a.trajectory.as_deref(), Some(&a.device))?;
+    if let Some(shard) = a.epc_shard {
+        check_shard(
+            shard,
+            method,
+            &a.bayes,
+            !device.reader.phase_offsets.is_empty(),
+        )?;
+    }
     let mut stages = Stages::new(t_start);
     stages.mark("device + trajectory files");
     let log = read_reads_with_bar(&a.reads)?;
@@ -578,46 +603,6 @@ struct Summary<'a> {
     passes: &'a [progress::Pass],
 }
 
-/// A short name for a flag's kind, to count rows by (values left out, so
-/// every low-coherence row counts as one kind).
-pub fn flag_kind(f: &Flag) -> String {
-    let nested = |why: &[Flag]| -> String {
-        if why.is_empty() {
-            "no position".to_string()
-        } else {
-            why.iter().map(flag_kind).collect::<Vec<_>>().join(", ")
-        }
-    };
-    match f {
-        Flag::NoReads => "no reads inside the trajectory".into(),
-        Flag::NoRoundPose => "never read in a round with a known pose".into(),
-        Flag::NoPlacedRead => "no read with a known pose".into(),
-        Flag::RegionExcludesReads => "--region excludes its reads".into(),
-        Flag::OutsideRegion => "no read inside the search region".into(),
-        Flag::Degenerate => "degenerate posterior".into(),
-        Flag::WeakEvidence { .. } => "few reads (weak estimate)".into(),
-        Flag::TooFewReads { .. } => "too few reads with phase".into(),
-        Flag::NoUsableReads => "no usable reads".into(),
-        Flag::NoPhase => "no phase".into(),
-        Flag::LowCoherence { .. } => "low phase coherence".into(),
-        Flag::AmbiguousAperture => "straight-line aperture".into(),
-        Flag::UnderdeterminedPhase { .. } => {
-            "too few phase reads for the unknown channel offsets".into()
-        }
-        Flag::AmbiguousPeaks { .. } => "comparable hologram peaks (sigma covers them)".into(),
-        Flag::PhaseNotSignificant { .. } => "phase not significant".into(),
-        Flag::SarDisagrees { .. } => "sar outside the centroid's 95 % region".into(),
-        Flag::SarFailed(why) => format!("sar failed ({})", nested(why)),
-        Flag::PfFailedToo(why) => format!("pf failed too ({})", nested(why)),
-        Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
-        Flag::LeftToPf => "left to pf".into(),
-        Flag::Note(_) => "note".into(),
-        // A kind added later is shown as it renders.
-        #[allow(unreachable_patterns)]
-        other => other.to_string(),
-    }
-}
-
 /// `(kind, count)`, most frequent first (then by name).
 fn tally(kinds: impl Iterator<Item = String>) -> Vec<(String, usize)> {
     let mut m: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
@@ -652,7 +637,7 @@ fn print_summary(s: &Summary<'_>) {
     let skipped = tally(
         rows.iter()
             .filter(|r| r.position.is_none())
-            .map(|r| r.flags.first().map_or("no reason given".into(), flag_kind)),
+            .map(|r| r.flags.first().map_or("no reason given".into(), Flag::kind)),
     );
     if !skipped.is_empty() {
         outln!("  skipped: {}", list(&skipped));
@@ -660,7 +645,7 @@ fn print_summary(s: &Summary<'_>) {
     let caveats = tally(
         rows.iter()
             .filter(|r| r.position.is_some())
-            .flat_map(|r| r.flags.iter().filter(|f| f.is_warning()).map(flag_kind)),
+            .flat_map(|r| r.flags.iter().filter(|f| f.is_warning()).map(Flag::kind)),
     );
     if !caveats.is_empty() {
         outln!("  localized with a caveat: {}", list(&caveats));
