@@ -5,7 +5,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use tagtwin_core::{
-    Antenna, Device, Epc, Read, ReadLog, TagEstimate, TagId, Trajectory, align_reads,
+    Antenna, Device, Epc, Flag, Read, ReadLog, TagEstimate, TagId, Trajectory, align_reads,
 };
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::pipeline::{self, Efficiency, NoProgress};
@@ -71,6 +71,9 @@ fn rows_of(
     let mut cfg = PipelineConfig::with_method(method);
     cfg.bayes.efficiency = efficiency;
     cfg.bayes.particles = 64;
+    // auto's pf fallback, so its shards share the scan-level efficiency too
+    // (the default centroid fallback has no scan-level quantity).
+    cfg.fallback = pipeline::Fallback::Pf;
     pipeline::run(scan, model, &cfg, &NoProgress).rows
 }
 
@@ -84,8 +87,14 @@ fn shards_give_the_rows_of_the_whole_scan() {
         let want = rows_of(&whole, method, Efficiency::Fixed(0.8), &model);
         assert_eq!(want.len(), 24);
         if method == Method::Auto {
-            let by = |m: &str| want.iter().filter(|r| r.method == m).count();
-            assert!(by("sar") > 0 && by("pf") > 0, "{want:?}");
+            // Both of auto's paths run: tags with phase go through sar (a
+            // sar row that fails its checks goes to pf, saying why), the
+            // others straight to pf.
+            let after_sar = want
+                .iter()
+                .filter(|r| r.flags.iter().any(|f| matches!(f, Flag::SarFailed(_))))
+                .count();
+            assert!(after_sar > 0 && after_sar < want.len(), "{want:?}");
         }
         let mut got: Vec<TagEstimate> = Vec::new();
         for k in 1..=3 {
