@@ -37,7 +37,10 @@
 //!   and character column and the column name, says what is wrong, and how
 //!   to fix it.
 //! - `*_file` writers are atomic ([`write_atomic`]): a temporary file in the
-//!   same folder is synced and renamed over the target, and removed on error.
+//!   same folder is synced and renamed over the target, and removed on error
+//!   (`-` is standard output; links are followed, FIFOs and devices written
+//!   through). Multi-file outputs are published whole ([`write_dir`]: a
+//!   staged sibling folder swapped in with one rename, under a lock).
 //! - Numbers are written with Rust's shortest round-trip form, so a file
 //!   written and read back gives the same values.
 //!
@@ -80,6 +83,7 @@ pub mod markers;
 pub mod objects;
 pub mod observations;
 pub mod ply;
+pub mod publish;
 pub mod reads;
 pub mod reflectors;
 pub mod tags;
@@ -90,7 +94,7 @@ pub mod tum;
 pub mod twin;
 pub mod zones;
 
-pub use atomic::{create_dir_all, write_atomic, write_dir, write_files};
+pub use atomic::{create_dir_all, interrupt, write_atomic};
 pub use bearings::{
     Bearing, read_bearings, read_bearings_file, write_bearings, write_bearings_file,
 };
@@ -125,6 +129,7 @@ pub use ply::{
     PlyEncoding, parse_ply_report, read_ply, read_ply_file, read_ply_file_report, write_ply,
     write_ply_file,
 };
+pub use publish::{write_dir, write_files};
 pub use reads::{read_reads, read_reads_file, write_reads, write_reads_file};
 pub use reflectors::{
     parse_reflectors, read_reflectors, read_reflectors_file, write_reflectors,
