@@ -23,14 +23,14 @@ mod progress;
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Subcommand};
 
 /// tagtwin: locate RFID-tagged items from a handheld or robot-mounted reader
 /// and build a digital twin of the space.
 ///
 /// Typical flow: `simulate` (or `import` real reader logs) -> `inspect` ->
 /// `localize` -> `eval`. `demo` runs all of it on a built-in scene.
-#[derive(Parser, Debug)]
+#[derive(clap::Parser, Debug)]
 #[command(name = "tagtwin", version, about, long_about)]
 struct Cli {
     #[command(subcommand)]
@@ -134,8 +134,33 @@ enum Command {
     Bench(commands::bench::Args),
 }
 
+/// The command line: every subcommand takes negative numbers as values
+/// (`--grid-cell-m -0.2` reaches the flag's range check instead of reading
+/// as an unknown flag `-0`).
+fn parse_cli() -> Cli {
+    fn negatives(c: clap::Command) -> clap::Command {
+        c.allow_negative_numbers(true).mut_subcommands(negatives)
+    }
+    let matches = negatives(Cli::command()).get_matches();
+    Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+}
+
+/// On SIGINT (Ctrl-C): remove the temporary files and staging folders in
+/// flight, after any folder swap under way, and exit 130.
+fn on_interrupt() {
+    let r = ctrlc::set_handler(|| {
+        let _held = tagtwin_io::interrupt();
+        eprintln!("interrupted: no output written");
+        std::process::exit(130);
+    });
+    if let Err(e) = r {
+        eprintln!("note: cannot handle Ctrl-C ({e}); an interrupted run may leave temporary files");
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_cli();
+    on_interrupt();
     let result = match cli.command {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Import(a) => commands::import::run(a),
@@ -162,9 +187,19 @@ fn main() -> ExitCode {
     }
 }
 
-/// Write to stdout; exit with success when the pipe is closed.
+/// Set when an output goes to standard output (`--out -`): the messages
+/// [`outln!`] prints then go to stderr, so stdout holds the file only.
+pub static STDOUT_IS_OUTPUT: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
+
+/// Write to stdout (stderr when stdout is an output); exit with success
+/// when the pipe is closed.
 pub fn write_stdout(args: std::fmt::Arguments<'_>) {
     use std::io::Write;
+    if STDOUT_IS_OUTPUT.load(std::sync::atomic::Ordering::Relaxed) {
+        eprint!("{args}");
+        return;
+    }
     let mut out = std::io::stdout().lock();
     if let Err(e) = out.write_fmt(args).and_then(|()| out.flush()) {
         if e.kind() == std::io::ErrorKind::BrokenPipe {

@@ -113,6 +113,49 @@ impl ReadLog {
         self.reads.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     }
 
+    /// Put the log in its canonical order, so that whatever depends on the
+    /// order of the rows (tag ids, and with them a seeded estimator's
+    /// random stream and the order of output rows) is a function of the set
+    /// of reads: reads sorted by (time, antenna, EPC, then every other
+    /// field), EPCs renumbered by first appearance in that order. A log
+    /// whose row order carries meaning (none of tagtwin's) must not be
+    /// canonicalized.
+    pub fn canonicalize(&mut self) {
+        let opt = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) => a.total_cmp(&b),
+            (a, b) => a.is_some().cmp(&b.is_some()),
+        };
+        let epcs = std::mem::take(&mut self.epcs);
+        let mut reads = std::mem::take(&mut self.reads);
+        reads.sort_by(|a, b| {
+            a.time_s
+                .total_cmp(&b.time_s)
+                .then(a.antenna.cmp(&b.antenna))
+                .then_with(|| epcs[a.tag.0 as usize].cmp(&epcs[b.tag.0 as usize]))
+                .then_with(|| opt(a.rssi_dbm, b.rssi_dbm))
+                .then_with(|| opt(a.phase_rad, b.phase_rad))
+                .then_with(|| opt(a.frequency_hz, b.frequency_hz))
+                .then_with(|| opt(a.tx_power_dbm, b.tx_power_dbm))
+                .then(a.round.cmp(&b.round))
+                .then_with(|| opt(a.pan_rad, b.pan_rad))
+                .then_with(|| opt(a.tilt_rad, b.tilt_rad))
+                .then_with(|| {
+                    let p = |r: &Read| r.antenna_in_world.unwrap_or([f64::NAN; 3]);
+                    let (pa, pb) = (p(a), p(b));
+                    (0..3)
+                        .map(|k| pa[k].total_cmp(&pb[k]))
+                        .find(|o| o.is_ne())
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                })
+        });
+        self.index.clear();
+        for mut r in reads {
+            let epc = &epcs[r.tag.0 as usize];
+            r.tag = self.intern(epc);
+            self.reads.push(r);
+        }
+    }
+
     /// The time span `(first, last)` of the reads, or `None` when empty.
     pub fn time_span(&self) -> Option<(f64, f64)> {
         let mut it = self.reads.iter().map(|r| r.time_s);
@@ -150,5 +193,36 @@ mod tests {
         assert_eq!(log.time_span(), Some((1.0, 3.0)));
         log.sort_by_time();
         assert_eq!(log.reads[0].tag, TagId(1));
+    }
+
+    #[test]
+    fn canonical_order_is_a_function_of_the_set() {
+        let epcs: Vec<Epc> = ["aa", "bb", "cc"]
+            .iter()
+            .map(|e| e.parse().unwrap())
+            .collect();
+        let rows = [
+            (1.0, 0, 1, -60.0),
+            (1.0, 1, 1, -61.0),
+            (0.5, 2, 2, -59.0),
+            (1.0, 0, 1, -58.0),
+        ];
+        let log_of = |order: &[usize]| {
+            let mut log = ReadLog::new();
+            for &i in order {
+                let (t, e, ant, rssi) = rows[i];
+                let mut r = Read::new(t, TagId(0));
+                r.antenna = ant;
+                r.rssi_dbm = Some(rssi);
+                log.push(&epcs[e], r);
+            }
+            log.canonicalize();
+            log
+        };
+        let a = log_of(&[0, 1, 2, 3]);
+        assert_eq!(a, log_of(&[3, 2, 1, 0]));
+        assert_eq!(a, log_of(&[1, 3, 0, 2]));
+        assert_eq!(a.epc(a.reads[0].tag), &epcs[2]);
+        assert_eq!(a.reads[1].rssi_dbm, Some(-60.0));
     }
 }

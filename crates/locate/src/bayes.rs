@@ -279,6 +279,8 @@ impl Default for GridConfig {
 
 fn grid_cells(region: &Region, cell: f64) -> Vec<[f32; 3]> {
     let s = region.size();
+    // Never allocate past the cap (the CLI refuses such knobs up front).
+    let cell = crate::caps::Caps::default().grid_cell_within([s[0], s[1], s[2]], cell);
     let n: Vec<usize> = (0..3)
         .map(|k| ((s[k] / cell).round() as usize).max(1))
         .collect();

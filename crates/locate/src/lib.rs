@@ -30,6 +30,7 @@
 pub mod analytic;
 pub mod bayes;
 pub mod bayes_driver;
+pub mod caps;
 pub mod centroid;
 pub mod empirical;
 pub mod evidence;

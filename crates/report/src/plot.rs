@@ -59,12 +59,16 @@ pub enum PlotError {
         message: String,
     },
     /// Writing or renaming a file failed.
-    #[error("writing {path} failed: {source}")]
+    #[error(
+        "{}: could not write the plot: {error}. Fix: check that its folder exists and is writable",
+        path.display()
+    )]
     Io {
         /// The file being written.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (in the message, so not repeated as a
+        /// source).
+        error: std::io::Error,
     },
 }
 
@@ -113,10 +117,10 @@ fn draw_err(path: &Path, e: impl std::fmt::Display) -> PlotError {
     }
 }
 
-fn io_err(path: &Path, source: std::io::Error) -> PlotError {
+fn io_err(path: &Path, error: std::io::Error) -> PlotError {
     PlotError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     }
 }
 

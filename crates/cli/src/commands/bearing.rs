@@ -30,6 +30,14 @@ pub struct Args {
 
 /// Run `bearing`.
 pub fn run(a: Args) -> Result<()> {
+    let inputs = [
+        ("--reads", Some(a.reads.as_path())),
+        ("--device", Some(a.device.as_path())),
+    ];
+    super::refuse_out_over_inputs(&a.out, &inputs)?;
+    if let Some(j) = &a.json {
+        super::refuse_out_over_inputs(j, &inputs)?;
+    }
     super::prepare_out_file(&a.out)?;
     if let Some(j) = &a.json {
         super::prepare_out_file(j)?;

@@ -125,6 +125,16 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
 /// Run `calibrate`.
 pub fn run(a: Args) -> Result<()> {
     let opts = a.options()?;
+    let inputs = [
+        ("--reads", Some(a.reads.as_path())),
+        ("--trajectory", a.trajectory.as_deref()),
+        ("--device", Some(a.device.as_path())),
+        ("--truth", Some(a.truth.as_path())),
+    ];
+    super::refuse_out_over_inputs(&a.out, &inputs)?;
+    if let Some(p) = &a.plot {
+        super::refuse_out_over_inputs(p, &inputs)?;
+    }
     super::prepare_out_file(&a.out)?;
     if let Some(p) = &a.plot {
         super::prepare_out_file(p)?;

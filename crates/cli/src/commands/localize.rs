@@ -225,9 +225,11 @@ impl From<MethodArg> for Method {
 impl BayesArgs {
     /// Check values before any work.
     pub fn validate(&self) -> Result<()> {
-        if self.particles == 0 || self.particles > 1_000_000 {
-            bail!("--particles must be within 1..1000000");
+        if self.particles == 0 {
+            bail!("--particles must be at least 1");
         }
+        let caps = tagtwin_locate::caps::Caps::default();
+        caps.check_particles("--particles", self.particles as f64)?;
         let pos = |name: &str, v: f64| -> Result<()> {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -238,6 +240,17 @@ impl BayesArgs {
         pos("--grid-cell-m", self.grid_cell_m)?;
         pos("--grid-fine-m", self.grid_fine_m)?;
         pos("--fallback-round-s", self.fallback_round_s)?;
+        // The refinement pass spans at most a fixed box; the coarse pass the
+        // --region when one is given (else each tag's, capped per tag).
+        let fine = self.grid_fine_m.min(self.grid_cell_m);
+        let edge = tagtwin_locate::caps::fine_box_m(self.grid_cell_m);
+        let fine_cells = tagtwin_locate::caps::grid_cells([edge; 3], fine);
+        caps.check_grid("--grid-fine-m", self.grid_fine_m, fine_cells)?;
+        if let Some(r) = self.region {
+            let size = [r[3] - r[0], r[4] - r[1], r[5] - r[2]];
+            let cells = tagtwin_locate::caps::grid_cells(size, self.grid_cell_m);
+            caps.check_grid("--grid-cell-m", self.grid_cell_m, cells)?;
+        }
         if !(self.reflector_search_m.is_finite() && (0.01..=1.0).contains(&self.reflector_search_m))
         {
             bail!(
@@ -414,6 +427,8 @@ pub fn run(mut a: Args) -> Result<()> {
             bail!("--reflectors is used by --method sar and auto only (got --method {name})");
         }
         a.bayes.reflector_list = tagtwin_io::read_reflectors_file(path)?;
+        tagtwin_locate::caps::Caps::default()
+            .check_planes("--reflectors", a.bayes.reflector_list.len() as f64)?;
     }
     a.bayes.read_phase_offsets()?;
     if !(a.pose_sigma_m.is_finite() && (0.0..=10.0).contains(&a.pose_sigma_m)) {
@@ -422,12 +437,25 @@ pub fn run(mut a: Args) -> Result<()> {
             a.pose_sigma_m
         );
     }
+    super::refuse_out_over_inputs(
+        &a.out,
+        &[
+            ("--reads", Some(&a.reads)),
+            ("--trajectory", a.trajectory.as_deref()),
+            ("--device", Some(&a.device)),
+            ("--model", a.bayes.model.as_deref()),
+            ("--reflectors", a.bayes.reflectors.as_deref()),
+        ],
+    )?;
     super::prepare_out_file(&a.out)?;
     // The small files first: a mistake in them fails before the long read.
     let (trajectory, device) = super::load_scan_files(a.trajectory.as_deref(), Some(&a.device))?;
     let mut stages = Stages::new(t_start);
     stages.mark("device + trajectory files");
-    let log = read_reads_with_bar(&a.reads)?;
+    let mut log = read_reads_with_bar(&a.reads)?;
+    // The rows' order carries no meaning: the output is a function of the
+    // set of reads (pf's random streams follow the tag ids).
+    log.canonicalize();
     stages.mark("read reads");
     let n_reads = log.reads.len();
     let l = super::align_log(log, &a.reads, trajectory, device, a.max_gap_s)?;

@@ -120,13 +120,52 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Check that `--out` can be a folder published whole (`tagtwin_io::write_dir`
+/// creates it, so a failed run leaves no empty folder).
+pub fn check_out_dir(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!(
+            "{}: exists and is not a directory. Fix: give a folder path for --out",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// Refuse an output that is one of the inputs (the same file, by path or
+/// through a link), which writing would destroy.
+pub fn refuse_out_over_inputs(out: &Path, inputs: &[(&str, Option<&Path>)]) -> Result<()> {
+    if out.as_os_str() == "-" {
+        return Ok(());
+    }
+    let Ok(o) = std::fs::canonicalize(out) else {
+        return Ok(());
+    };
+    for (flag, input) in inputs {
+        if let Some(i) = input
+            && std::fs::canonicalize(i).is_ok_and(|i| i == o)
+        {
+            bail!(
+                "--out {}: is the {flag} input; writing it would destroy the input. Fix: give another --out path",
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Check that an output file's folder exists (or can be created) and that
 /// the path is not a directory.
 pub fn prepare_out_file(path: &Path) -> Result<()> {
-    if path.is_dir() {
+    if path.as_os_str() == "-" {
+        crate::STDOUT_IS_OUTPUT.store(true, std::sync::atomic::Ordering::Relaxed);
+        return Ok(());
+    }
+    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
         bail!(
-            "{}: is a directory. Fix: give a file path for the output",
-            path.display()
+            "{}: is a directory (or ends in '/'). Fix: give a file path for the output, e.g. {}",
+            path.display(),
+            path.join("out.csv").display()
         );
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {

@@ -71,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         None
     };
-    super::prepare_out_dir(out)?;
+    super::check_out_dir(out)?;
     let t0 = Instant::now();
     let ds = run_scenario(&sc, a.seed)?;
     let secs = t0.elapsed().as_secs_f64();

@@ -129,6 +129,24 @@ fn load_config(path: &Path) -> Result<(TrackConfig, DetectConfig)> {
 
 /// Run `track`.
 pub fn run(a: Args) -> Result<()> {
+    let inputs = [
+        ("--observations", a.observations.as_deref()),
+        ("--camera", Some(a.camera.as_path())),
+        ("--markers", Some(a.markers.as_path())),
+        ("--config", a.config.as_deref()),
+        ("--truth", a.truth.as_deref()),
+    ];
+    for out in [
+        Some(&a.out),
+        a.diagnostics.as_ref(),
+        a.write_observations.as_ref(),
+        a.plot.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        super::refuse_out_over_inputs(out, &inputs)?;
+    }
     super::prepare_out_file(&a.out)?;
     if let Some(d) = &a.diagnostics {
         super::prepare_out_file(d)?;

@@ -96,7 +96,7 @@ fn sources(a: &Args) -> Result<TwinSources> {
 
 /// Load the inputs and build the twin (notes about the inputs go to stderr).
 fn make(a: &Args) -> Result<Twin> {
-    super::prepare_out_dir(&a.out)?;
+    super::check_out_dir(&a.out)?;
     let mut f = tagtwin_io::read_twin_sources(&sources(a)?)?;
     if let Some(g) = &f.map_from_world {
         f.trajectory =

@@ -1,7 +1,7 @@
 //! Fitting one power level of [`super`] from its accumulated trials: the
 //! logistic backbone, the RSSI fit, kernel pooling and shrinkage.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 
 use nalgebra::{Matrix4, Matrix5, Vector4, Vector5};
 
@@ -31,8 +31,10 @@ pub(super) struct CellAcc {
 pub(super) struct LevelAcc {
     /// Σ tx over trials (for the level's mean power).
     pub(super) tx_sum: f64,
-    /// Cells by integer index `floor(p_A / cell)`.
-    pub(super) cells: HashMap<[i64; 3], CellAcc>,
+    /// Cells by integer index `floor(p_A / cell)`, in key order, so every
+    /// sum over them is taken in one fixed order (the same model.json on
+    /// every run).
+    pub(super) cells: BTreeMap<[i64; 3], CellAcc>,
     /// RSSI normal equations `Σ f fᵀ`, `Σ f v`, `Σ v²`, count.
     pub(super) ata: Matrix4<f64>,
     pub(super) atb: Vector4<f64>,
