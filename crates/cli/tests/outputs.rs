@@ -314,3 +314,57 @@ fn sigint_stops_cleanly() {
     assert!(left.is_empty(), "{left:?}");
     assert!(!out.exists());
 }
+
+/// A tag read once gets an honest sigma and a flag; reads dropped in a
+/// trajectory gap reach their tag's note.
+#[test]
+fn one_read_and_gap_drops_show_in_the_notes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut traj = String::new();
+    for k in 0..=10 {
+        let t = f64::from(k) * 0.1;
+        traj.push_str(&format!("{t} {t} 0 1 0 0 0 1\n"));
+    }
+    for k in 30..=40 {
+        let t = f64::from(k) * 0.1;
+        traj.push_str(&format!("{t} {t} 0 1 0 0 0 1\n"));
+    }
+    fs::write(d.join("traj.tum"), traj).unwrap();
+    fs::write(d.join("device.toml"), "[[antenna]]\nport = 1\n").unwrap();
+    let mut reads = String::from("time_s,epc,antenna,rssi_dbm\n");
+    for k in 0..10 {
+        reads.push_str(&format!("{},3034aa,1,-55\n", 0.05 + f64::from(k) * 0.09));
+    }
+    reads.push_str("1.5,3034aa,1,-55\n2.0,3034aa,1,-55\n0.5,3034bb,1,-40\n");
+    fs::write(d.join("reads.csv"), reads).unwrap();
+    let out = d.join("tags.csv");
+    ok([
+        "localize",
+        "--reads",
+        s(&d.join("reads.csv")),
+        "--trajectory",
+        s(&d.join("traj.tum")),
+        "--device",
+        s(&d.join("device.toml")),
+        "--method",
+        "centroid",
+        "--out",
+        s(&out),
+    ]);
+    let text = fs::read_to_string(&out).unwrap();
+    let row = |epc: &str| -> Vec<String> {
+        let line = text.lines().find(|l| l.starts_with(epc)).unwrap();
+        line.split(',').map(str::to_string).collect()
+    };
+    let a = row("3034aa");
+    assert!(
+        a[9].contains("2 read(s) dropped in a trajectory gap"),
+        "{text}"
+    );
+    let b = row("3034bb");
+    assert!(b[9].contains("only 1 read(s): weak estimate"), "{text}");
+    for k in 4..7 {
+        assert!(b[k].parse::<f64>().unwrap() >= 0.57, "{text}");
+    }
+}

@@ -166,6 +166,9 @@ pub struct Alignment {
     pub bridged_static_gaps: usize,
     /// Reads placed inside those gaps.
     pub reads_in_static_gaps: usize,
+    /// The reads (indices into the log) dropped in a trajectory gap
+    /// (`dropped.in_gap` of them), so each tag's row can say so.
+    pub in_gap: Vec<usize>,
 }
 
 /// Place every read of `log` in the world.
@@ -186,6 +189,7 @@ pub fn align_reads(
         dropped: DropCounts::default(),
         bridged_static_gaps: 0,
         reads_in_static_gaps: 0,
+        in_gap: Vec::new(),
     };
     let mut bridged = std::collections::BTreeSet::new();
     let span = trajectory.and_then(|t| t.span_s());
@@ -249,6 +253,7 @@ pub fn align_reads(
                 }
                 SegmentKind::Gap => {
                     out.dropped.in_gap += 1;
+                    out.in_gap.push(i);
                     continue;
                 }
             }

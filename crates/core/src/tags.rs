@@ -116,6 +116,12 @@ pub enum Flag {
     },
     /// A placeholder row while `auto` hands the tag to pf.
     LeftToPf,
+    /// Reads of the tag fell in a trajectory gap (longer than the gap
+    /// limit, the device moving) and were dropped.
+    ReadsInGap {
+        /// Reads dropped.
+        reads: usize,
+    },
     /// Free text: a diagnostic, or a note read back from a file.
     Note(String),
 }
@@ -187,6 +193,10 @@ impl std::fmt::Display for Flag {
                 write!(f, "auto: only {n} read(s) with phase (sar needs {need})")
             }
             Flag::LeftToPf => f.write_str("localized by pf"),
+            Flag::ReadsInGap { reads } => write!(
+                f,
+                "{reads} read(s) dropped in a trajectory gap (raise --max-gap-s to keep them)"
+            ),
             Flag::Note(s) => f.write_str(s),
         }
     }

@@ -14,7 +14,8 @@
 //! the beam: `d̄ · tan(θ/2) / √3` (uniform over the half-power cone of
 //! beamwidth `θ`), weighted per axis by `1 − b̄_a²`, where it is larger
 //! than the votes' spread (which does not show a tag off the boresight in
-//! every read, below a walker's sweep, say). Floored at 5 cm.
+//! every read, below a walker's sweep, say). Floored at 5 cm, and with
+//! fewer than [`RssiCentroid::min_reads`] reads at a read range (flagged).
 //!
 //! It is a baseline, not a method to trust: it ignores off-boresight reads
 //! (it puts them on the boresight) and multipath.
@@ -42,6 +43,11 @@ pub struct RssiCentroid {
     /// sensitivities alone span about -24 to -15 dBm across current and
     /// older generations (Impinj Monza/M700, NXP UCODE datasheets).
     pub link_sigma_db: f64,
+    /// Fewer reads than this are too few for the spread of the votes to
+    /// mean anything: the row is flagged (`WeakEvidence`) and its sigma is
+    /// at least `default_range_m / √3` per axis (a tag anywhere within a
+    /// read range of the votes). Default 3.
+    pub min_reads: usize,
 }
 
 impl Default for RssiCentroid {
@@ -51,6 +57,7 @@ impl Default for RssiCentroid {
             range_clamp_m: (0.1, 10.0),
             default_range_m: 1.0,
             link_sigma_db: 4.0,
+            min_reads: 3,
         }
     }
 }
@@ -123,14 +130,23 @@ impl Localizer for RssiCentroid {
         let along = b * bias;
         let cross = (range / sw) * (half_beam / sw).tan() / 3f64.sqrt();
         let across = b.map(|v| cross * cross * (1.0 - v * v).max(0.0));
-        let sigma = (var.sup(&across) + along.component_mul(&along)).map(|v| v.sqrt().max(0.05));
+        let mut sigma =
+            (var.sup(&across) + along.component_mul(&along)).map(|v| v.sqrt().max(0.05));
+        let mut flags = Vec::new();
+        if obs.reads.len() < self.min_reads {
+            let floor = self.default_range_m / 3f64.sqrt();
+            sigma = sigma.map(|v| v.max(floor));
+            flags.push(tagtwin_core::Flag::WeakEvidence {
+                reads: obs.reads.len(),
+            });
+        }
         TagEstimate {
             epc: obs.epc.clone(),
             position: Some(mean),
             sigma: Some(sigma),
             n_reads: obs.reads.len(),
             method: self.name().to_string(),
-            flags: Vec::new(),
+            flags,
         }
     }
 }

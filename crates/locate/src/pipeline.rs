@@ -318,7 +318,30 @@ pub fn run(
         Method::Auto => auto(scan, cfg, model, progress),
     };
     add_pose_sigma(&mut out.rows, cfg.pose_sigma_m);
+    note_gap_drops(&mut out.rows, scan);
     out
+}
+
+/// Flag the rows of the tags that lost reads in a trajectory gap.
+fn note_gap_drops(rows: &mut [TagEstimate], scan: &ScanEvidence<'_>) {
+    if scan.alignment.in_gap.is_empty() {
+        return;
+    }
+    let mut per_tag = vec![0usize; scan.log.epcs.len()];
+    for &i in &scan.alignment.in_gap {
+        if let Some(r) = scan.log.reads.get(i) {
+            per_tag[r.tag.0 as usize] += 1;
+        }
+    }
+    for row in rows {
+        if let Some(id) = scan.log.id_of(&row.epc)
+            && per_tag[id.0 as usize] > 0
+        {
+            row.flags.push(Flag::ReadsInGap {
+                reads: per_tag[id.0 as usize],
+            });
+        }
+    }
 }
 
 /// One localizer over every tag.

@@ -639,6 +639,7 @@ pub fn flag_kind(f: &Flag) -> String {
         Flag::PfFailedToo(why) => format!("pf failed too ({})", nested(why)),
         Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
         Flag::LeftToPf => "left to pf".into(),
+        Flag::ReadsInGap { .. } => "reads dropped in a trajectory gap".into(),
         Flag::Note(_) => "note".into(),
         // A kind added later is shown as it renders.
         #[allow(unreachable_patterns)]
