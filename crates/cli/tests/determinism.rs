@@ -92,7 +92,7 @@ fn pf_output_is_a_function_of_the_set_of_reads() {
     let header = lines.next().unwrap();
     let rows: Vec<&str> = lines.collect();
     let n = rows.len();
-    assert!(n > 1000 && n % 7919 != 0);
+    assert!(n > 1000 && !n.is_multiple_of(7919));
     let mut shuffled = String::from(header);
     shuffled.push('\n');
     for i in 0..n {

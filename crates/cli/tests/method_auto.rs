@@ -149,8 +149,9 @@ fn auto_without_phase_uses_pf_when_asked() {
 fn auto_on_a_mixed_log_uses_both_in_tag_order() {
     let s = Small::new();
     let all = times(0.02, 3.98, 80);
-    // Tag order (first appearance): a sar, c no phase, e phase from one
-    // spot (sar must fail), d too few phase reads, b sar.
+    // a sar, c no phase, e phase from one spot (sar must fail), d too few
+    // phase reads, b sar. Rows come in tag order: first appearance in the
+    // reads' canonical order (time, antenna, EPC), not the file's.
     let reads = format!(
         "{PHASE_HEADER}{}{}{}{}{}",
         tag_rows("3034aa0a", TAG_A, &all, true),
@@ -173,26 +174,26 @@ fn auto_on_a_mixed_log_uses_both_in_tag_order() {
         .collect();
     let want: Vec<(String, String)> = [
         ("3034aa0a", "sar"),
+        ("3034aa0b", "sar"),
         ("3034aa0c", "pf"),
         ("3034aa0e", "pf"),
         ("3034aa0d", "pf"),
-        ("3034aa0b", "sar"),
     ]
     .iter()
     .map(|(e, m)| ((*e).to_string(), (*m).to_string()))
     .collect();
     assert_eq!(got, want, "{}", r.describe());
     let note = |i: usize| rows[i].note().clone().unwrap_or_default();
-    assert!(!note(1).contains("auto:"), "{:?}", rows[1]);
+    assert!(!note(2).contains("auto:"), "{:?}", rows[2]);
     assert!(
-        note(2).starts_with("auto: sar failed: "),
+        note(3).starts_with("auto: sar failed: "),
         "sar's reason is kept: {:?}",
-        rows[2]
+        rows[3]
     );
     assert!(
-        note(3).starts_with("auto: only 3 read(s) with phase"),
+        note(4).starts_with("auto: only 3 read(s) with phase"),
         "{:?}",
-        rows[3]
+        rows[4]
     );
     assert!(rows.iter().all(|r| r.position.is_some()), "{rows:?}");
 }

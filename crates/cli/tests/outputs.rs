@@ -364,7 +364,7 @@ fn one_read_and_gap_drops_show_in_the_notes() {
     );
     let b = row("3034bb");
     assert!(b[9].contains("only 1 read(s): weak estimate"), "{text}");
-    for k in 4..7 {
-        assert!(b[k].parse::<f64>().unwrap() >= 0.57, "{text}");
+    for sigma in &b[4..7] {
+        assert!(sigma.parse::<f64>().unwrap() >= 0.57, "{text}");
     }
 }
