@@ -116,6 +116,12 @@ pub enum Flag {
     },
     /// A placeholder row while `auto` hands the tag to pf.
     LeftToPf,
+    /// Rows of the tag's reads were left out of reads.csv for a bad value
+    /// (`localize --skip-bad-rows`): the estimate is from the others.
+    SkippedBadRows {
+        /// Rows left out.
+        n: usize,
+    },
     /// Free text: a diagnostic, or a note read back from a file.
     Note(String),
 }
@@ -187,6 +193,10 @@ impl std::fmt::Display for Flag {
                 write!(f, "auto: only {n} read(s) with phase (sar needs {need})")
             }
             Flag::LeftToPf => f.write_str("localized by pf"),
+            Flag::SkippedBadRows { n } => write!(
+                f,
+                "{n} row(s) of reads.csv skipped for a bad value (--skip-bad-rows)"
+            ),
             Flag::Note(s) => f.write_str(s),
         }
     }

@@ -55,9 +55,9 @@ pub fn parse_bearings(bytes: &[u8], name: &str) -> Result<Vec<Bearing>, IoError>
     while t.next_row()? {
         out.push(Bearing {
             epc: t.epc(c_epc)?,
-            azimuth_rad: t.f64_opt(c_az)?,
-            elevation_rad: t.f64_opt(c_el)?,
-            sigma_rad: t.f64_opt(c_sig)?,
+            azimuth_rad: t.f64_opt_in(c_az, &crate::ranges::ANGLE_RAD)?,
+            elevation_rad: t.f64_opt_in(c_el, &crate::ranges::ANGLE_RAD)?,
+            sigma_rad: t.f64_opt_in(c_sig, &crate::ranges::SIGMA_RAD)?,
             n_reads: t.u64_opt(c_n)?.unwrap_or(0) as usize,
             note: c_note
                 .map(|i| t.cell(i))

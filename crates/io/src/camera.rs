@@ -29,7 +29,7 @@ struct CameraToml {
     cx: Spanned<f64>,
     cy: Spanned<f64>,
     distortion: Option<Spanned<[f64; 5]>>,
-    translation: Option<[f64; 3]>,
+    translation: Option<Spanned<[f64; 3]>>,
     rotation: Option<Spanned<[f64; 4]>>,
     dictionary: Option<String>,
 }
@@ -137,8 +137,23 @@ pub fn parse_camera(bytes: &[u8], name: &str) -> Result<Camera, IoError> {
         Some(r) => (*r.get_ref(), Some(r.span())),
         None => ([0.0, 0.0, 0.0, 1.0], None),
     };
-    let device_from_camera = pose(raw.translation.unwrap_or([0.0; 3]), q)
-        .map_err(|m| tomlx::at(name, text, qspan, format!("{m}. Fix: {QUAT_HINT}")))?;
+    let t = match &raw.translation {
+        Some(v) => {
+            let r = &crate::ranges::DEVICE_OFFSET_M;
+            if let Some(m) = v.get_ref().iter().find_map(|x| r.check(*x).err()) {
+                return Err(tomlx::at(
+                    name,
+                    text,
+                    Some(v.span()),
+                    format!("translation: {m}. Fix: {}", r.hint),
+                ));
+            }
+            *v.get_ref()
+        }
+        None => [0.0; 3],
+    };
+    let device_from_camera =
+        pose(t, q).map_err(|m| tomlx::at(name, text, qspan, format!("{m}. Fix: {QUAT_HINT}")))?;
     Ok(Camera {
         width: *raw.width.get_ref(),
         height: *raw.height.get_ref(),

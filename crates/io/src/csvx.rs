@@ -24,6 +24,7 @@ use tagtwin_core::Epc;
 use crate::error::IoError;
 use crate::feed::Feed;
 use crate::input::char_col;
+use crate::ranges::Range;
 
 /// Where one field sits.
 #[derive(Clone, Copy, Debug)]
@@ -253,6 +254,25 @@ impl<'a> Table<'a> {
         self.parse_f64(i, s, "write a decimal number such as 12.25")
     }
 
+    /// An optional number within the physical range `r`.
+    pub(crate) fn f64_opt_in(&self, col: Option<usize>, r: &Range) -> Result<Option<f64>, IoError> {
+        match (col, self.f64_opt(col)?) {
+            (Some(i), Some(v)) => self.in_range(i, v, r).map(Some),
+            _ => Ok(None),
+        }
+    }
+
+    /// A required number within the physical range `r`.
+    pub(crate) fn f64_req_in(&self, i: usize, r: &Range) -> Result<f64, IoError> {
+        let v = self.f64_req(i)?;
+        self.in_range(i, v, r)
+    }
+
+    /// `v`, the value of field `i`, checked against `r`.
+    pub(crate) fn in_range(&self, i: usize, v: f64, r: &Range) -> Result<f64, IoError> {
+        r.check(v).map_err(|m| self.bad(i, m, r.hint))
+    }
+
     fn parse_f64(&self, i: usize, s: &str, hint: &str) -> Result<f64, IoError> {
         match s.trim().parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
@@ -335,6 +355,13 @@ impl<'a> Table<'a> {
                 Split::Record => return Ok(true),
                 Split::End => return Ok(false),
                 Split::Incomplete => {
+                    // A quoted field runs past the buffered lines: bound
+                    // how far (an unclosed quote would read the file).
+                    if let Some(max) = self.feed.as_ref().map(Feed::max_line)
+                        && self.text.len() - self.pos > max
+                    {
+                        return Err(crate::feed::long_line(self.name, self.line, max));
+                    }
                     self.refill()?;
                 }
             }

@@ -22,6 +22,7 @@ use crate::atomic::write_atomic;
 use crate::error::IoError;
 use crate::geom::{QUAT_HINT, pose, txyz, xyzw};
 use crate::input::{read_all, read_input, text};
+use crate::ranges;
 use crate::tomlx;
 
 #[derive(Deserialize)]
@@ -50,17 +51,17 @@ struct ReaderToml {
     phase_period_rad: Option<Spanned<f64>>,
     phase_sign: Option<Spanned<toml::Value>>,
     frequency_hz: Option<Spanned<f64>>,
-    tx_power_dbm: Option<f64>,
-    time_offset_s: Option<f64>,
+    tx_power_dbm: Option<Spanned<f64>>,
+    time_offset_s: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct AntennaToml {
     port: Option<Spanned<u32>>,
-    translation: Option<[f64; 3]>,
+    translation: Option<Spanned<[f64; 3]>>,
     rotation: Option<Spanned<[f64; 4]>>,
-    gain_dbi: Option<f64>,
+    gain_dbi: Option<Spanned<f64>>,
     beamwidth_deg: Option<Spanned<f64>>,
 }
 
@@ -90,15 +91,7 @@ pub fn parse_device(bytes: &[u8], name: &str) -> Result<Device, IoError> {
     let mut reader = ReaderConfig::default();
     if let Some(r) = raw.reader {
         if let Some(p) = r.phase_period_rad {
-            if !(p.get_ref().is_finite() && *p.get_ref() > 0.0) {
-                return Err(tomlx::at(
-                    name,
-                    text,
-                    Some(p.span()),
-                    "phase_period_rad must be a positive number. Fix: write 6.283185307 (2*pi) or 3.14159 (pi)",
-                ));
-            }
-            reader.phase_period_rad = *p.get_ref();
+            reader.phase_period_rad = ranged(name, text, &p, &ranges::PHASE_PERIOD_RAD)?;
         }
         if let Some(s) = r.phase_sign {
             reader.phase_sign = phase_sign(s.get_ref()).ok_or_else(|| {
@@ -106,21 +99,13 @@ pub fn parse_device(bytes: &[u8], name: &str) -> Result<Device, IoError> {
             })?;
         }
         if let Some(f) = r.frequency_hz {
-            if !(f.get_ref().is_finite() && *f.get_ref() > 0.0) {
-                return Err(tomlx::at(
-                    name,
-                    text,
-                    Some(f.span()),
-                    "frequency_hz must be a positive number. Fix: write the carrier in hertz, e.g. 915.0e6",
-                ));
-            }
-            reader.frequency_hz = *f.get_ref();
+            reader.frequency_hz = ranged(name, text, &f, &ranges::FREQUENCY_HZ)?;
         }
         if let Some(v) = r.tx_power_dbm {
-            reader.tx_power_dbm = v;
+            reader.tx_power_dbm = ranged(name, text, &v, &ranges::TX_POWER_DBM)?;
         }
         if let Some(v) = r.time_offset_s {
-            reader.time_offset_s = v;
+            reader.time_offset_s = ranged(name, text, &v, &ranges::TIME_S)?;
         }
     }
     let mut antennas: Vec<Antenna> = Vec::with_capacity(raw.antenna.len());
@@ -157,7 +142,22 @@ pub fn parse_device(bytes: &[u8], name: &str) -> Result<Device, IoError> {
                 ),
             ));
         }
-        let t = a.translation.unwrap_or([0.0; 3]);
+        let t = match &a.translation {
+            Some(v) => {
+                for x in v.get_ref() {
+                    ranges::DEVICE_OFFSET_M.check(*x).map_err(|m| {
+                        tomlx::at(
+                            name,
+                            text,
+                            Some(v.span()),
+                            format!("translation: {m}. Fix: {}", ranges::DEVICE_OFFSET_M.hint),
+                        )
+                    })?;
+                }
+                *v.get_ref()
+            }
+            None => [0.0; 3],
+        };
         let (q, qspan) = match &a.rotation {
             Some(r) => (*r.get_ref(), Some(r.span())),
             None => ([0.0, 0.0, 0.0, 1.0], None),
@@ -181,7 +181,10 @@ pub fn parse_device(bytes: &[u8], name: &str) -> Result<Device, IoError> {
         antennas.push(Antenna {
             port,
             device_from_antenna: p,
-            gain_dbi: a.gain_dbi.unwrap_or(def.gain_dbi),
+            gain_dbi: match &a.gain_dbi {
+                Some(g) => ranged(name, text, g, &ranges::GAIN_DBI)?,
+                None => def.gain_dbi,
+            },
             beamwidth_deg,
         });
         port_spans.push(span);
@@ -211,24 +214,8 @@ fn phase_offsets(
                 "phase_offset port 0: ports are numbered from 1. Fix: write port = 1",
             ));
         }
-        let f = *o.frequency_hz.get_ref();
-        if !(f.is_finite() && f > 0.0) {
-            return Err(tomlx::at(
-                name,
-                text,
-                Some(o.frequency_hz.span()),
-                "phase_offset frequency_hz must be a positive number of hertz, e.g. 902.75e6",
-            ));
-        }
-        let c = *o.offset_rad.get_ref();
-        if !c.is_finite() {
-            return Err(tomlx::at(
-                name,
-                text,
-                Some(o.offset_rad.span()),
-                "phase_offset offset_rad must be a finite number of radians",
-            ));
-        }
+        let f = ranged(name, text, &o.frequency_hz, &ranges::FREQUENCY_HZ)?;
+        let c = ranged(name, text, &o.offset_rad, &ranges::OFFSET_RAD)?;
         let sigma_rad = match &o.sigma_rad {
             Some(v) if !(v.get_ref().is_finite() && *v.get_ref() >= 0.0) => {
                 return Err(tomlx::at(
@@ -238,7 +225,7 @@ fn phase_offsets(
                     "phase_offset sigma_rad must be a non-negative number of radians",
                 ));
             }
-            Some(v) => Some(*v.get_ref()),
+            Some(v) => Some(ranged(name, text, v, &ranges::OFFSET_RAD)?),
             None => None,
         };
         let entry = PhaseOffset {
@@ -260,6 +247,31 @@ fn phase_offsets(
         out.push(entry);
     }
     Ok(out)
+}
+
+/// A TOML number checked against its physical range, the error at its
+/// line and column (`key: message. Fix: ...`).
+fn ranged(name: &str, text: &str, v: &Spanned<f64>, r: &ranges::Range) -> Result<f64, IoError> {
+    let key = key_before(text, v.span().start);
+    r.check(*v.get_ref()).map_err(|m| {
+        tomlx::at(
+            name,
+            text,
+            Some(v.span()),
+            format!("{key}{m}. Fix: {}", r.hint),
+        )
+    })
+}
+
+/// `"key: "` for the `key = value` whose value starts at byte `start`
+/// (empty when the line does not read so).
+fn key_before(text: &str, start: usize) -> String {
+    let line = text.get(..start).unwrap_or("");
+    let line = line.rsplit('\n').next().unwrap_or("");
+    match line.trim_end().strip_suffix('=') {
+        Some(k) if !k.trim().is_empty() => format!("{}: ", k.trim()),
+        _ => String::new(),
+    }
 }
 
 fn phase_sign(v: &toml::Value) -> Option<PhaseSign> {

@@ -29,6 +29,11 @@ const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 /// Bytes read from the source per refill.
 pub(crate) const CHUNK: usize = 256 * 1024;
 
+/// The longest line a text reader takes, bytes: a reads.csv line is about
+/// 100 bytes, so a longer one is not a line of a table (a binary file, a
+/// file whose line breaks were lost); refusing it bounds memory.
+pub const MAX_LINE_BYTES: usize = 4 * 1024 * 1024;
+
 /// Whether `name` says the file is gzip-compressed (ends in `.gz`, any case).
 pub fn is_gz_name(name: &str) -> bool {
     name.len() >= 3
@@ -113,6 +118,8 @@ pub(crate) struct Feed<'a> {
     /// Everything has been handed out.
     done: bool,
     chunk: usize,
+    /// The longest line handed out ([`MAX_LINE_BYTES`]).
+    max_line: usize,
 }
 
 impl<'a> Feed<'a> {
@@ -126,7 +133,20 @@ impl<'a> Feed<'a> {
             eof: false,
             done: false,
             chunk: CHUNK,
+            max_line: MAX_LINE_BYTES,
         }
+    }
+
+    /// The same feed refusing lines longer than `max` bytes (tests).
+    #[cfg(test)]
+    pub(crate) fn with_max_line(mut self, max: usize) -> Self {
+        self.max_line = max.max(1);
+        self
+    }
+
+    /// The longest line this feed hands out, bytes.
+    pub(crate) fn max_line(&self) -> usize {
+        self.max_line
     }
 
     /// The same feed reading `chunk` bytes at a time (tests use tiny ones).
@@ -253,8 +273,16 @@ impl<'a> Feed<'a> {
             }
             searched = self.pending.len();
             let before = lines_before();
+            if searched > self.max_line {
+                return Err(self.long_line(before + 1));
+            }
             self.read_chunk(before)?;
         }
+    }
+
+    /// The error for a line longer than [`Feed::max_line`] (line `line`).
+    fn long_line(&self, line: usize) -> IoError {
+        long_line(&self.name, line, self.max_line)
     }
 
     /// Move `pending[..n]` to `text`, checked as UTF-8; `lines_before`:
@@ -277,6 +305,25 @@ impl<'a> Feed<'a> {
                 line: lines_before + newlines(&bytes[..e.valid_up_to()]) + 1,
             }),
         }
+    }
+}
+
+/// The error for a line (or a quoted field) of more than `max` bytes
+/// starting on line `line` of `name`.
+pub(crate) fn long_line(name: &str, line: usize, max: usize) -> IoError {
+    IoError::Bad {
+        file: name.into(),
+        line,
+        col: 1,
+        column: None,
+        message: format!(
+            "this line is longer than {} MiB without a line break (a table line is about 100 bytes)",
+            max / (1024 * 1024)
+        ),
+        hint: Some(
+            "check that the file is the text table it should be (not a binary file, and its line breaks not lost), and that every quoted field is closed"
+                .into(),
+        ),
     }
 }
 

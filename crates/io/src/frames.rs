@@ -38,7 +38,7 @@ pub fn parse_frames(bytes: &[u8], name: &str) -> Result<Vec<Frame>, IoError> {
     let c_d = t.find("depth_file");
     let mut out = Vec::new();
     while t.next_row()? {
-        let time_s = t.f64_req(c_t)?;
+        let time_s = t.f64_req_in(c_t, &crate::ranges::TIME_S)?;
         let file = t.cell(c_f);
         if file.is_empty() {
             return Err(t.bad(

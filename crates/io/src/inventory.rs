@@ -15,6 +15,7 @@ use tagtwin_core::InventoryItem;
 use crate::csvx::{Table, opt_num, push_cell};
 use crate::error::IoError;
 use crate::input::text;
+use crate::ranges;
 use crate::tags::triple;
 
 /// The header of inventory.csv.
@@ -101,9 +102,14 @@ pub fn parse_inventory(bytes: &[u8], name: &str) -> Result<Vec<InventoryItem>, I
             zone: opt_text(&t, Some(c_zone)),
             zone_kind: opt_text(&t, c_kind).unwrap_or_default(),
             confidence,
-            distance_to_zone_m: t.f64_opt(c_dist)?,
-            position: triple(&t, c_pos, "the position x, y, z")?,
-            sigma: triple(&t, c_sig, "the uncertainty sigma_x, sigma_y, sigma_z")?,
+            distance_to_zone_m: t.f64_opt_in(c_dist, &ranges::LENGTH_M)?,
+            position: triple(&t, c_pos, "the position x, y, z", &ranges::COORD_M)?,
+            sigma: triple(
+                &t,
+                c_sig,
+                "the uncertainty sigma_x, sigma_y, sigma_z",
+                &ranges::SIGMA_M,
+            )?,
             n_reads: t.u64_opt(c_n)?.unwrap_or(0) as usize,
             method: opt_text(&t, c_m).unwrap_or_default(),
             in_twin,

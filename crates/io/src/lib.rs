@@ -80,6 +80,7 @@ pub mod markers;
 pub mod objects;
 pub mod observations;
 pub mod ply;
+pub mod ranges;
 pub mod reads;
 pub mod reflectors;
 pub mod tags;
@@ -125,7 +126,10 @@ pub use ply::{
     PlyEncoding, parse_ply_report, read_ply, read_ply_file, read_ply_file_report, write_ply,
     write_ply_file,
 };
-pub use reads::{read_reads, read_reads_file, write_reads, write_reads_file};
+pub use reads::{
+    BadRows, SkippedRows, read_reads, read_reads_file, read_reads_file_with, read_reads_with,
+    write_reads, write_reads_file,
+};
 pub use reflectors::{
     parse_reflectors, read_reflectors, read_reflectors_file, write_reflectors,
     write_reflectors_file,

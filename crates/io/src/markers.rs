@@ -12,6 +12,7 @@ use crate::csvx::Table;
 use crate::error::IoError;
 use crate::geom::{QUAT_HINT, pose, txyz, xyzw};
 use crate::input::{read_all, read_input, text};
+use crate::ranges;
 
 /// Read markers.csv from `r`. Quaternions are normalised when within 1e-2 of
 /// unit norm; a repeated id or a non-positive size is an error.
@@ -50,7 +51,11 @@ pub fn parse_markers(bytes: &[u8], name: &str) -> Result<Vec<Marker>, IoError> {
         first.insert(id, t.row_line());
         let mut v = [0.0; 8];
         for k in 0..8 {
-            v[k] = t.f64_req(c[k + 1])?;
+            v[k] = match k {
+                0..=2 => t.f64_req_in(c[k + 1], &ranges::COORD_M)?,
+                7 => t.f64_req_in(c[k + 1], &ranges::LENGTH_M)?,
+                _ => t.f64_req(c[k + 1])?,
+            };
         }
         let world_from_marker = pose([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]])
             .map_err(|m| t.bad(c[4], m, QUAT_HINT))?;

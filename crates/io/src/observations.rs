@@ -22,6 +22,7 @@ use crate::csvx::{Table, opt_num};
 use crate::error::IoError;
 use crate::geom::{QUAT_HINT, pose, txyz, xyzw};
 use crate::input::{read_all, read_input, text};
+use crate::ranges;
 
 const POSE_COLUMNS: [&str; 7] = ["tx", "ty", "tz", "qx", "qy", "qz", "qw"];
 
@@ -51,7 +52,7 @@ pub fn parse_observations(bytes: &[u8], name: &str) -> Result<Vec<FrameObservati
     // Frame index by the bits of its time (times compare exactly).
     let mut by_time: HashMap<u64, usize> = HashMap::new();
     while t.next_row()? {
-        let time_s = t.f64_req(c_t)?;
+        let time_s = t.f64_req_in(c_t, &ranges::TIME_S)?;
         let k = *by_time.entry(time_s.to_bits()).or_insert_with(|| {
             frames.push(FrameObservations {
                 time_s,
@@ -77,7 +78,11 @@ pub fn parse_observations(bytes: &[u8], name: &str) -> Result<Vec<FrameObservati
         let marker_id = t.u32_req(c_id)?;
         let mut v = [0.0; 7];
         for k in 0..7 {
-            v[k] = t.f64_req(c[k])?;
+            v[k] = if k < 3 {
+                t.f64_req_in(c[k], &ranges::COORD_M)?
+            } else {
+                t.f64_req(c[k])?
+            };
         }
         let camera_from_marker = pose([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]])
             .map_err(|m| t.bad(c[3], m, QUAT_HINT))?;

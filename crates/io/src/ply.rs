@@ -1,5 +1,6 @@
 //! PLY point clouds: reads `ascii 1.0`, `binary_little_endian 1.0` and
-//! `binary_big_endian 1.0`; takes `x y z` (any float or integer type) and
+//! `binary_big_endian 1.0`; takes `x y z` (`float` or `double`, within the
+//! coordinate range of `crate::ranges`) and
 //! `red green blue` (`uchar`/`uint8`) from the `vertex` element and skips
 //! every other property and element (faces with list properties included).
 //! Writes ASCII or binary with `float` positions and optional `uchar` colour.
@@ -12,6 +13,7 @@ use tagtwin_core::PointCloud;
 use crate::atomic::write_atomic;
 use crate::error::IoError;
 use crate::input::{read_all, read_input};
+use crate::ranges;
 
 /// How a PLY body is encoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -50,6 +52,20 @@ impl Scalar {
             "double" | "float64" => Scalar::F64,
             _ => return None,
         })
+    }
+
+    /// Whether integer `v` fits the type.
+    fn holds(self, v: f64) -> bool {
+        let (lo, hi) = match self {
+            Scalar::I8 => (-128.0, 127.0),
+            Scalar::U8 => (0.0, 255.0),
+            Scalar::I16 => (-32768.0, 32767.0),
+            Scalar::U16 => (0.0, 65535.0),
+            Scalar::I32 => (-2_147_483_648.0, 2_147_483_647.0),
+            Scalar::U32 => (0.0, 4_294_967_295.0),
+            Scalar::F32 | Scalar::F64 => return true,
+        };
+        (lo..=hi).contains(&v)
     }
 
     fn size(self) -> usize {
@@ -263,7 +279,8 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
     let mut xyz = [0usize; 3];
     for (k, n) in ["x", "y", "z"].iter().enumerate() {
         match find(n) {
-            Some(i) if matches!(vert.props[i].1, Prop::Scalar(_)) => xyz[k] = i,
+            Some(i) if matches!(vert.props[i].1, Prop::Scalar(Scalar::F32 | Scalar::F64)) => xyz[k] = i,
+            Some(i) if matches!(vert.props[i].1, Prop::Scalar(_)) => return Err(cx.bad(vert.line, Some(n), format!("vertex property '{n}' is an integer type; coordinates must be float or double"), "declare 'property float x' (y, z), or double, and write the coordinates in metres")),
             _ => return Err(cx.bad(vert.line, Some(n), format!("the vertex element has no scalar '{n}' property"), "add 'property float x', 'property float y', 'property float z' after 'element vertex N'")),
         }
     }
@@ -296,6 +313,13 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
         }
     }
     let body = &bytes[pos..];
+    // The body's first line: the one after end_header's, when that ends
+    // with a line break (a file cut right after `end_header` has none).
+    let body_line = if bytes.get(pos.wrapping_sub(1)) == Some(&b'\n') {
+        line_no + 1
+    } else {
+        line_no
+    };
     let cap = vert.count.min(body.len());
     let mut points = Vec::with_capacity(cap);
     let mut colours = rgb.map(|_| Vec::with_capacity(cap));
@@ -304,7 +328,7 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
         PlyEncoding::Ascii => {
             let Ok(text) = std::str::from_utf8(body) else {
                 return Err(cx.bad(
-                    line_no + 1,
+                    body_line,
                     None,
                     "the ASCII PLY body is not text",
                     "write numbers separated by spaces, one element per line",
@@ -313,7 +337,7 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
             Source::Ascii {
                 text,
                 pos: 0,
-                line: line_no + 1,
+                line: body_line,
             }
         }
         PlyEncoding::BinaryLittleEndian => Source::Bin {
@@ -366,6 +390,17 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
                 }
             }
             if ei == vi {
+                for (k, &i) in xyz.iter().enumerate() {
+                    if let Err(m) = ranges::COORD_M.check(values[i]) {
+                        let n = ["x", "y", "z"][k];
+                        return Err(cx.bad(
+                            src.line(el.line),
+                            Some(n),
+                            format!("vertex {idx} (property '{n}'): {m}"),
+                            ranges::COORD_M.hint,
+                        ));
+                    }
+                }
                 points.push([
                     values[xyz[0]] as f32,
                     values[xyz[1]] as f32,
@@ -376,6 +411,12 @@ pub fn parse_ply_report(bytes: &[u8], name: &str) -> Result<(PointCloud, Vec<Str
                 }
             }
         }
+    }
+    let trailing = src.rest();
+    if trailing > 0 {
+        unused.push(format!(
+            "{trailing} trailing byte(s) after the last element the header declares"
+        ));
     }
     Ok((PointCloud { points, colours }, unused))
 }
@@ -398,6 +439,17 @@ enum Source<'a> {
 }
 
 impl Source<'_> {
+    /// Bytes left unread after the last element (ASCII: not counting
+    /// white space).
+    fn rest(&self) -> usize {
+        match self {
+            Source::Ascii { text, pos, .. } => text.get(*pos..).map_or(0, |t| {
+                t.bytes().filter(|c| !c.is_ascii_whitespace()).count()
+            }),
+            Source::Bin { data, pos, .. } => data.len().saturating_sub(*pos),
+        }
+    }
+
     fn line(&self, header_line: usize) -> usize {
         match self {
             Source::Ascii { line, .. } => *line,
@@ -426,10 +478,14 @@ impl Source<'_> {
                 let v: f64 = tok
                     .parse()
                     .map_err(|_| format!("'{}' is not a number", truncate(tok)))?;
-                if matches!(s, Scalar::F32 | Scalar::F64) || v.fract() == 0.0 {
-                    Ok(v)
-                } else {
-                    Err(format!("'{}' is not an integer", truncate(tok)))
+                match s {
+                    Scalar::F32 | Scalar::F64 => Ok(v),
+                    _ if v.fract() != 0.0 => Err(format!("'{}' is not an integer", truncate(tok))),
+                    _ if !s.holds(v) => Err(format!(
+                        "'{}' is outside the range of its type {s:?}",
+                        truncate(tok)
+                    )),
+                    _ => Ok(v),
                 }
             }
             Source::Bin { data, pos, big } => {

@@ -16,12 +16,13 @@ use std::collections::HashMap;
 use std::io::{Read as IoRead, Write};
 use std::path::Path;
 
-use tagtwin_core::{Read, ReadLog, TagId};
+use tagtwin_core::{Epc, Read, ReadLog, TagId};
 
 use crate::atomic::write_atomic;
 use crate::csvx::{Table, opt_num};
 use crate::error::IoError;
 use crate::feed::{Feed, is_gz_name, open_file, open_stream};
+use crate::ranges;
 
 /// Read reads.csv from `r`, plain or gzip-compressed (recognised by its
 /// magic bytes); `name` is used in error messages.
@@ -44,63 +45,195 @@ pub fn parse_reads(bytes: &[u8], name: &str) -> Result<ReadLog, IoError> {
     read_reads(bytes, name)
 }
 
-/// The rows of a reads.csv table, into a log.
-pub(crate) fn parse_table(mut t: Table<'_>) -> Result<ReadLog, IoError> {
-    let c_time = t.require("time_s")?;
-    let c_epc = t.require("epc")?;
-    let c_ant = t.find("antenna");
-    let c_rssi = t.find("rssi_dbm");
-    let c_phase = t.find("phase_rad");
-    let c_freq = t.find("frequency_hz");
-    let c_tx = t.find("tx_power_dbm");
-    let c_round = t.find("round");
-    let c_pan = t.find("pan_rad");
-    let c_tilt = t.find("tilt_rad");
-    let c_xyz = [
-        t.find("antenna_x"),
-        t.find("antenna_y"),
-        t.find("antenna_z"),
-    ];
-    let has_xyz = c_xyz.iter().any(Option::is_some);
+/// What a reader does with a row holding a bad value (a cell that is not
+/// a number, or outside its physical range, `crate::ranges`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BadRows {
+    /// The file is refused with the row's line and column (the default).
+    #[default]
+    Refuse,
+    /// The row is left out, as if it were not in the file, and counted
+    /// ([`SkippedRows`]). Errors in the file's structure (the header, a
+    /// row with the wrong number of cells, an unclosed quote, bytes that
+    /// are not UTF-8, a gzip stream cut short) still refuse it.
+    Skip,
+}
 
+/// The rows a [`BadRows::Skip`] read left out.
+#[derive(Debug, Default)]
+pub struct SkippedRows {
+    /// Rows left out.
+    pub n: usize,
+    /// Rows left out per tag, for the rows whose EPC cell is good, in the
+    /// order the tags first appear among them.
+    pub per_epc: Vec<(Epc, usize)>,
+    /// The first [`SkippedRows::KEPT`] errors, in file order (each with
+    /// its line and column).
+    pub first: Vec<IoError>,
+}
+
+impl SkippedRows {
+    /// How many errors [`SkippedRows::first`] keeps.
+    pub const KEPT: usize = 20;
+
+    /// Rows left out of tag `epc`.
+    pub fn of(&self, epc: &Epc) -> usize {
+        self.per_epc
+            .iter()
+            .find(|(e, _)| e == epc)
+            .map_or(0, |(_, n)| *n)
+    }
+
+    fn add(&mut self, epc: Option<Epc>, e: IoError, index: &mut HashMap<Epc, usize>) {
+        self.n += 1;
+        if self.first.len() < Self::KEPT {
+            self.first.push(e);
+        }
+        if let Some(epc) = epc {
+            let k = *index.entry(epc.clone()).or_insert_with(|| {
+                self.per_epc.push((epc, 0));
+                self.per_epc.len() - 1
+            });
+            self.per_epc[k].1 += 1;
+        }
+    }
+}
+
+/// Read reads.csv from `r` as [`read_reads`] does, a row with a bad value
+/// refused or left out as `bad_rows` says. With [`BadRows::Skip`] the log
+/// is the one of the file without those rows (the same tag ids).
+pub fn read_reads_with(
+    r: impl IoRead,
+    name: &str,
+    bad_rows: BadRows,
+) -> Result<(ReadLog, SkippedRows), IoError> {
+    let (src, compression) = open_stream(r, name)?;
+    parse_rows(
+        Table::stream(name, Feed::new(src, name, compression))?,
+        bad_rows,
+    )
+}
+
+/// Read a reads.csv (or reads.csv.gz) file as [`read_reads_with`] does.
+pub fn read_reads_file_with(
+    path: impl AsRef<Path>,
+    bad_rows: BadRows,
+) -> Result<(ReadLog, SkippedRows), IoError> {
+    let path = path.as_ref();
+    let name = path.display().to_string();
+    let (src, compression) = open_file(path)?;
+    parse_rows(
+        Table::stream(&name, Feed::new(src, &name, compression))?,
+        bad_rows,
+    )
+}
+
+/// The rows of a reads.csv table, into a log.
+pub(crate) fn parse_table(t: Table<'_>) -> Result<ReadLog, IoError> {
+    parse_rows(t, BadRows::Refuse).map(|(log, _)| log)
+}
+
+/// The columns of a reads.csv table.
+struct Columns {
+    time: usize,
+    epc: usize,
+    ant: Option<usize>,
+    rssi: Option<usize>,
+    phase: Option<usize>,
+    freq: Option<usize>,
+    tx: Option<usize>,
+    round: Option<usize>,
+    pan: Option<usize>,
+    tilt: Option<usize>,
+    xyz: Option<[Option<usize>; 3]>,
+}
+
+impl Columns {
+    fn of(t: &Table<'_>) -> Result<Self, IoError> {
+        let xyz = [
+            t.find("antenna_x"),
+            t.find("antenna_y"),
+            t.find("antenna_z"),
+        ];
+        Ok(Columns {
+            time: t.require("time_s")?,
+            epc: t.require("epc")?,
+            ant: t.find("antenna"),
+            rssi: t.find("rssi_dbm"),
+            phase: t.find("phase_rad"),
+            freq: t.find("frequency_hz"),
+            tx: t.find("tx_power_dbm"),
+            round: t.find("round"),
+            pan: t.find("pan_rad"),
+            tilt: t.find("tilt_rad"),
+            xyz: xyz.iter().any(Option::is_some).then_some(xyz),
+        })
+    }
+
+    /// The current row's read (its tag id still 0), every value checked.
+    fn read(&self, t: &Table<'_>) -> Result<Read, IoError> {
+        let time_s = t.f64_req_in(self.time, &ranges::TIME_S)?;
+        let mut read = Read::new(time_s, TagId(0));
+        read.antenna = t.u32_pos_opt(self.ant)?.unwrap_or(1);
+        read.rssi_dbm = t.f64_opt_in(self.rssi, &ranges::RSSI_DBM)?;
+        read.phase_rad = t.f64_opt_in(self.phase, &ranges::PHASE_RAD)?;
+        read.frequency_hz = t.f64_opt_in(self.freq, &ranges::FREQUENCY_HZ)?;
+        read.tx_power_dbm = t.f64_opt_in(self.tx, &ranges::TX_POWER_DBM)?;
+        read.round = t.u64_opt(self.round)?;
+        read.pan_rad = t.f64_opt_in(self.pan, &ranges::ANGLE_RAD)?;
+        read.tilt_rad = t.f64_opt_in(self.tilt, &ranges::ANGLE_RAD)?;
+        if let Some(xyz) = self.xyz {
+            read.antenna_in_world = antenna_xyz(t, xyz)?;
+        }
+        Ok(read)
+    }
+}
+
+/// The rows of a reads.csv table, into a log; bad rows as `bad_rows` says.
+fn parse_rows(mut t: Table<'_>, bad_rows: BadRows) -> Result<(ReadLog, SkippedRows), IoError> {
+    let c = Columns::of(&t)?;
     let mut log = ReadLog::new();
+    let mut skipped = SkippedRows::default();
+    let mut skipped_index: HashMap<Epc, usize> = HashMap::new();
     // EPC cells as written -> tag id, so a known tag costs one hash lookup.
     let mut seen: HashMap<Box<str>, TagId> = HashMap::new();
     while t.next_row()? {
-        let time_s = t.f64_req(c_time)?;
-        let mut read = Read::new(time_s, TagId(0));
-        read.antenna = t.u32_pos_opt(c_ant)?.unwrap_or(1);
-        read.rssi_dbm = t.f64_opt(c_rssi)?;
-        read.phase_rad = t.f64_opt(c_phase)?;
-        read.frequency_hz = t.f64_opt(c_freq)?;
-        read.tx_power_dbm = t.f64_opt(c_tx)?;
-        read.round = t.u64_opt(c_round)?;
-        read.pan_rad = t.f64_opt(c_pan)?;
-        read.tilt_rad = t.f64_opt(c_tilt)?;
-        if has_xyz {
-            read.antenna_in_world = antenna_xyz(&t, c_xyz)?;
-        }
-        let cell = t.cell(c_epc);
-        if let Some(&id) = seen.get(cell) {
-            read.tag = id;
-            log.reads.push(read);
-        } else {
-            let epc = t.epc(c_epc)?;
-            log.push(&epc, read);
-            if let Some(id) = log.id_of(&epc) {
-                seen.insert(cell.into(), id);
+        let cell = t.cell(c.epc);
+        let known = seen.get(cell).copied();
+        let row = c.read(&t).and_then(|read| match known {
+            Some(_) => Ok((read, None)),
+            None => t.epc(c.epc).map(|epc| (read, Some(epc))),
+        });
+        match (row, bad_rows) {
+            (Ok((mut read, None)), _) => {
+                read.tag = known.unwrap_or(TagId(0));
+                log.reads.push(read);
+            }
+            (Ok((read, Some(epc))), _) => {
+                log.push(&epc, read);
+                if let Some(id) = log.id_of(&epc) {
+                    seen.insert(cell.into(), id);
+                }
+            }
+            (Err(e), BadRows::Refuse) => return Err(e),
+            (Err(e), BadRows::Skip) => {
+                let epc = match known {
+                    Some(id) => log.epcs.get(id.0 as usize).cloned(),
+                    None => t.epc(c.epc).ok(),
+                };
+                skipped.add(epc, e, &mut skipped_index);
             }
         }
     }
-    Ok(log)
+    Ok((log, skipped))
 }
 
 /// `antenna_x/y/z`: all three or none in a row.
 fn antenna_xyz(t: &Table<'_>, cols: [Option<usize>; 3]) -> Result<Option<[f64; 3]>, IoError> {
     let v = [
-        t.f64_opt(cols[0])?,
-        t.f64_opt(cols[1])?,
-        t.f64_opt(cols[2])?,
+        t.f64_opt_in(cols[0], &ranges::COORD_M)?,
+        t.f64_opt_in(cols[1], &ranges::COORD_M)?,
+        t.f64_opt_in(cols[2], &ranges::COORD_M)?,
     ];
     match v {
         [Some(x), Some(y), Some(z)] => Ok(Some([x, y, z])),
@@ -305,6 +438,75 @@ mod tests {
                 Err(IoError::Empty { .. })
             ));
         }
+    }
+
+    #[test]
+    fn a_line_longer_than_the_cap_is_an_error_naming_file_and_line() {
+        let mut text = b"time_s,epc\n1,aa\n".to_vec();
+        text.extend(std::iter::repeat_n(b'7', 50_000));
+        text.extend(b"\n2,aa\n");
+        let gz = gzip(&text);
+        for (bytes, name) in [(&text[..], "r.csv"), (&gz[..], "r.csv.gz")] {
+            let (src, c) = open_stream(bytes, name).unwrap();
+            let feed = Feed::new(src, name, c)
+                .with_chunk(4096)
+                .with_max_line(16 * 1024);
+            let e = parse_table(Table::stream(name, feed).unwrap()).unwrap_err();
+            assert_eq!(e.position(), Some((3, 1)), "{e}");
+            let want = format!("{name}:3:1: this line is longer than");
+            assert!(e.to_string().starts_with(&want), "{e}");
+        }
+        // An unclosed quote over many short lines stops at the cap too.
+        let mut text = b"time_s,epc\n1,\"aa\n".to_vec();
+        for _ in 0..10_000 {
+            text.extend(b"3,bb\n");
+        }
+        let (src, c) = open_stream(&text[..], "r.csv").unwrap();
+        let feed = Feed::new(src, "r.csv", c)
+            .with_chunk(1024)
+            .with_max_line(8 * 1024);
+        let e = parse_table(Table::stream("r.csv", feed).unwrap()).unwrap_err();
+        assert_eq!(e.position(), Some((2, 1)), "{e}");
+    }
+
+    #[test]
+    fn skip_bad_rows_equals_the_file_without_them_and_counts_per_tag() {
+        let bad = "time_s,epc,rssi_dbm,frequency_hz\n\
+                   0.1,aa,-60,915e6\n\
+                   0.2,bb,-61,0\n\
+                   0.3,aa,1e308,915e6\n\
+                   0.4,cc,nan,915e6\n\
+                   0.5,zz,-60,915e6\n\
+                   0.6,bb,-62,915e6\n";
+        let e = read_reads(bad.as_bytes(), "r.csv").unwrap_err();
+        assert_eq!(e.position(), Some((3, 12)), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "r.csv:3:12 (column 'frequency_hz'): 0 Hz is outside the range of a carrier frequency, 1e8..1e10 Hz. Fix: write the carrier in hertz, e.g. 915e6 (not MHz or kHz), or leave the cell empty"
+        );
+        let (log, skipped) = read_reads_with(bad.as_bytes(), "r.csv", BadRows::Skip).unwrap();
+        let good = "time_s,epc,rssi_dbm,frequency_hz\n0.1,aa,-60,915e6\n0.6,bb,-62,915e6\n";
+        assert_eq!(log, read_reads(good.as_bytes(), "r.csv").unwrap());
+        assert_eq!(skipped.n, 4);
+        let aa: Epc = "aa".parse().unwrap();
+        let bb: Epc = "bb".parse().unwrap();
+        let cc: Epc = "cc".parse().unwrap();
+        assert_eq!(
+            (skipped.of(&aa), skipped.of(&bb), skipped.of(&cc)),
+            (1, 1, 1)
+        );
+        // 'zz' is not hex: the row counts, but under no tag.
+        assert_eq!(skipped.per_epc.len(), 3);
+        let lines: Vec<usize> = skipped
+            .first
+            .iter()
+            .map(|e| e.position().unwrap().0)
+            .collect();
+        assert_eq!(lines, [3, 4, 5, 6]);
+        // Structure errors still refuse the file.
+        let e =
+            read_reads_with("time_s,epc\n1,aa,3\n".as_bytes(), "r.csv", BadRows::Skip).unwrap_err();
+        assert_eq!(e.position().map(|p| p.0), Some(2));
     }
 
     proptest! {

@@ -214,10 +214,13 @@ pub fn parse_reflectors(bytes: &[u8], name: &str) -> Result<Vec<Reflector>, IoEr
             }
         };
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        if !finite(&r.origin) {
+        if !r.origin.iter().all(|x| crate::ranges::COORD_M.contains(*x)) {
             return Err(bad(
                 "origin",
-                "origin is not finite".into(),
+                format!(
+                    "origin {:?} is not finite or more than 10 km from the world origin",
+                    r.origin
+                ),
                 "give a point on the plane in metres, world frame",
             ));
         }

@@ -12,6 +12,7 @@ use crate::atomic::write_atomic;
 use crate::csvx::{Table, opt_num, push_cell};
 use crate::error::IoError;
 use crate::input::{read_all, read_input, text};
+use crate::ranges::{self, Range};
 
 /// Read tags.csv from `r`. Only `epc` is required; `x,y,z` and
 /// `sigma_x,sigma_y,sigma_z` are all-or-none per row; `n_reads` defaults to
@@ -31,8 +32,13 @@ pub(crate) fn triple(
     t: &Table<'_>,
     c: [Option<usize>; 3],
     what: &str,
+    range: &Range,
 ) -> Result<Option<Vector3<f64>>, IoError> {
-    let v = [t.f64_opt(c[0])?, t.f64_opt(c[1])?, t.f64_opt(c[2])?];
+    let v = [
+        t.f64_opt_in(c[0], range)?,
+        t.f64_opt_in(c[1], range)?,
+        t.f64_opt_in(c[2], range)?,
+    ];
     match v {
         [Some(x), Some(y), Some(z)] => Ok(Some(Vector3::new(x, y, z))),
         [None, None, None] => Ok(None),
@@ -63,8 +69,13 @@ pub fn parse_tags(bytes: &[u8], name: &str) -> Result<Vec<TagEstimate>, IoError>
     let mut out = Vec::new();
     while t.next_row()? {
         let epc = t.epc(c_epc)?;
-        let position = triple(&t, c_pos, "the position x, y, z")?;
-        let sigma = triple(&t, c_sig, "the uncertainty sigma_x, sigma_y, sigma_z")?;
+        let position = triple(&t, c_pos, "the position x, y, z", &ranges::COORD_M)?;
+        let sigma = triple(
+            &t,
+            c_sig,
+            "the uncertainty sigma_x, sigma_y, sigma_z",
+            &ranges::SIGMA_M,
+        )?;
         let n_reads = t.u64_opt(c_n)?.unwrap_or(0) as usize;
         let method = c_m.map(|i| t.cell(i).to_string()).unwrap_or_default();
         // A note read back is free text: the writer's rendering of the

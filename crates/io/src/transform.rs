@@ -21,12 +21,13 @@ use toml::Spanned;
 use crate::error::IoError;
 use crate::geom::{QUAT_HINT, pose};
 use crate::input::{read_input, text};
+use crate::ranges;
 use crate::tomlx;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TransformToml {
-    translation: Option<[f64; 3]>,
+    translation: Option<Spanned<[f64; 3]>>,
     rotation: Option<Spanned<[f64; 4]>>,
     x_axis: Option<Spanned<[f64; 3]>>,
     y_axis: Option<[f64; 3]>,
@@ -40,7 +41,24 @@ pub fn parse_transform(bytes: &[u8], name: &str) -> Result<Pose, IoError> {
     let text = text(bytes, name)?;
     let raw: TransformToml =
         toml::from_str(text).map_err(|e| tomlx::de_error(name, text, &e, HINT))?;
-    let t = raw.translation.unwrap_or([0.0; 3]);
+    let t = match &raw.translation {
+        Some(v) => {
+            if let Some(m) = v
+                .get_ref()
+                .iter()
+                .find_map(|x| ranges::COORD_M.check(*x).err())
+            {
+                return Err(tomlx::at(
+                    name,
+                    text,
+                    Some(v.span()),
+                    format!("translation: {m}. Fix: {}", ranges::COORD_M.hint),
+                ));
+            }
+            *v.get_ref()
+        }
+        None => [0.0; 3],
+    };
     let axes = (raw.x_axis, raw.y_axis, raw.z_axis);
     match (raw.rotation, axes) {
         (Some(r), (None, None, None)) => pose(t, *r.get_ref())

@@ -14,6 +14,7 @@ use crate::atomic::write_atomic;
 use crate::csvx::Table;
 use crate::error::IoError;
 use crate::input::{read_all, read_input, text};
+use crate::ranges;
 
 /// Read truth.csv from `r`; `name` is used in error messages.
 pub fn read_truth(r: impl IoRead, name: &str) -> Result<Vec<TruthTag>, IoError> {
@@ -49,8 +50,15 @@ pub fn parse_truth(bytes: &[u8], name: &str) -> Result<Vec<TruthTag>, IoError> {
             ));
         }
         first_line.insert(epc.clone(), t.row_line());
-        let position = Vector3::new(t.f64_req(c[1])?, t.f64_req(c[2])?, t.f64_req(c[3])?);
-        let present_s = match (t.f64_opt(from)?, t.f64_opt(to)?) {
+        let position = Vector3::new(
+            t.f64_req_in(c[1], &ranges::COORD_M)?,
+            t.f64_req_in(c[2], &ranges::COORD_M)?,
+            t.f64_req_in(c[3], &ranges::COORD_M)?,
+        );
+        let present_s = match (
+            t.f64_opt_in(from, &ranges::TIME_S)?,
+            t.f64_opt_in(to, &ranges::TIME_S)?,
+        ) {
             (None, None) => None,
             (Some(a), Some(b)) if a <= b => Some([a, b]),
             (Some(_), Some(_)) => {

@@ -13,6 +13,7 @@ use crate::atomic::write_atomic;
 use crate::error::IoError;
 use crate::geom::{QUAT_HINT, pose, txyz, xyzw};
 use crate::input::{char_col, read_all, read_input, text};
+use crate::ranges;
 
 const FIELDS: [&str; 8] = ["timestamp", "tx", "ty", "tz", "qx", "qy", "qz", "qw"];
 
@@ -78,8 +79,16 @@ pub fn parse_tum(bytes: &[u8], name: &str) -> Result<Trajectory, IoError> {
         }
         let mut v = [0.0f64; 8];
         for (f, (pos, tok)) in tokens.iter().enumerate() {
+            let range = match f {
+                0 => Some(&ranges::TIME_S),
+                1..=3 => Some(&ranges::COORD_M),
+                _ => None,
+            };
             v[f] = match tok.parse::<f64>() {
-                Ok(x) if x.is_finite() => x,
+                Ok(x) if x.is_finite() => match range.map(|r| (r, r.check(x))) {
+                    Some((r, Err(m))) => return Err(bad(*pos, Some(f), m, r.hint)),
+                    _ => x,
+                },
                 Ok(_) => {
                     return Err(bad(
                         *pos,

@@ -13,6 +13,7 @@ use crate::atomic::write_atomic;
 use crate::csvx::{Table, push_cell};
 use crate::error::IoError;
 use crate::input::{read_input, text};
+use crate::ranges;
 
 const SIZE_HINT: &str = "write the box's full extent along its own x, y, z in metres (>= 0)";
 
@@ -69,7 +70,7 @@ pub fn parse_zones(bytes: &[u8], name: &str) -> Result<Vec<Zone>, IoError> {
         first.insert(zname.clone(), t.row_line());
         let mut v = [0.0; 6];
         for k in 0..6 {
-            v[k] = t.f64_req(c[k])?;
+            v[k] = t.f64_req_in(c[k], &ranges::COORD_M)?;
         }
         for k in 3..6 {
             if v[k] < 0.0 {
@@ -81,7 +82,7 @@ pub fn parse_zones(bytes: &[u8], name: &str) -> Result<Vec<Zone>, IoError> {
             kind: c_kind.map(|i| t.cell(i).to_string()).unwrap_or_default(),
             center: Vector3::new(v[0], v[1], v[2]),
             size: Vector3::new(v[3], v[4], v[5]),
-            yaw_rad: t.f64_opt(c_yaw)?.unwrap_or(0.0),
+            yaw_rad: t.f64_opt_in(c_yaw, &ranges::ANGLE_RAD)?.unwrap_or(0.0),
         });
     }
     Ok(out)
@@ -113,7 +114,7 @@ struct FixtureJson {
 
 /// Parse the fixtures of a scene.json as zones.
 pub fn parse_scene_zones(bytes: &[u8], name: &str) -> Result<Vec<Zone>, IoError> {
-    let file: SceneFile = serde_json::from_slice(bytes).map_err(|e| IoError::Bad {
+    let file: SceneFile = serde_json::from_str(text(bytes, name)?).map_err(|e| IoError::Bad {
         file: name.into(),
         line: e.line().max(1),
         col: e.column().max(1),
@@ -158,6 +159,15 @@ pub fn parse_scene_zones(bytes: &[u8], name: &str) -> Result<Vec<Zone>, IoError>
                 format!("fixture '{}' is listed twice (also fixtures[{j}])", f.name),
                 "give every fixture a unique name",
             ));
+        }
+        let values = f.center.iter().map(|v| (v, &ranges::COORD_M));
+        let values = values.chain(f.size.iter().map(|v| (v, &ranges::LENGTH_M)));
+        let values = values.chain(std::iter::once((&f.yaw_rad, &ranges::ANGLE_RAD)));
+        if let Some((m, r)) = values
+            .filter_map(|(v, r)| r.check(*v).err().map(|m| (m, r)))
+            .next()
+        {
+            return Err(bad(format!("fixture '{}': {m}", f.name), r.hint));
         }
         if f.size.iter().any(|s| *s < 0.0) {
             return Err(bad(

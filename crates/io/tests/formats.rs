@@ -491,7 +491,8 @@ fn frames_dir_round_trip_and_checks() {
 fn cloud(colour: bool) -> PointCloud {
     let points = vec![
         [0.0, 1.5, -2.25],
-        [1e-7, 3.4e38, -0.1],
+        // Extremes of what a map may hold: tiny, and 10 km (the coordinate range).
+        [1e-7, 1.0e4, -0.1],
         [std::f32::consts::PI, 0.5, 7.0],
     ];
     let colours = colour.then(|| vec![[255, 0, 7], [1, 2, 3], [128, 64, 32]]);

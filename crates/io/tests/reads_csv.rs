@@ -156,7 +156,8 @@ fn round_trip_exact() {
     r.rssi_dbm = Some(-61.123456789012345);
     r.phase_rad = Some(std::f64::consts::PI);
     r.round = Some(12);
-    r.antenna_in_world = Some([1e-9, -0.0, 1e300]);
+    // Exact at the ends of the coordinate range too (1e300 is refused).
+    r.antenna_in_world = Some([1e-9, -0.0, -9999.123456789012]);
     log.push(&a, r);
     let mut r = Read::new(-5.0, TagId(0));
     r.antenna = 4;

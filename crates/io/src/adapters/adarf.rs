@@ -23,6 +23,7 @@ use tagtwin_core::{Antenna, Device, Epc, PhaseSign, Read, ReadLog, ReaderConfig,
 use crate::csvx::Table;
 use crate::error::IoError;
 use crate::input::{read_input, text};
+use crate::ranges;
 use crate::truth::read_truth_file;
 
 /// Seconds between consecutive rows of one aperture file.
@@ -138,11 +139,12 @@ fn parse_aperture(
         }
         let mut read = Read::new(time_s, TagId(0));
         read.antenna = t.u32_pos_opt(c_ant)?.unwrap_or(1);
-        read.frequency_hz = Some(t.f64_req(c_freq)?);
-        read.rssi_dbm = t.f64_opt(c_rssi)?;
+        read.frequency_hz = Some(t.f64_req_in(c_freq, &ranges::FREQUENCY_HZ)?);
+        read.rssi_dbm = t.f64_opt_in(c_rssi, &ranges::RSSI_DBM)?;
         // The files print 2π rounded up (6.28318530717959): wrap into [0, 2π).
-        read.phase_rad = Some(t.f64_req(c_phase)?.rem_euclid(std::f64::consts::TAU));
-        read.antenna_in_world = Some([t.f64_req(c_x)?, 0.0, 0.0]);
+        let phase = t.f64_req_in(c_phase, &ranges::PHASE_RAD)?;
+        read.phase_rad = Some(phase.rem_euclid(std::f64::consts::TAU));
+        read.antenna_in_world = Some([t.f64_req_in(c_x, &ranges::COORD_M)?, 0.0, 0.0]);
         log.push(&epc, read);
         kept += 1;
     }

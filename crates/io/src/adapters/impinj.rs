@@ -16,6 +16,7 @@ use tagtwin_core::{Antenna, Device, PhaseSign, Read, ReadLog, ReaderConfig, TagI
 use crate::csvx::Table;
 use crate::error::IoError;
 use crate::input::{read_input, text};
+use crate::ranges;
 
 /// The hop table that maps `channel_index` to a carrier frequency.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,6 +25,9 @@ pub struct ImpinjOptions {
     pub first_channel_hz: f64,
     /// Spacing between consecutive channels, Hz (FCC: 0.5 MHz).
     pub channel_step_hz: f64,
+    /// Channels in the hop table (FCC: 50); a larger `channel_index` is
+    /// an error.
+    pub channels: u32,
 }
 
 impl Default for ImpinjOptions {
@@ -31,6 +35,7 @@ impl Default for ImpinjOptions {
         ImpinjOptions {
             first_channel_hz: 902.75e6,
             channel_step_hz: 0.5e6,
+            channels: 50,
         }
     }
 }
@@ -79,9 +84,10 @@ pub fn parse_impinj_into(
                 t.bad(c_time, format!("'{ts}' is neither epoch seconds nor an ISO 8601 time"), "write seconds since 1970 such as 1746737577.72374, or a time such as 2025-04-28T17:50:55.460336")
             })?,
         };
+        let time_s = t.in_range(c_time, time_s, &ranges::TIME_S)?;
         let mut read = Read::new(time_s, TagId(0));
         read.antenna = t.u32_pos_opt(c_ant)?.unwrap_or(1);
-        read.rssi_dbm = t.f64_opt(c_rssi)?;
+        read.rssi_dbm = t.f64_opt_in(c_rssi, &ranges::RSSI_DBM)?;
         if let Some(raw) = t.f64_opt(c_phase)? {
             if !(0.0..4096.0).contains(&raw) {
                 return Err(t.bad(
@@ -92,8 +98,19 @@ pub fn parse_impinj_into(
             }
             read.phase_rad = Some(raw * std::f64::consts::TAU / 4096.0);
         }
-        if let Some(ch) = t.u32_pos_opt(c_chan)? {
-            read.frequency_hz = Some(opts.frequency_hz(ch));
+        if let (Some(ch), Some(i)) = (t.u32_pos_opt(c_chan)?, c_chan) {
+            if ch > opts.channels {
+                return Err(t.bad(
+                    i,
+                    format!(
+                        "channel index {ch} of {}: the hop table has channels 1..{}",
+                        opts.channels, opts.channels
+                    ),
+                    "check the export's region (FCC has 50 channels), or give the reader's table with --channels, --first-channel-hz and --channel-step-hz",
+                ));
+            }
+            let f = t.in_range(i, opts.frequency_hz(ch), &ranges::FREQUENCY_HZ)?;
+            read.frequency_hz = Some(f);
         }
         let cell = t.cell(c_epc);
         let hex = cell
