@@ -703,6 +703,7 @@ impl BenchReport {
             missing: Vec::new(),
             unlocalized: Vec::new(),
             extra: Vec::new(),
+            duplicates: Vec::new(),
             summary,
         }
     }

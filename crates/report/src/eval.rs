@@ -215,6 +215,9 @@ pub struct Evaluation {
     /// Tags estimated (with or without a position) but not in the truth, in
     /// estimate order, each once.
     pub extra: Vec<Epc>,
+    /// Rows left out because an earlier row has the same EPC and method
+    /// (the first counts), one entry per row left out, in estimate order.
+    pub duplicates: Vec<Epc>,
     /// One summary per method in order of first appearance, then the pooled
     /// [`ALL_METHODS`] group.
     pub summary: Vec<MethodSummary>,
@@ -243,8 +246,10 @@ pub fn is_overconfident(t: &TagError) -> bool {
 /// Compare `estimates` with `truth`.
 ///
 /// Every estimate row is judged on its own, so a file mixing methods (one
-/// row per tag and method) is evaluated per method. When the truth lists an
-/// EPC twice, the first position counts.
+/// row per tag and method) is evaluated per method; a second row of the
+/// same EPC and method is left out and listed in
+/// [`Evaluation::duplicates`], so no tag counts twice. When the truth lists
+/// an EPC twice, the first position counts.
 pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
     let mut truth_of: HashMap<&Epc, Vector3<f64>> = HashMap::with_capacity(truth.len());
     for t in truth {
@@ -257,7 +262,13 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
     let mut extra = Vec::new();
     let mut extra_seen = HashSet::new();
     let mut methods: Vec<&str> = Vec::new();
+    let mut duplicates = Vec::new();
+    let mut rows_seen: HashSet<(&Epc, &str)> = HashSet::new();
     for est in estimates {
+        if !rows_seen.insert((&est.epc, est.method.as_str())) {
+            duplicates.push(est.epc.clone());
+            continue;
+        }
         if !methods.contains(&est.method.as_str()) {
             methods.push(&est.method);
         }
@@ -328,6 +339,7 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
         missing,
         unlocalized,
         extra,
+        duplicates,
         summary,
     }
 }
@@ -411,6 +423,11 @@ impl Evaluation {
         };
         list("In the truth but not estimated", &self.missing, &mut out);
         list("Estimated but not in the truth", &self.extra, &mut out);
+        list(
+            "Repeated rows left out (an earlier row has the same epc and method)",
+            &self.duplicates,
+            &mut out,
+        );
 
         out.push_str("\nSummary (metres; coverage: share within k sigma, Gaussian expects ");
         out.push_str(&format!(

@@ -273,7 +273,14 @@ impl RssiModel {
     }
 
     /// A model from JSON, validated ([`Self::validate`]).
+    /// A UTF-8 byte-order mark is skipped; an empty text says so.
     pub fn from_json(text: &str) -> Result<Self, VisionError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        if text.trim().is_empty() {
+            return Err(VisionError::BadModel(
+                "the file is empty (write it with `tagtwin fuse train`)".into(),
+            ));
+        }
         let m: RssiModel = serde_json::from_str(text).map_err(|e| {
             VisionError::BadModel(format!("line {} column {}: {e}", e.line(), e.column()))
         })?;

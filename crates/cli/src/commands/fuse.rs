@@ -276,9 +276,12 @@ fn train(a: TrainArgs) -> Result<()> {
         let camera = tagtwin_io::read_camera_file(d.join("camera.toml"))?;
         let depth = tagtwin_io::read_depth_png_file(d.join("depth.png"))?;
         let labels = tagtwin_io::read_depth_png_file(d.join("labels.png"))?;
+        let scene_bytes = std::fs::read(d.join("scene.json"))
+            .with_context(|| format!("reading {}", d.join("scene.json").display()))?;
         let scene: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(d.join("scene.json"))
-                .with_context(|| format!("reading {}", d.join("scene.json").display()))?,
+            scene_bytes
+                .strip_prefix(b"\xEF\xBB\xBF")
+                .unwrap_or(&scene_bytes),
         )
         .with_context(|| format!("{}: not JSON", d.join("scene.json").display()))?;
         let objects = scene["scene"]["objects"]

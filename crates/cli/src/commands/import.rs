@@ -24,6 +24,10 @@ pub struct Args {
     /// Step between Impinj channels, Hz.
     #[arg(long, default_value_t = 0.5e6)]
     pub channel_step_hz: f64,
+    /// Channels in the Impinj hop table (FCC: 50); a larger
+    /// channel_index is an error.
+    #[arg(long, default_value_t = 50)]
+    pub channels: u32,
 }
 
 /// What is being imported.
@@ -44,6 +48,7 @@ pub fn run(a: Args) -> Result<()> {
             let opts = impinj::ImpinjOptions {
                 first_channel_hz: a.first_channel_hz,
                 channel_step_hz: a.channel_step_hz,
+                channels: a.channels,
             };
             let imp = if a.input.is_dir() {
                 impinj::import_impinj_dir(&a.input, &opts)?

@@ -26,6 +26,10 @@ pub struct Args {
     /// A pose gap longer than this (s) drops the reads inside it.
     #[arg(long, default_value_t = 1.0)]
     pub max_gap_s: f64,
+    /// Leave out (and list) the rows of reads.csv with a bad value instead
+    /// of refusing the file, as `localize --skip-bad-rows` does.
+    #[arg(long)]
+    pub skip_bad_rows: bool,
 }
 
 /// Run `inspect`.
@@ -33,7 +37,8 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.plot {
         super::prepare_out_file(p)?;
     }
-    let log = tagtwin_io::read_reads_file(&a.reads)?;
+    let (log, skipped) =
+        tagtwin_io::read_reads_file_with(&a.reads, super::localize::bad_rows(a.skip_bad_rows))?;
     let traj = a
         .trajectory
         .as_ref()
@@ -76,6 +81,9 @@ pub fn run(a: Args) -> Result<()> {
         outln!("{}", serde_json::to_string_pretty(&insp)?);
     } else {
         super::print_block(&insp.table());
+    }
+    for line in super::localize::skipped_lines(&skipped, &a.reads) {
+        eprintln!("warning:{line}");
     }
     if let Some(p) = &a.plot {
         let files = tagtwin_report::plot_read_rate(&insp, p)?;

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use tagtwin_core::{Flag, ReadLog};
+use tagtwin_io::{BadRows, SkippedRows};
 use tagtwin_locate::analytic::AnalyticModel;
 use tagtwin_locate::model::ReadModel;
 use tagtwin_locate::pipeline::{
@@ -59,6 +60,13 @@ pub struct Args {
     /// `--efficiency X` (from an unsharded run) with pf, grid and auto.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
     pub epc_shard: Option<EpcShard>,
+    /// Leave out a row of reads.csv whose value is bad (not a number, or
+    /// outside its physical range: docs/FORMATS.md, "Physical ranges")
+    /// instead of refusing the file: each such row is counted per tag,
+    /// noted in the tag's row (`note`) and listed in the summary. Without
+    /// it, the first bad row stops the run with its line and column.
+    #[arg(long)]
+    pub skip_bad_rows: bool,
 }
 
 fn parse_shard(s: &str) -> Result<EpcShard, String> {
@@ -386,14 +394,62 @@ fn scan_of<'a>(l: &'a Loaded, b: &BayesArgs, shard: Option<EpcShard>) -> ScanEvi
 }
 
 /// Read reads.csv (or .gz), with a bar over the file's bytes on a terminal.
-fn read_reads_with_bar(path: &Path) -> Result<ReadLog> {
+fn read_reads_with_bar(path: &Path, bad_rows: BadRows) -> Result<(ReadLog, SkippedRows)> {
     let name = path.display().to_string();
     let file = tagtwin_io::feed::open_checked(path)?;
     let len = file.metadata().map_or(0, |m| m.len());
     let bar = progress::bytes_bar(len, "reading");
-    let log = tagtwin_io::read_reads(progress::CountingReader::new(file, bar.clone()), &name);
+    let log = tagtwin_io::read_reads_with(
+        progress::CountingReader::new(file, bar.clone()),
+        &name,
+        bad_rows,
+    );
     bar.finish_and_clear();
     Ok(log?)
+}
+
+/// `--skip-bad-rows` as the reader's choice.
+pub fn bad_rows(skip: bool) -> BadRows {
+    if skip { BadRows::Skip } else { BadRows::Refuse }
+}
+
+/// What `--skip-bad-rows` left out, as lines to print: the count, the
+/// rows without a good EPC, and the first errors with their lines.
+pub fn skipped_lines(skipped: &SkippedRows, file: &Path) -> Vec<String> {
+    if skipped.n == 0 {
+        return Vec::new();
+    }
+    let tagged: usize = skipped.per_epc.iter().map(|(_, n)| n).sum();
+    let mut out = vec![format!(
+        "  skipped {} bad row(s) of {} (--skip-bad-rows): {} of {} tag(s), {} without a readable EPC",
+        skipped.n,
+        file.display(),
+        tagged,
+        skipped.per_epc.len(),
+        skipped.n - tagged
+    )];
+    out.extend(skipped.first.iter().map(|e| format!("    {e}")));
+    if skipped.n > skipped.first.len() {
+        out.push(format!(
+            "    ... and {} more",
+            skipped.n - skipped.first.len()
+        ));
+    }
+    out
+}
+
+/// Add [`Flag::SkippedBadRows`] to the rows of tags that lost rows.
+fn note_skipped(rows: &mut [tagtwin_core::TagEstimate], skipped: &SkippedRows) {
+    if skipped.per_epc.is_empty() {
+        return;
+    }
+    let per: std::collections::HashMap<&tagtwin_core::Epc, usize> =
+        skipped.per_epc.iter().map(|(e, n)| (e, *n)).collect();
+    for r in rows {
+        if let Some(&n) = per.get(&r.epc) {
+            r.flags.push(Flag::SkippedBadRows { n });
+        }
+    }
 }
 
 /// Run `localize`.
@@ -427,7 +483,7 @@ pub fn run(mut a: Args) -> Result<()> {
     let (trajectory, device) = super::load_scan_files(a.trajectory.as_deref(), Some(&a.device))?;
     let mut stages = Stages::new(t_start);
     stages.mark("device + trajectory files");
-    let log = read_reads_with_bar(&a.reads)?;
+    let (log, skipped) = read_reads_with_bar(&a.reads, bad_rows(a.skip_bad_rows))?;
     stages.mark("read reads");
     let n_reads = log.reads.len();
     let l = super::align_log(log, &a.reads, trajectory, device, a.max_gap_s)?;
@@ -437,12 +493,13 @@ pub fn run(mut a: Args) -> Result<()> {
     let scan = scan_of(&l, &a.bayes, a.epc_shard);
     scan.index();
     let bars = Bars::default();
-    let out = pipeline::run(
+    let mut out = pipeline::run(
         &scan,
         model.as_ref(),
         &a.bayes.config(method, a.pose_sigma_m),
         &bars,
     );
+    note_skipped(&mut out.rows, &skipped);
     stages.mark("localize");
     tagtwin_io::write_tags_file(&a.out, &out.rows)?;
     stages.mark("write");
@@ -509,6 +566,9 @@ pub fn run(mut a: Args) -> Result<()> {
     }
     for (why, n) in l.alignment.dropped.nonzero() {
         outln!("  dropped {n} reads: {why}");
+    }
+    for line in skipped_lines(&skipped, &a.reads) {
+        outln!("{line}");
     }
     let notes = rows.iter().filter(|r| !r.flags.is_empty()).count();
     if notes > 0 {
@@ -611,6 +671,7 @@ pub fn flag_kind(f: &Flag) -> String {
         Flag::PfFailedToo(why) => format!("pf failed too ({})", nested(why)),
         Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
         Flag::LeftToPf => "left to pf".into(),
+        Flag::SkippedBadRows { .. } => "bad rows skipped".into(),
         Flag::Note(_) => "note".into(),
         // A kind added later is shown as it renders.
         #[allow(unreachable_patterns)]

@@ -210,6 +210,20 @@ pub fn run(a: Args) -> Result<()> {
             a.camera.display()
         )
     })?;
+    // Never a pose of NaN (inputs are range-checked; this guards the rest).
+    let finite = |p: &tagtwin_core::Pose| {
+        p.translation.vector.iter().all(|v| v.is_finite())
+            && p.rotation.coords.iter().all(|v| v.is_finite())
+    };
+    if let Some(i) = out.trajectory.poses().iter().position(|p| !finite(p)) {
+        anyhow::bail!(
+            "{}: the tracker produced a non-finite pose at {} s (pose {} of {}); nothing written. Fix: check markers.csv and the observations for extreme values",
+            what(&input),
+            out.trajectory.times_s()[i],
+            i + 1,
+            out.trajectory.poses().len()
+        );
+    }
     tagtwin_io::write_tum_file(&a.out, &out.trajectory)?;
     if let Some(d) = &detected {
         print_detection_summary(d, &markers);

@@ -363,7 +363,15 @@ impl EmpiricalModel {
 
     /// Parse and validate a model.json; `name` is used in messages. Syntax
     /// errors carry `name:line:column`.
+    /// A UTF-8 byte-order mark is skipped; an empty file (or only white
+    /// space) says so.
     pub fn from_json(bytes: &[u8], name: &str) -> Result<Self, String> {
+        let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+        if bytes.iter().all(u8::is_ascii_whitespace) {
+            return Err(format!(
+                "{name}: the file is empty. Fix: write the model with `tagtwin calibrate --out {name}`, or leave --model out for the analytic model"
+            ));
+        }
         let m: EmpiricalModel = serde_json::from_slice(bytes).map_err(|e| {
             let s = e.to_string();
             let msg = s.rsplit_once(" at line ").map_or(s.as_str(), |x| x.0);
