@@ -159,3 +159,32 @@ fn eval_leaves_a_repeated_row_out_and_refuses_a_negative_sigma() {
         "tags.csv:2:14 (column 'sigma_x'): -0.1 m is outside the range of a position sigma",
     ]);
 }
+
+#[test]
+fn n_reads_counts_a_repeated_row_the_same_for_every_method() {
+    let s = Small::new();
+    // The first row twice: pf merges it (one reply per round), the
+    // centroid uses both; n_reads says 3 for both.
+    s.write(
+        "reads.csv",
+        "time_s,epc,rssi_dbm\n0.5,3034aa01,-60\n0.5,3034aa01,-60\n1.5,3034aa01,-62\n2.5,3034aa02,-55\n",
+    );
+    let mut counts = Vec::new();
+    for m in ["pf", "centroid"] {
+        let r = s.localize(
+            "reads.csv",
+            Some("trajectory.tum"),
+            "device.toml",
+            &["--method", m],
+        );
+        assert!(r.ok, "{}", r.describe());
+        let got = rows(&s.path("out/tags.csv"));
+        counts.push(
+            got.iter()
+                .map(|(e, n, _)| (e.clone(), *n))
+                .collect::<Vec<_>>(),
+        );
+    }
+    assert_eq!(counts[0], counts[1]);
+    assert_eq!(counts[0][0], ("3034aa01".to_string(), 3));
+}

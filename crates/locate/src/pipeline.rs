@@ -318,7 +318,21 @@ pub fn run(
         Method::Auto => auto(scan, cfg, model, progress),
     };
     add_pose_sigma(&mut out.rows, cfg.pose_sigma_m);
+    count_placed_reads(scan, &mut out.rows);
     out
+}
+
+/// Set every row's `n_reads` to the tag's reads placed in the world (rows
+/// of the log inside the trajectory, duplicates included), the same count
+/// whatever the method: sar uses those with phase, pf merges a tag's
+/// reads per round, but `n_reads` means one thing in tags.csv.
+pub fn count_placed_reads(scan: &ScanEvidence<'_>, rows: &mut [TagEstimate]) {
+    let index = scan.index();
+    for r in rows {
+        if let Some(id) = scan.log.id_of(&r.epc) {
+            r.n_reads = index.of(id.0 as usize).len();
+        }
+    }
 }
 
 /// One localizer over every tag.
