@@ -122,6 +122,12 @@ pub enum Flag {
         /// Reads dropped.
         reads: usize,
     },
+    /// Rows of the tag's reads were left out of reads.csv for a bad value
+    /// (`localize --skip-bad-rows`): the estimate is from the others.
+    SkippedBadRows {
+        /// Rows left out.
+        n: usize,
+    },
     /// Free text: a diagnostic, or a note read back from a file.
     Note(String),
 }
@@ -168,6 +174,7 @@ impl Flag {
             Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
             Flag::LeftToPf => "left to pf".into(),
             Flag::ReadsInGap { .. } => "reads dropped in a trajectory gap".into(),
+            Flag::SkippedBadRows { .. } => "bad rows skipped".into(),
             Flag::Note(_) => "note".into(),
             // A kind added later is shown as it renders.
             #[allow(unreachable_patterns)]
@@ -238,6 +245,10 @@ impl std::fmt::Display for Flag {
             Flag::ReadsInGap { reads } => write!(
                 f,
                 "{reads} read(s) dropped in a trajectory gap (raise --max-gap-s to keep them)"
+            ),
+            Flag::SkippedBadRows { n } => write!(
+                f,
+                "{n} row(s) of reads.csv skipped for a bad value (--skip-bad-rows)"
             ),
             Flag::Note(s) => f.write_str(s),
         }

@@ -84,6 +84,7 @@ pub mod objects;
 pub mod observations;
 pub mod ply;
 pub mod publish;
+pub mod ranges;
 pub mod reads;
 pub mod reflectors;
 pub mod tags;
@@ -130,7 +131,10 @@ pub use ply::{
     write_ply_file,
 };
 pub use publish::{write_dir, write_files};
-pub use reads::{read_reads, read_reads_file, write_reads, write_reads_file};
+pub use reads::{
+    BadRows, SkippedRows, read_reads, read_reads_file, read_reads_file_with, read_reads_with,
+    write_reads, write_reads_file,
+};
 pub use reflectors::{
     parse_reflectors, read_reflectors, read_reflectors_file, write_reflectors,
     write_reflectors_file,
