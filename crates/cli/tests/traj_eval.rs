@@ -182,6 +182,64 @@ fn traj_eval_prints_a_table_and_writes_the_plot() {
     assert_eq!(names, vec!["traj.png", "traj.svg"]);
 }
 
+/// A reference with a repeated timestamp (as TUM fr2/desk's ground truth
+/// has) is read, not refused: the first pose of the timestamp is kept, a
+/// warning names the line, and every figure stays evo's (numpy's `argmin`
+/// pairs with the first of equal stamps). fr1/xyz's ground truth with one
+/// line repeated (its copy moved 5 m, CRLF line ends) must give evo's
+/// figures for the original files.
+#[test]
+fn traj_eval_keeps_the_first_of_repeated_timestamps_as_evo() {
+    let Some(d) = tum_fr1_xyz() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let text = fs::read_to_string(d.join("freiburg1_xyz-groundtruth.txt")).unwrap();
+    let mut out = String::new();
+    let mut repeated_line = 0;
+    let mut data_lines = 0;
+    for (k, line) in text.lines().enumerate() {
+        out.push_str(line);
+        out.push_str("\r\n");
+        if line.starts_with('#') || line.trim().is_empty() {
+            continue;
+        }
+        data_lines += 1;
+        if data_lines == 400 {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            let x: f64 = f[1].parse().unwrap();
+            out.push_str(&format!("{} {} {}\r\n", f[0], x + 5.0, f[2..].join(" ")));
+            repeated_line = k + 2;
+        }
+    }
+    let gt = tmp.path().join("gt.txt");
+    fs::write(&gt, out).unwrap();
+    let est = d.join("freiburg1_xyz-rgbdslam.txt");
+    let (good, stdout, stderr) = run_small(&gt, &est, &["--json"]);
+    assert!(good, "{stderr}");
+    has(
+        &stderr,
+        &[
+            "warning:",
+            "gt.txt",
+            "1 line repeats the previous timestamp",
+            &format!("line {repeated_line} repeats line {}", repeated_line - 1),
+        ],
+    );
+    let v: Value = serde_json::from_str(&stdout).unwrap();
+    assert_evo(
+        "APE, repeated stamp",
+        &v["ape_translation_m"],
+        [0.020079, 0.018063, 0.016518, 0.043289],
+    );
+    let (good, stdout, stderr) = run_small(&gt, &est, &["--json", "--rpe-delta", "1m"]);
+    assert!(good, "{stderr}");
+    let v: Value = serde_json::from_str(&stdout).unwrap();
+    assert_evo(
+        "RPE 1 m, repeated stamp",
+        &v["rpe"]["translation_m"],
+        [0.022563, 0.021965, 0.021462, 0.032010],
+    );
+}
+
 /// A small TUM file: poses at `times` on a planar curve.
 fn tum(dir: &Path, name: &str, times: &[f64]) -> PathBuf {
     let mut text = String::from("# timestamp tx ty tz qx qy qz qw\n");

@@ -2,7 +2,11 @@
 //! separated, `#` starting a comment; each line is `T_WD` at that time.
 //!
 //! Quaternions whose norm is within 1e-2 of 1 are normalised, others are an
-//! error; timestamps must strictly increase.
+//! error; timestamps must strictly increase, except that
+//! [`RepeatedStamps::KeepFirst`] ([`read_tum_file_with`]) lets a line repeat
+//! the previous line's timestamp (the public TUM RGB-D fr2/desk ground truth
+//! does): the first pose of the timestamp is kept and every repeat is listed
+//! in the [`TumQuirks`] returned, for the caller to warn about.
 
 use std::io::{Read as IoRead, Write};
 use std::path::Path;
@@ -16,6 +20,45 @@ use crate::input::{char_col, read_all, read_input, text};
 
 const FIELDS: [&str; 8] = ["timestamp", "tx", "ty", "tz", "qx", "qy", "qz", "qw"];
 
+/// What a TUM reader does with a line whose timestamp equals the previous
+/// line's.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RepeatedStamps {
+    /// An error, as for any timestamp that does not increase (the default).
+    #[default]
+    Reject,
+    /// Keep the first pose of the timestamp, skip the repeats and list them
+    /// in [`TumQuirks::repeated`]. evo pairs a pose with the first of equal
+    /// nearest stamps (numpy's `argmin`), so when the repeats are in the
+    /// trajectory searched (the one with more poses) this is its result.
+    KeepFirst,
+}
+
+/// How a TUM file is read.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TumReadOptions {
+    /// Lines that repeat the previous line's timestamp.
+    pub repeated: RepeatedStamps,
+}
+
+/// A line skipped because it repeats the previous line's timestamp.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RepeatedStamp {
+    /// Its line number (1-based).
+    pub line: usize,
+    /// The line whose pose was kept.
+    pub kept_line: usize,
+    /// The timestamp, seconds.
+    pub time_s: f64,
+}
+
+/// What a lenient read let through ([`TumReadOptions`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TumQuirks {
+    /// Lines skipped because they repeat the previous timestamp.
+    pub repeated: Vec<RepeatedStamp>,
+}
+
 /// Read a TUM trajectory from `r`; `name` is used in error messages.
 pub fn read_tum(r: impl IoRead, name: &str) -> Result<Trajectory, IoError> {
     parse_tum(&read_all(r, name)?, name)
@@ -27,9 +70,30 @@ pub fn read_tum_file(path: impl AsRef<Path>) -> Result<Trajectory, IoError> {
     parse_tum(&read_input(path)?, &path.display().to_string())
 }
 
+/// Read a TUM trajectory file with `opts`; also returns what was let
+/// through.
+pub fn read_tum_file_with(
+    path: impl AsRef<Path>,
+    opts: &TumReadOptions,
+) -> Result<(Trajectory, TumQuirks), IoError> {
+    let path = path.as_ref();
+    parse_tum_with(&read_input(path)?, &path.display().to_string(), opts)
+}
+
 /// Parse a TUM trajectory from bytes.
 pub fn parse_tum(bytes: &[u8], name: &str) -> Result<Trajectory, IoError> {
+    parse_tum_with(bytes, name, &TumReadOptions::default()).map(|(t, _)| t)
+}
+
+/// Parse a TUM trajectory from bytes with `opts`; also returns what was
+/// let through.
+pub fn parse_tum_with(
+    bytes: &[u8],
+    name: &str,
+    opts: &TumReadOptions,
+) -> Result<(Trajectory, TumQuirks), IoError> {
     let text = text(bytes, name)?;
+    let mut quirks = TumQuirks::default();
     let mut times = Vec::new();
     let mut poses: Vec<Pose> = Vec::new();
     let mut prev: Option<(f64, usize)> = None;
@@ -99,6 +163,17 @@ pub fn parse_tum(bytes: &[u8], name: &str) -> Result<Trajectory, IoError> {
             };
         }
         if let Some((pt, pl)) = prev
+            && v[0] == pt
+            && opts.repeated == RepeatedStamps::KeepFirst
+        {
+            quirks.repeated.push(RepeatedStamp {
+                line: line_no,
+                kept_line: pl,
+                time_s: v[0],
+            });
+            continue;
+        }
+        if let Some((pt, pl)) = prev
             && v[0] <= pt
         {
             return Err(bad(
@@ -120,14 +195,15 @@ pub fn parse_tum(bytes: &[u8], name: &str) -> Result<Trajectory, IoError> {
     if times.is_empty() {
         return Err(IoError::Empty { file: name.into() });
     }
-    Trajectory::new(times, poses).map_err(|e| IoError::Bad {
+    let traj = Trajectory::new(times, poses).map_err(|e| IoError::Bad {
         file: name.into(),
         line: 1,
         col: 1,
         column: None,
         message: e.to_string(),
         hint: Some("sort the poses by timestamp".into()),
-    })
+    })?;
+    Ok((traj, quirks))
 }
 
 /// Write a trajectory in TUM format with full precision (`{}` on f64).

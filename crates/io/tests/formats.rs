@@ -77,6 +77,29 @@ fn tum_unsorted_names_line_and_times() {
 }
 
 #[test]
+fn tum_repeated_timestamps_rejected_or_kept_first() {
+    use tagtwin_io::{RepeatedStamps, TumReadOptions, parse_tum_with};
+    let text = "1.0 0 0 0 0 0 0 1\r\n2.0 1 0 0 0 0 0 1\r\n2.0 9 9 9 0 0 0 1\r\n2.0 8 8 8 0 0 0 1\r\n3.0 2 0 0 0 0 0 1\r\n";
+    // By default a repeat is an unsorted time, as before.
+    let e = read_tum(text.as_bytes(), "t.txt").unwrap_err();
+    assert_eq!(bad_pos(&e), (3, 1, Some("timestamp".into())));
+    // Kept first: the repeats are skipped and listed.
+    let opts = TumReadOptions {
+        repeated: RepeatedStamps::KeepFirst,
+    };
+    let (t, q) = parse_tum_with(text.as_bytes(), "t.txt", &opts).unwrap();
+    assert_eq!(t.times_s(), &[1.0, 2.0, 3.0]);
+    assert_eq!(t.poses()[1].translation.vector.x, 1.0);
+    assert_eq!(q.repeated.len(), 2);
+    assert_eq!((q.repeated[0].line, q.repeated[0].kept_line), (3, 2));
+    assert_eq!((q.repeated[1].line, q.repeated[1].kept_line), (4, 2));
+    assert_eq!(q.repeated[1].time_s, 2.0);
+    // A time that goes back is still an error.
+    let back = "1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 0 1\n1.5 0 0 0 0 0 0 1\n";
+    assert!(parse_tum_with(back.as_bytes(), "t.txt", &opts).is_err());
+}
+
+#[test]
 fn tum_bad_quaternion_and_fields() {
     let e = read_tum("1.0 0 0 0 0 0 0 2\n".as_bytes(), "t.txt").unwrap_err();
     assert_eq!(bad_pos(&e), (1, 11, Some("qx".into())));

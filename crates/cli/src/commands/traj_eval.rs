@@ -75,6 +75,30 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
+/// Read a TUM file as the public benchmark files are: a line that repeats
+/// the previous timestamp (TUM RGB-D fr2/desk's ground truth has one) is
+/// skipped with a warning on stderr, the first pose kept, as evo's
+/// association uses it.
+fn read_lenient(path: &std::path::Path) -> Result<tagtwin_core::Trajectory> {
+    let opts = tagtwin_io::TumReadOptions {
+        repeated: tagtwin_io::RepeatedStamps::KeepFirst,
+    };
+    let (traj, quirks) = tagtwin_io::read_tum_file_with(path, &opts)?;
+    if let Some(first) = quirks.repeated.first() {
+        let n = quirks.repeated.len();
+        eprintln!(
+            "warning: {}: {n} line{} repeat{} the previous timestamp (first: line {} repeats line {}'s {} s); kept the first pose of each timestamp, as evo's association does",
+            path.display(),
+            if n == 1 { "" } else { "s" },
+            if n == 1 { "s" } else { "" },
+            first.line,
+            first.kept_line,
+            first.time_s,
+        );
+    }
+    Ok(traj)
+}
+
 fn parse_delta(s: &str) -> Result<RpeDelta, String> {
     s.parse()
 }
@@ -84,8 +108,8 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.plot {
         super::prepare_out_file(p)?;
     }
-    let truth = tagtwin_io::read_tum_file(&a.truth)?;
-    let est = tagtwin_io::read_tum_file(&a.est)?;
+    let truth = read_lenient(&a.truth)?;
+    let est = read_lenient(&a.est)?;
     let cfg = TrajEvalConfig {
         max_diff_s: a.max_diff_s,
         offset_s: a.t_offset_s,
