@@ -101,6 +101,10 @@ pub struct DetectConfig {
     /// Minimum difference between the brightest and darkest cell means, grey
     /// levels (uniform patches are not markers).
     pub min_contrast: f64,
+    /// How each frame's pose is formed from its markers (`[detect.frame_pose]`):
+    /// jointly from every mapped marker, the planar ambiguity resolved
+    /// ([`crate::resolve`]).
+    pub frame_pose: crate::joint::JointConfig,
 }
 
 impl Default for DetectConfig {
@@ -116,6 +120,7 @@ impl Default for DetectConfig {
             max_border_error_rate: 0.35,
             error_correction_rate: 0.6,
             min_contrast: 20.0,
+            frame_pose: crate::joint::JointConfig::default(),
         }
     }
 }
@@ -124,6 +129,7 @@ impl DetectConfig {
     /// Check the values (the `[detect]` table of `tagtwin track --config`
     /// names them `detect.<field>` in the message).
     pub fn validate(&self) -> Result<(), String> {
+        self.frame_pose.validate()?;
         if self.threshold_windows.is_empty() || self.threshold_windows.iter().any(|w| *w < 3) {
             return Err("detect.threshold_windows must list window sizes of at least 3 px".into());
         }

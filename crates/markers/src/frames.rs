@@ -13,7 +13,9 @@ use tagtwin_core::{Camera, Frame, FrameObservations, GrayImage, Marker, MarkerOb
 
 use crate::detect::DetectConfig;
 use crate::dictionary::Dictionary;
-use crate::frame::detect_poses;
+use crate::frame::{PosedDetection, detect_poses};
+use crate::joint::{FramePoseMode, MarkerView};
+use crate::resolve::{FramePose, resolve_frames};
 
 /// What became of one frame.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -26,6 +28,12 @@ pub struct FrameReport {
     pub pose_failed: usize,
     /// Why the image could not be used, when it could not.
     pub error: Option<String>,
+    /// How the frame's pose was formed from its mapped markers, or why it
+    /// has none (`None` in [`FramePoseMode::PerMarker`] and for unusable
+    /// images).
+    pub frame_pose: Option<FramePose>,
+    /// Mapped markers rejected as disagreeing with the others.
+    pub disagreeing: usize,
 }
 
 /// Every frame of a folder: the observations for the tracker (one entry per
@@ -123,7 +131,7 @@ where
         });
     }
     let size_of = marker_side_lookup(markers);
-    let results: Vec<(FrameObservations, FrameReport)> = frames
+    let results: Vec<(Vec<PosedDetection>, FrameReport)> = frames
         .par_iter()
         .map(|f| {
             let path = dir.join(&f.file);
@@ -131,10 +139,7 @@ where
                 file: f.file.clone(),
                 ..FrameReport::default()
             };
-            let mut obs = FrameObservations {
-                time_s: f.time_s,
-                markers: Vec::new(),
-            };
+            let mut found = Vec::new();
             match load(&path) {
                 Err(e) => report.error = Some(e),
                 Ok(img) if (img.width, img.height) != (camera.width, camera.height) => {
@@ -148,33 +153,102 @@ where
                     ));
                 }
                 Ok(img) => {
-                    let found = detect_poses(&img, dict, config, camera, &size_of);
+                    found = detect_poses(&img, dict, config, camera, &size_of);
                     report.detected = found.len();
-                    for d in found {
-                        match d.pose {
-                            Some(p) => obs.markers.push(MarkerObservation {
-                                marker_id: d.detection.id as u32,
-                                camera_from_marker: p.camera_from_marker,
-                                reprojection_error_px: Some(p.reprojection_error_px),
-                            }),
-                            None => report.pose_failed += 1,
-                        }
-                    }
+                    report.pose_failed = found.iter().filter(|d| d.pose.is_none()).count();
                 }
             }
             tick();
-            (obs, report)
+            (found, report)
         })
         .collect();
-    let (observations, reports): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+    let (found, mut reports): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+    let observation = |d: &PosedDetection| {
+        d.pose.as_ref().map(|p| MarkerObservation {
+            marker_id: d.detection.id as u32,
+            camera_from_marker: p.camera_from_marker,
+            reprojection_error_px: Some(p.reprojection_error_px),
+        })
+    };
+    let map = |id: usize| markers.iter().find(|m| m.id as usize == id);
     let mut unknown: BTreeMap<usize, usize> = BTreeMap::new();
-    for o in &observations {
-        for m in &o.markers {
-            if !markers.iter().any(|k| k.id == m.marker_id) {
-                *unknown.entry(m.marker_id as usize).or_default() += 1;
-            }
+    for d in found.iter().flatten() {
+        if d.pose.is_some() && map(d.detection.id).is_none() {
+            *unknown.entry(d.detection.id).or_default() += 1;
         }
     }
+    let observations: Vec<FrameObservations> = match config.frame_pose.mode {
+        FramePoseMode::PerMarker => frames
+            .iter()
+            .zip(&found)
+            .map(|(f, ds)| FrameObservations {
+                time_s: f.time_s,
+                markers: ds.iter().filter_map(observation).collect(),
+            })
+            .collect(),
+        FramePoseMode::Joint => {
+            let views: Vec<(f64, Vec<MarkerView>)> = frames
+                .iter()
+                .zip(&found)
+                .map(|(f, ds)| {
+                    let v = ds
+                        .iter()
+                        .filter_map(|d| {
+                            let (m, p) = (map(d.detection.id)?, d.pose.as_ref()?);
+                            let mut solutions = vec![(p.camera_from_marker, p.reprojection_error_px)];
+                            solutions.extend(p.alternative);
+                            Some(MarkerView {
+                                id: m.id,
+                                corners: d.detection.corners,
+                                size_m: m.size_m,
+                                world_from_marker: m.world_from_marker,
+                                solutions,
+                            })
+                        })
+                        .collect();
+                    (f.time_s, v)
+                })
+                .collect();
+            let resolved = resolve_frames(&views, camera, &config.frame_pose);
+            frames
+                .iter()
+                .zip(&found)
+                .zip(resolved.iter().zip(&views))
+                .zip(reports.iter_mut())
+                .map(|(((f, ds), (r, (_, vs))), report)| {
+                    if report.error.is_none() {
+                        report.frame_pose = Some(r.outcome);
+                    }
+                    // Unmapped ids stay, for the tracker to count.
+                    let mut obs: Vec<MarkerObservation> = ds
+                        .iter()
+                        .filter(|d| map(d.detection.id).is_none())
+                        .filter_map(observation)
+                        .collect();
+                    if let Some(p) = &r.pose {
+                        report.disagreeing = p.rejected.len();
+                        // The frame's pose, as an observation of its
+                        // largest marker used: T_CM = T_CW T_WM.
+                        let anchor = vs
+                            .iter()
+                            .filter(|v| p.used.contains(&v.id))
+                            .max_by(|a, b| a.shortest_side_px().total_cmp(&b.shortest_side_px()));
+                        if let Some(v) = anchor {
+                            obs.push(MarkerObservation {
+                                marker_id: v.id,
+                                camera_from_marker: p.camera_from_world * v.world_from_marker,
+                                reprojection_error_px: Some(p.rms_px),
+                            });
+                        }
+                    }
+                    FrameObservations {
+                        time_s: f.time_s,
+                        markers: obs,
+                    }
+                })
+                .collect()
+        }
+    };
     let out = DetectedFrames {
         observations,
         reports,

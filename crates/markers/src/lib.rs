@@ -23,7 +23,11 @@
 //! - [`detect_poses`]: both for one frame, the per-image step of `tagtwin
 //!   track --frames`; [`detect_frames`]: every frame of a folder in
 //!   parallel (the caller reads the images), the observations the tracker
-//!   takes and a report per frame.
+//!   takes and a report per frame: by default one pose per frame from
+//!   every mapped marker's corners ([`solve_joint`], robust
+//!   Levenberg–Marquardt with the pose covariance), the planar ambiguity
+//!   of a lone marker resolved by the prediction or dropped
+//!   ([`resolve_frames`]), never a mirrored pose.
 //!
 //! ```
 //! use tagtwin_markers::{detect, DetectConfig, Dictionary, GrayImage};
@@ -51,12 +55,16 @@ mod frame;
 mod frames;
 
 mod homography;
+pub mod joint;
 mod pose;
+pub mod resolve;
 
 pub use detect::{DetectConfig, Detection, detect, detect_with_camera};
 pub use dictionary::{Decoded, Dictionary, MarkerError};
 pub use frame::{PosedDetection, detect_poses};
 pub use frames::{DetectedFrames, FrameReport, FramesError, detect_frames, marker_side_lookup};
 pub use homography::Homography;
+pub use joint::{FramePoseMode, JointConfig, JointPose, MarkerView, solve_joint};
 pub use pose::{MarkerPose, estimate_pose};
+pub use resolve::{Dropped, FramePose, LoneChoice, ResolvedFrame, resolve_frame, resolve_frames};
 pub use tagtwin_core::GrayImage;
