@@ -4,13 +4,20 @@
 //! [`detect_poses`] (detection with the lens model, sub-pixel corners,
 //! planar pose of every marker). Criterion's "thrpt" is frames per second.
 //!
+//! Per stage (`stages/`): detection alone (sub-pixel corners included),
+//! the planar pose of the ten markers, and the joint pose of the frame
+//! from all ten ([`solve_joint`]).
+//!
 //! `cargo bench -p tagtwin-markers --bench detect`
 #![allow(missing_docs)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use tagtwin_core::{Camera, GrayImage, Pose};
-use tagtwin_markers::{DetectConfig, Dictionary, Homography, detect_poses};
+use tagtwin_markers::{
+    DetectConfig, Dictionary, Homography, JointConfig, MarkerView, detect_poses, detect_with_camera,
+    estimate_pose, solve_joint,
+};
 
 /// The frame, its dictionary and camera.
 fn scene() -> (GrayImage, Dictionary, Camera) {
@@ -93,6 +100,45 @@ fn bench(c: &mut Criterion) {
             b.iter(|| detect_poses(black_box(&img), &dict, &config, &cam, |_| Some(0.1)))
         });
     }
+    g.finish();
+
+    let config = DetectConfig::default();
+    let mut g = c.benchmark_group("stages_960x540");
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("detect", |b| {
+        b.iter(|| detect_with_camera(black_box(&img), &dict, &config, &cam))
+    });
+    let found = detect_with_camera(&img, &dict, &config, &cam);
+    g.bench_function("pose_per_marker", |b| {
+        b.iter(|| {
+            found
+                .iter()
+                .filter_map(|d| estimate_pose(black_box(&d.corners), 0.1, &cam))
+                .count()
+        })
+    });
+    // The markers where their own poses put them (camera at the origin of
+    // W), so the joint pose has ten consistent markers.
+    let views: Vec<MarkerView> = found
+        .iter()
+        .filter_map(|d| {
+            let p = estimate_pose(&d.corners, 0.1, &cam)?;
+            let mut solutions = vec![(p.camera_from_marker, p.reprojection_error_px)];
+            solutions.extend(p.alternative);
+            Some(MarkerView {
+                id: d.id as u32,
+                corners: d.corners,
+                size_m: 0.1,
+                world_from_marker: p.camera_from_marker,
+                solutions,
+            })
+        })
+        .collect();
+    let jc = JointConfig::default();
+    assert!(solve_joint(&views, &cam, &jc, &[]).is_some());
+    g.bench_function("joint_pose_10_markers", |b| {
+        b.iter(|| solve_joint(black_box(&views), &cam, &jc, &[]))
+    });
     g.finish();
 }
 

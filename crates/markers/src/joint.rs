@@ -32,8 +32,13 @@
 //! solution of one marker reprojects the others' corners far off, so the
 //! joint pose resolves the planar ambiguity whenever two markers are seen.
 //!
-//! **Covariance.** `Σ_δ = (JᵀWJ)⁻¹` at the solution (the weights above,
-//! so `σᵢ` sets the scale). The camera centre in the world,
+//! **Covariance.** `Σ_δ = (JᵀWJ)⁻¹ max(1, χ²/ν)` at the solution (the
+//! weights above, so `σᵢ` sets the scale; `χ² ≈ 2 Σρ`, `ν = 8n − 6`
+//! degrees of freedom, so residuals larger than the model widen it).
+//! The LM runs from the best three distinct starts; a second local
+//! minimum more than 2 degrees away is returned as the alternative (the
+//! planar ambiguity of the whole target, as for coplanar markers seen
+//! small), for [`crate::resolve`] to decide. The camera centre in the world,
 //! `c = −Rᵀ t`, has `∂c/∂δ = [−Rᵀ[t]ₓ, −Rᵀ]`, so `Σ_c = J_c Σ_δ J_cᵀ`;
 //! the orientation `R_WC = Rᵀ` becomes `Rᵀ exp(−[ω]ₓ)`, a rotation by
 //! `−ω` about axes of `C`, so its covariance in `C` is `Σ_ω` itself.
@@ -50,7 +55,8 @@ pub struct JointConfig {
     /// How the frames' poses are formed.
     pub mode: FramePoseMode,
     /// `σ₀`: corner precision of a marker whose shortest side is
-    /// `reference_side_px`, pixels. Default 0.1.
+    /// `reference_side_px`, pixels. Default 0.25 (blurred, noisy corners;
+    /// sharp renders are nearer 0.1).
     pub corner_sigma_px: f64,
     /// `L_ref`, pixels. Default 50.
     pub reference_side_px: f64,
@@ -74,13 +80,17 @@ pub struct JointConfig {
     /// ... and the other solution is at least this much further, degrees.
     /// Default 6.
     pub prediction_margin_deg: f64,
+    /// Frame poses whose camera position is less certain than this (one
+    /// sigma, the largest axis, from the covariance) are not passed on, m.
+    /// Default 0.05.
+    pub max_position_sigma_m: f64,
 }
 
 impl Default for JointConfig {
     fn default() -> Self {
         JointConfig {
             mode: FramePoseMode::Joint,
-            corner_sigma_px: 0.1,
+            corner_sigma_px: 0.25,
             reference_side_px: 50.0,
             huber_sigmas: 3.0,
             max_marker_rms_px: 2.0,
@@ -89,6 +99,7 @@ impl Default for JointConfig {
             max_prediction_age_s: 0.5,
             prediction_gate_deg: 15.0,
             prediction_margin_deg: 6.0,
+            max_position_sigma_m: 0.05,
         }
     }
 }
@@ -106,6 +117,7 @@ impl JointConfig {
             ("max_prediction_age_s", self.max_prediction_age_s),
             ("prediction_gate_deg", self.prediction_gate_deg),
             ("prediction_margin_deg", self.prediction_margin_deg),
+            ("max_position_sigma_m", self.max_position_sigma_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
@@ -181,6 +193,9 @@ pub struct JointPose {
     pub used: Vec<u32>,
     /// Ids of the markers rejected as disagreeing with the others.
     pub rejected: Vec<u32>,
+    /// Another local minimum of the same markers (`T_CW`, RMS pixels), more
+    /// than 2 degrees away: the planar ambiguity, when the target is small.
+    pub alternative: Option<(Pose, f64)>,
 }
 
 impl JointPose {
@@ -383,6 +398,27 @@ pub fn solve_joint(
     cfg: &JointConfig,
     extra: &[Pose],
 ) -> Option<JointPose> {
+    solve(views, camera, cfg, extra, true)
+}
+
+/// The joint pose of `views` refined from `start` (`T_CW`) only, with the
+/// same outlier rejection.
+pub fn refine_joint(
+    views: &[MarkerView],
+    camera: &Camera,
+    cfg: &JointConfig,
+    start: &Pose,
+) -> Option<JointPose> {
+    solve(views, camera, cfg, std::slice::from_ref(start), false)
+}
+
+fn solve(
+    views: &[MarkerView],
+    camera: &Camera,
+    cfg: &JointConfig,
+    extra: &[Pose],
+    from_solutions: bool,
+) -> Option<JointPose> {
     let mut active: Vec<&MarkerView> = views.iter().collect();
     let mut rejected = Vec::new();
     loop {
@@ -396,7 +432,12 @@ pub fn solve_joint(
             camera,
             huber: cfg.huber_sigmas,
         };
-        let mut starts: Vec<(Pose, f64)> = candidates(&active)
+        let own = if from_solutions {
+            candidates(&active)
+        } else {
+            Vec::new()
+        };
+        let mut starts: Vec<(Pose, f64)> = own
             .into_iter()
             .chain(extra.iter().copied())
             .filter_map(|p| problem.cost(&p).map(|c| (p, c)))
@@ -410,15 +451,16 @@ pub fn solve_joint(
             {
                 picked.push(*p);
             }
-            if picked.len() == 2 {
+            if picked.len() == 3 {
                 break;
             }
         }
-        let best = picked
-            .into_iter()
-            .filter_map(|p| problem.solve(p))
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        let (cw, _, jtj) = best?;
+        let mut minima: Vec<(Pose, f64, Matrix6<f64>)> =
+            picked.into_iter().filter_map(|p| problem.solve(p)).collect();
+        minima.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let Some(&(cw, cost, jtj)) = minima.first() else {
+            return None;
+        };
         // The marker that disagrees most, if any does.
         let worst = (0..active.len())
             .filter_map(|i| problem.marker_rms(&cw, i).map(|e| (i, e)))
@@ -431,18 +473,32 @@ pub fn solve_joint(
             active.remove(i);
             continue;
         }
-        let n = 4 * active.len();
-        let sq: f64 = (0..active.len())
-            .filter_map(|i| problem.marker_rms(&cw, i))
-            .map(|e| 4.0 * e * e)
-            .sum();
-        let covariance = jtj.try_inverse()?;
+        let rms = |cw: &Pose| {
+            let sq: f64 = (0..active.len())
+                .filter_map(|i| problem.marker_rms(cw, i))
+                .map(|e| e * e)
+                .sum();
+            (sq / active.len() as f64).sqrt()
+        };
+        // The other local minimum (the planar ambiguity of the whole
+        // target when the markers are few, small or coplanar).
+        let alternative = minima
+            .iter()
+            .skip(1)
+            .find(|m| m.0.rotation.angle_to(&cw.rotation).to_degrees() > 2.0)
+            .map(|m| (m.0, rms(&m.0)));
+        // Σ = (JᵀWJ)⁻¹, scaled up by the residuals when they exceed the
+        // model (χ² / dof > 1; the robust cost is about χ² / 2).
+        let dof = (8 * active.len()).saturating_sub(6).max(1) as f64;
+        let scale = (2.0 * cost / dof).max(1.0);
+        let covariance = jtj.try_inverse()? * scale;
         return Some(JointPose {
             camera_from_world: cw,
             covariance: (covariance + covariance.transpose()) * 0.5,
-            rms_px: (sq / n as f64).sqrt(),
+            rms_px: rms(&cw),
             used: active.iter().map(|v| v.id).collect(),
             rejected,
+            alternative,
         });
     }
 }
@@ -508,7 +564,10 @@ mod tests {
             .iter()
             .map(|(id, wm)| view(&cam, &cw, *id, *wm, [0.0, 0.0]))
             .collect();
-        let cfg = JointConfig::default();
+        let cfg = JointConfig {
+            corner_sigma_px: 0.1,
+            ..JointConfig::default()
+        };
         let j = solve_joint(&views, &cam, &cfg, &[]).unwrap();
         let dt = (j.camera_from_world.translation.vector - cw.translation.vector).norm();
         assert!(dt < 1e-6 && j.rms_px < 1e-6, "{dt} {}", j.rms_px);

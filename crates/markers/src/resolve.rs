@@ -1,46 +1,52 @@
 //! The planar ambiguity resolved frame by frame, in time order: one camera
 //! pose per frame ([`crate::joint`]), or none, never a mirrored one.
 //!
-//! - **Two or more mapped markers**: the joint pose
-//!   ([`crate::joint::solve_joint`]); a mirrored solution of one marker
-//!   reprojects the others' corners far off, so it is never the start that
-//!   wins, and a marker that still disagrees is rejected.
-//! - **A lone marker** has two planar solutions. They are one when they
-//!   differ by less than `same_solution_deg`. Otherwise the *prediction*
-//!   (the last two accepted poses extrapolated at constant velocity, or the
-//!   last one, if not older than `max_prediction_age_s`) decides when one
-//!   solution is within `prediction_gate_deg` of it and the other at least
-//!   `prediction_margin_deg` further; if the reprojection errors clearly
-//!   prefer the other one (`ambiguity_ratio`), the frame is dropped as a
-//!   conflict. Without a discriminating prediction, the reprojection error
-//!   decides when it is clear; otherwise the observation is dropped as
-//!   ambiguous.
+//! - The joint pose of the frame's mapped markers
+//!   ([`crate::joint::solve_joint`], one marker or many, started from every
+//!   planar solution and the predicted pose); a mirrored solution of one
+//!   marker reprojects the others' corners far off, so it never wins, and
+//!   a marker that still disagrees is rejected.
+//! - Few, small or coplanar markers (always a lone one) can leave two local
+//!   minima, the planar ambiguity of the whole target. They are one when
+//!   they differ by less than `same_solution_deg`. Otherwise the
+//!   *prediction* (the last two accepted poses extrapolated at constant
+//!   velocity, or the last one, if not older than `max_prediction_age_s`)
+//!   decides when one minimum is within `prediction_gate_deg` of it and the
+//!   other at least `prediction_margin_deg` further; if the reprojection
+//!   errors clearly prefer the other one (`ambiguity_ratio`), the frame is
+//!   dropped as a conflict. Without a discriminating prediction, the
+//!   reprojection error decides when it is clear; otherwise the frame is
+//!   dropped as ambiguous.
+//! - A pose less certain than `max_position_sigma_m` (the covariance's
+//!   largest position sigma) is dropped: the smoother bridges the frame.
 
 use nalgebra::UnitQuaternion;
 use tagtwin_core::{Camera, Pose};
 
-use crate::joint::{JointConfig, JointPose, MarkerView, solve_joint};
+use crate::joint::{JointConfig, JointPose, MarkerView, refine_joint, solve_joint};
 
-/// How a lone marker's solution was chosen.
+/// How a frame's pose was chosen among the local minima of its markers'
+/// reprojection error (the planar ambiguity).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LoneChoice {
-    /// Its two solutions are one (seen nearly head-on), or it has one.
+pub enum Choice {
+    /// One minimum (or two closer than `same_solution_deg`).
     Unambiguous,
-    /// The other solution's reprojection error is clearly larger.
+    /// The other minimum's reprojection error is clearly larger.
     ByReprojection,
-    /// The solution consistent with the predicted pose.
+    /// The minimum consistent with the predicted pose.
     ByPrediction,
 }
 
 /// Why a frame with mapped markers gives no pose.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Dropped {
-    /// A lone marker whose two solutions neither the reprojection error
-    /// nor the prediction tells apart.
+    /// Two minima that neither the reprojection error nor the prediction
+    /// tells apart.
     Ambiguous,
-    /// The prediction and the reprojection error prefer different
-    /// solutions.
+    /// The prediction and the reprojection error prefer different minima.
     Conflict,
+    /// The pose is less certain than `max_position_sigma_m`.
+    Uncertain,
     /// No start gave a pose (corners behind the camera, singular fit).
     NoSolution,
 }
@@ -50,27 +56,29 @@ pub enum Dropped {
 pub enum FramePose {
     /// No mapped marker in view.
     NoMarker,
-    /// A joint pose of this many markers (at least two agreeing).
-    Joint(usize),
+    /// A joint pose of this many agreeing markers (two or more).
+    Joint(usize, Choice),
     /// A lone marker's pose.
-    Lone(LoneChoice),
+    Lone(Choice),
     /// No pose.
     Dropped(Dropped),
 }
 
 impl FramePose {
-    /// A short name for tables and CSV (`joint`, `lone-unambiguous`,
-    /// `lone-by-reprojection`, `lone-by-prediction`, `dropped-ambiguous`,
-    /// `dropped-conflict`, `dropped-no-solution`, `no-marker`).
+    /// A short name for tables and CSV (`joint`, `joint-by-prediction`,
+    /// `lone-by-reprojection`, `dropped-ambiguous`, `no-marker`, ...).
     pub fn name(&self) -> &'static str {
         match self {
             FramePose::NoMarker => "no-marker",
-            FramePose::Joint(_) => "joint",
-            FramePose::Lone(LoneChoice::Unambiguous) => "lone-unambiguous",
-            FramePose::Lone(LoneChoice::ByReprojection) => "lone-by-reprojection",
-            FramePose::Lone(LoneChoice::ByPrediction) => "lone-by-prediction",
+            FramePose::Joint(_, Choice::Unambiguous) => "joint",
+            FramePose::Joint(_, Choice::ByReprojection) => "joint-by-reprojection",
+            FramePose::Joint(_, Choice::ByPrediction) => "joint-by-prediction",
+            FramePose::Lone(Choice::Unambiguous) => "lone-unambiguous",
+            FramePose::Lone(Choice::ByReprojection) => "lone-by-reprojection",
+            FramePose::Lone(Choice::ByPrediction) => "lone-by-prediction",
             FramePose::Dropped(Dropped::Ambiguous) => "dropped-ambiguous",
             FramePose::Dropped(Dropped::Conflict) => "dropped-conflict",
+            FramePose::Dropped(Dropped::Uncertain) => "dropped-uncertain",
             FramePose::Dropped(Dropped::NoSolution) => "dropped-no-solution",
         }
     }
@@ -106,66 +114,6 @@ fn predict(history: &[(f64, Pose)], t: f64, max_age_s: f64) -> Option<Pose> {
     }
 }
 
-fn lone(
-    view: &MarkerView,
-    camera: &Camera,
-    cfg: &JointConfig,
-    predicted: Option<&Pose>,
-) -> ResolvedFrame {
-    let wc: Vec<Pose> = view
-        .solutions
-        .iter()
-        .map(|(cm, _)| view.world_from_marker * cm.inverse())
-        .collect();
-    let errors: Vec<f64> = view.solutions.iter().map(|s| s.1).collect();
-    let solve = |k: usize, choice: LoneChoice| {
-        let one = MarkerView {
-            solutions: vec![view.solutions[k]],
-            ..view.clone()
-        };
-        match solve_joint(std::slice::from_ref(&one), camera, cfg, &[]) {
-            Some(p) => ResolvedFrame {
-                pose: Some(p),
-                outcome: FramePose::Lone(choice),
-            },
-            None => dropped(Dropped::NoSolution),
-        }
-    };
-    if wc.is_empty() {
-        return dropped(Dropped::NoSolution);
-    }
-    if wc.len() == 1 || wc[0].rotation.angle_to(&wc[1].rotation).to_degrees() < cfg.same_solution_deg
-    {
-        return solve(0, LoneChoice::Unambiguous);
-    }
-    let sigma = view.corner_sigma_px(cfg);
-    // Index of the solution the reprojection error clearly prefers.
-    let by_error = if errors[1] > cfg.ambiguity_ratio * errors[0] && errors[1] > 2.0 * sigma {
-        Some(0)
-    } else if errors[0] > cfg.ambiguity_ratio * errors[1] && errors[0] > 2.0 * sigma {
-        Some(1)
-    } else {
-        None
-    };
-    if let Some(p) = predicted {
-        let d: Vec<f64> = wc
-            .iter()
-            .map(|w| w.rotation.angle_to(&p.rotation).to_degrees())
-            .collect();
-        let (near, far) = if d[0] <= d[1] { (0, 1) } else { (1, 0) };
-        if d[near] <= cfg.prediction_gate_deg && d[far] - d[near] >= cfg.prediction_margin_deg {
-            if by_error == Some(far) {
-                return dropped(Dropped::Conflict);
-            }
-            return solve(near, LoneChoice::ByPrediction);
-        }
-    }
-    match by_error {
-        Some(k) => solve(k, LoneChoice::ByReprojection),
-        None => dropped(Dropped::Ambiguous),
-    }
-}
-
 fn dropped(why: Dropped) -> ResolvedFrame {
     ResolvedFrame {
         pose: None,
@@ -173,41 +121,81 @@ fn dropped(why: Dropped) -> ResolvedFrame {
     }
 }
 
-/// One frame: the joint pose of its mapped markers, or a lone marker's
-/// resolved pose, given the pose `predicted` for its time.
+fn accept(p: JointPose, choice: Choice, cfg: &JointConfig) -> ResolvedFrame {
+    if p.position_sigma_m().max() > cfg.max_position_sigma_m {
+        return dropped(Dropped::Uncertain);
+    }
+    let n = p.used.len();
+    ResolvedFrame {
+        pose: Some(p),
+        outcome: if n >= 2 {
+            FramePose::Joint(n, choice)
+        } else {
+            FramePose::Lone(choice)
+        },
+    }
+}
+
+/// One frame: the joint pose of its mapped markers (one or more), its
+/// planar ambiguity resolved, given the pose `predicted` for its time
+/// (`T_WC`).
 pub fn resolve_frame(
     views: &[MarkerView],
     camera: &Camera,
     cfg: &JointConfig,
     predicted: Option<&Pose>,
 ) -> ResolvedFrame {
-    match views {
-        [] => ResolvedFrame {
+    if views.is_empty() {
+        return ResolvedFrame {
             pose: None,
             outcome: FramePose::NoMarker,
-        },
-        [one] => lone(one, camera, cfg, predicted),
-        _ => match solve_joint(views, camera, cfg, &[]) {
-            Some(p) if p.used.len() >= 2 => {
-                let n = p.used.len();
-                ResolvedFrame {
-                    pose: Some(p),
-                    outcome: FramePose::Joint(n),
-                }
+        };
+    }
+    let extra: Vec<Pose> = predicted.map(|p| p.inverse()).into_iter().collect();
+    let Some(best) = solve_joint(views, camera, cfg, &extra) else {
+        return dropped(Dropped::NoSolution);
+    };
+    let Some((alt, alt_rms)) = best.alternative else {
+        return accept(best, Choice::Unambiguous, cfg);
+    };
+    let cw = best.camera_from_world;
+    if alt.rotation.angle_to(&cw.rotation).to_degrees() < cfg.same_solution_deg {
+        return accept(best, Choice::Unambiguous, cfg);
+    }
+    let sigma = views
+        .iter()
+        .filter(|v| best.used.contains(&v.id))
+        .map(|v| v.corner_sigma_px(cfg))
+        .fold(f64::INFINITY, f64::min);
+    let clear = alt_rms > cfg.ambiguity_ratio * best.rms_px && alt_rms > 2.0 * sigma;
+    if let Some(p) = predicted {
+        let d_best = cw.inverse().rotation.angle_to(&p.rotation).to_degrees();
+        let d_alt = alt.inverse().rotation.angle_to(&p.rotation).to_degrees();
+        if d_best <= cfg.prediction_gate_deg && d_alt - d_best >= cfg.prediction_margin_deg {
+            return accept(best, Choice::ByPrediction, cfg);
+        }
+        if d_alt <= cfg.prediction_gate_deg && d_best - d_alt >= cfg.prediction_margin_deg {
+            if clear {
+                return dropped(Dropped::Conflict);
             }
-            // Only one marker agreed with itself: treat it as lone.
-            Some(p) => match views.iter().find(|v| p.used.first() == Some(&v.id)) {
-                Some(v) => {
-                    let mut r = lone(v, camera, cfg, predicted);
-                    if let Some(q) = r.pose.as_mut() {
-                        q.rejected = p.rejected;
-                    }
-                    r
+            let used: Vec<MarkerView> = views
+                .iter()
+                .filter(|v| best.used.contains(&v.id))
+                .cloned()
+                .collect();
+            return match refine_joint(&used, camera, cfg, &alt) {
+                Some(mut q) => {
+                    q.rejected = best.rejected.clone();
+                    accept(q, Choice::ByPrediction, cfg)
                 }
                 None => dropped(Dropped::NoSolution),
-            },
-            None => dropped(Dropped::NoSolution),
-        },
+            };
+        }
+    }
+    if clear {
+        accept(best, Choice::ByReprojection, cfg)
+    } else {
+        dropped(Dropped::Ambiguous)
     }
 }
 
@@ -282,15 +270,28 @@ mod tests {
             world_from_marker: wm,
             solutions: vec![(alt, 0.2), (mp.camera_from_marker, 0.2)],
         };
-        let cfg = JointConfig::default();
+        // (The ambiguity, not the covariance gate, is under test.)
+        let cfg = JointConfig {
+            max_position_sigma_m: 1.0,
+            ..JointConfig::default()
+        };
+        // Without a prediction: the true pose (when the mirrored minimum
+        // reprojects clearly worse) or nothing, never the mirrored one.
         let r = resolve_frame(std::slice::from_ref(&view), &cam, &cfg, None);
-        assert_eq!(r.outcome, FramePose::Dropped(Dropped::Ambiguous));
+        match &r.pose {
+            Some(p) => {
+                assert_eq!(r.outcome, FramePose::Lone(Choice::ByReprojection));
+                let got = p.world_from_camera();
+                assert!(got.rotation.angle_to(&wc.rotation).to_degrees() < 0.01);
+            }
+            None => assert_eq!(r.outcome, FramePose::Dropped(Dropped::Ambiguous)),
+        }
         let near = Pose::from_parts(
             wc.translation,
             UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.05) * wc.rotation,
         );
         let r = resolve_frame(std::slice::from_ref(&view), &cam, &cfg, Some(&near));
-        assert_eq!(r.outcome, FramePose::Lone(LoneChoice::ByPrediction));
+        assert_eq!(r.outcome, FramePose::Lone(Choice::ByPrediction));
         let got = r.pose.unwrap().world_from_camera();
         assert!(got.rotation.angle_to(&wc.rotation).to_degrees() < 0.01);
     }

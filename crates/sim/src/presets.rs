@@ -52,6 +52,10 @@ pub const PRESETS: &[PresetInfo] = &[
         name: crate::pantilt::PRESET,
         summary: crate::pantilt::SUMMARY,
     },
+    PresetInfo {
+        name: "shelf-markers-hard",
+        summary: "shelf-markers under harder conditions for marker tracking: a 960x540 camera with strong barrel distortion swept 1.1-2.3 m from the shelves at 0.45 m/s, looking at the shelf's centre (views up to 60 degrees oblique), 12 ms exposure (motion blur), defocus, sensor noise 4, four printed distractor markers whose ids are not in markers.csv, and three dark vertical strips in front of the shelves that partly occlude markers.",
+    },
 ];
 
 /// Build a preset by name; `seed` fixes tag orientations and placements.
@@ -59,7 +63,8 @@ pub fn preset(name: &str, seed: u64) -> Option<Scenario> {
     Some(match name {
         "retail-rack" => retail_rack(seed),
         "rack-calibration" => rack_calibration(seed),
-        "shelf-markers" => shelf_markers(seed),
+        "shelf-markers" => shelf_markers(seed, &Sweep::default()),
+        "shelf-markers-hard" => shelf_markers(seed, &Sweep::hard()),
         "store" => store(seed, &StoreLayout::default()),
         "store-etsi" => store_etsi(seed),
         "store-dense" => store_dense(seed),
@@ -388,8 +393,78 @@ fn rack_calibration(seed: u64) -> Scenario {
     }
 }
 
-/// Handheld reader + optical markers: Fig. 4's shelves.
-fn shelf_markers(seed: u64) -> Scenario {
+/// How the handheld sweeps the shelves of `shelf-markers`, and the camera
+/// it carries: the knobs of distance and obliquity (the frames' blur,
+/// noise, distractors and occluders are `[frames]` settings).
+struct Sweep {
+    /// Preset name and index of its summary in [`PRESETS`].
+    name: &'static str,
+    summary: usize,
+    /// Mean distance in front of the shelf face, m.
+    distance_m: f64,
+    /// Amplitude of the slow in-and-out sway of that distance, m, and its
+    /// period, s.
+    sway_m: f64,
+    sway_period_s: f64,
+    /// The passes run from `-half_span_m` to `+half_span_m` in x, m.
+    half_span_m: f64,
+    /// Walking speed, m/s.
+    speed_m_s: f64,
+    /// The look target's x is `follow * x` (1: straight at the shelf,
+    /// 0: always at its centre, oblique at the ends).
+    follow: f64,
+    /// Camera: width, height, focal length (px), distortion.
+    camera: (u32, u32, f64, [f64; 5]),
+    /// `[frames]` settings of the preset.
+    frames: crate::config::FrameRenderConfig,
+}
+
+impl Default for Sweep {
+    fn default() -> Self {
+        Sweep {
+            name: "shelf-markers",
+            summary: 2,
+            distance_m: 0.75,
+            sway_m: 0.08,
+            sway_period_s: 5.0,
+            half_span_m: 0.9,
+            speed_m_s: 0.25,
+            follow: 0.6,
+            camera: (1280, 720, 910.0, [0.08, -0.15, 0.0, 0.0, 0.05]),
+            frames: crate::config::FrameRenderConfig::default(),
+        }
+    }
+}
+
+impl Sweep {
+    /// `shelf-markers-hard`.
+    fn hard() -> Self {
+        Sweep {
+            name: "shelf-markers-hard",
+            summary: 7,
+            distance_m: 1.7,
+            sway_m: 0.6,
+            sway_period_s: 11.0,
+            half_span_m: 1.5,
+            speed_m_s: 0.45,
+            follow: 0.0,
+            camera: (960, 540, 640.0, [-0.28, 0.09, 0.0008, -0.0006, -0.012]),
+            frames: crate::config::FrameRenderConfig {
+                exposure_s: 0.012,
+                defocus_sigma_px: 0.9,
+                noise_sigma: 4.0,
+                exposure_variation: 0.3,
+                distractor_markers: 4,
+                occluders: 3,
+                ..crate::config::FrameRenderConfig::default()
+            },
+        }
+    }
+}
+
+/// Handheld reader + optical markers: Fig. 4's shelves, swept as `sweep`
+/// says.
+fn shelf_markers(seed: u64, sweep: &Sweep) -> Scenario {
     let mut rng = noise::rng(seed, &[0x5ce, 3]);
     let (w, depth) = (1.4, 0.4);
     let boards = [0.3, 0.7, 1.1, 1.5];
@@ -440,9 +515,15 @@ fn shelf_markers(seed: u64) -> Scenario {
             markers.push(marker((2 * b + j) as u32, [*x, 0.0, z], -Vector3::y(), 0.1));
         }
     }
-    // Horizontal passes at three heights, there and back, 0.75 m in front.
+    // Horizontal passes at three heights, there and back, in front.
     let heights = [0.5, 0.9, 1.3];
-    let (xa, xb, speed) = (-0.9, 0.9, 0.25);
+    let (xa, xb, speed) = (-sweep.half_span_m, sweep.half_span_m, sweep.speed_m_s);
+    let (distance, sway, sway_period, follow) = (
+        sweep.distance_m,
+        sweep.sway_m,
+        sweep.sway_period_s,
+        sweep.follow,
+    );
     let pass_t = (xb - xa) / speed;
     let climb_t = 0.4 / speed;
     let one_way = 3.0 * pass_t + 2.0 * climb_t;
@@ -476,9 +557,9 @@ fn shelf_markers(seed: u64) -> Scenario {
                 rem -= climb_t;
             }
         }
-        let y = -0.75 + 0.08 * (TAU * t / 5.0).sin();
+        let y = -distance + sway * (TAU * t / sway_period).sin();
         let p = Point3::new(x, y, z);
-        look_at(p, Point3::new(0.6 * x, 0.3, 0.9 + 0.5 * (z - 0.9)))
+        look_at(p, Point3::new(follow * x, 0.3, 0.9 + 0.5 * (z - 0.9)))
     });
     let mut config = SimConfig::default();
     unmodelled_physics(&mut config);
@@ -486,19 +567,21 @@ fn shelf_markers(seed: u64) -> Scenario {
     config.channel_plan = ChannelPlan::Etsi;
     config.phase_period_rad = PI;
     config.pose_rate_hz = 30.0;
+    config.frames = sweep.frames;
     // T_DC: optical frame (x right, y down, z forward) in the device frame
     // (x forward, y left, z up).
     let r_dc = Rotation3::from_matrix_unchecked(Matrix3::new(
         0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
     ));
+    let (width, height, f, distortion) = sweep.camera;
     let camera = Camera {
-        width: 1280,
-        height: 720,
-        fx: 910.0,
-        fy: 910.0,
-        cx: 640.0,
-        cy: 360.0,
-        distortion: [0.08, -0.15, 0.0, 0.0, 0.05],
+        width,
+        height,
+        fx: f,
+        fy: f,
+        cx: f64::from(width) / 2.0,
+        cy: f64::from(height) / 2.0,
+        distortion,
         device_from_camera: Isometry3::from_parts(
             Translation3::identity(),
             UnitQuaternion::from_rotation_matrix(&r_dc),
@@ -506,8 +589,8 @@ fn shelf_markers(seed: u64) -> Scenario {
         dictionary: Some("DICT_4X4_50".into()),
     };
     Scenario {
-        name: "shelf-markers".into(),
-        description: PRESETS[2].summary.into(),
+        name: sweep.name.into(),
+        description: PRESETS[sweep.summary].summary.into(),
         scene: Scene {
             fixtures: vec![Fixture {
                 name: "shelf".into(),

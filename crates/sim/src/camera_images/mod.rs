@@ -64,7 +64,7 @@ use crate::raycast::{Hit, pixel_ray, trace};
 use crate::scene::{Scenario, SceneMarker};
 use degrade::{dilate, edges, gaussian_blur};
 use optics::Eye;
-use scene::{Print, Surface, label_surface, lamp, scene_surfaces};
+use scene::{Print, Surface, distractors, label_surface, lamp, occluders, scene_surfaces};
 
 /// Key stream of the products.
 pub(crate) const STREAM_PRODUCTS: u64 = 0xf0d;
@@ -224,6 +224,10 @@ impl ImageRenderer {
         for m in &markers {
             surfaces.push(label_surface(m, &dict, seed)?);
         }
+        for m in distractors(&markers, cfg.distractor_markers, dict.len(), seed) {
+            surfaces.push(label_surface(&m, &dict, seed)?);
+        }
+        surfaces.extend(occluders(&scenario.scene, cfg.occluders, seed));
         let (w, h) = (camera.width as usize, camera.height as usize);
         let mut rays = Vec::with_capacity((w + 2) * (h + 2));
         for y in -1..=h as i64 {

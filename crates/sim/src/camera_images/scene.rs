@@ -466,3 +466,64 @@ pub(super) fn label_surface(
         })),
     })
 }
+
+/// `n` distractor markers (see `FrameRenderConfig::distractor_markers`):
+/// the `k`-th beside scene marker `k mod len`, on its surface, with the
+/// lowest ids of the dictionary's `dict_len` that no marker uses.
+pub(super) fn distractors(markers: &[Marker], n: u32, dict_len: usize, seed: u64) -> Vec<Marker> {
+    let mut out: Vec<Marker> = Vec::new();
+    if markers.is_empty() {
+        return out;
+    }
+    let mut next = 0u32;
+    for k in 0..n as usize {
+        let base = &markers[k % markers.len()];
+        while markers.iter().chain(&out).any(|m| m.id == next) {
+            next += 1;
+        }
+        if next as usize >= dict_len {
+            break;
+        }
+        let t = base.world_from_marker;
+        let ex = t.rotation * Vector3::x();
+        let centre_side = if t.translation.vector.x > 0.0 { -1.0 } else { 1.0 };
+        let u = noise::uniform(noise::key(seed, &[STREAM_LOOK, 0xd15, k as u64]));
+        let shift = (3.0 + 1.5 * (k / markers.len()) as f64) * base.size_m * centre_side;
+        let mut world_from_marker = t;
+        world_from_marker.translation.vector += ex * shift;
+        out.push(Marker {
+            id: next,
+            world_from_marker,
+            size_m: base.size_m * (0.8 + 0.4 * u),
+        });
+    }
+    out
+}
+
+/// `n` occluding strips (see `FrameRenderConfig::occluders`) in front of
+/// the fixtures (their -y side), spread across their x extent.
+pub(super) fn occluders(scene: &Scene, n: u32, seed: u64) -> Vec<Surface> {
+    let (mut x0, mut x1, mut y0) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY);
+    for f in &scene.fixtures {
+        let (a, b) = box_bounds(f.center, f.size, f.yaw_rad);
+        x0 = x0.min(a[0]);
+        x1 = x1.max(b[0]);
+        y0 = y0.min(a[1]);
+    }
+    if !x0.is_finite() || n == 0 {
+        return Vec::new();
+    }
+    (0..n)
+        .map(|k| {
+            let u = noise::uniform(noise::key(seed, &[STREAM_LOOK, 0x0cc, u64::from(k)]));
+            let x = x0 + (x1 - x0) * (f64::from(k) + 0.15 + 0.15 * u) / f64::from(n);
+            let rect = RectShape::new([x, y0 - 0.25, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.02, 0.8]);
+            Surface {
+                bounds: rect.bounds(),
+                shape: Shape::Rect(rect),
+                facing: None,
+                print: pattern(55.0, Pattern::Speckle),
+            }
+        })
+        .collect()
+}

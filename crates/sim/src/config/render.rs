@@ -295,6 +295,18 @@ pub struct FrameRenderConfig {
     /// and to the left of the fixtures (falling off with distance and
     /// incidence), the rest uniform. Default 0.4.
     pub light_gradient: f64,
+    /// Distractors: this many extra markers of the dictionary printed on
+    /// the same surfaces as the scene's (shifted along each marker's x by
+    /// 3-4.5 sides towards the fixtures' centre, 80-120 % of its size),
+    /// with ids the scene does not use, so absent from markers.csv.
+    /// Default 0.
+    pub distractor_markers: u32,
+    /// Partial occlusion: this many dark vertical strips (4 cm wide, 0.2 to
+    /// 1.8 m high) 0.25 m in front of the fixtures, the `k`-th of `n` at
+    /// `(k + 0.15 + 0.15 u) / n` of their width (`u` uniform from the
+    /// seed), that hide parts of the markers behind them from some
+    /// viewpoints. Default 0.
+    pub occluders: u32,
 }
 
 impl Default for FrameRenderConfig {
@@ -308,6 +320,8 @@ impl Default for FrameRenderConfig {
             exposure_variation: 0.25,
             vignetting: 0.3,
             light_gradient: 0.4,
+            distractor_markers: 0,
+            occluders: 0,
         }
     }
 }
@@ -335,6 +349,12 @@ impl FrameRenderConfig {
             return Err(format!(
                 "frames.rate_hz must be within (0, 1000], got {}",
                 self.rate_hz
+            ));
+        }
+        if self.distractor_markers > 32 || self.occluders > 32 {
+            return Err(format!(
+                "frames.distractor_markers and frames.occluders must be within 0..32, got {} and {}",
+                self.distractor_markers, self.occluders
             ));
         }
         if !(1..=8).contains(&self.supersampling) {
