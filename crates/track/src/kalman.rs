@@ -93,10 +93,11 @@ pub(crate) fn process_noise(dt: f64, psd: f64) -> M6 {
     q
 }
 
-/// Eqs. 2-4 with `H = [I 0]`, covariance in Joseph form (stays symmetric
-/// positive definite).
-fn update(x: &V6, p: &M6, z: &Vector3<f64>, var: f64) -> (V6, M6) {
-    let s = p.fixed_view::<3, 3>(0, 0) + Matrix3::identity() * var;
+/// Eqs. 2-4 with `H = [I 0]` and `R = diag(var)`, covariance in Joseph
+/// form (stays symmetric positive definite).
+fn update(x: &V6, p: &M6, z: &Vector3<f64>, var: &Vector3<f64>) -> (V6, M6) {
+    let r = Matrix3::from_diagonal(var);
+    let s = p.fixed_view::<3, 3>(0, 0) + r;
     let Some(s_inv) = s.try_inverse() else {
         return (*x, *p);
     };
@@ -106,7 +107,7 @@ fn update(x: &V6, p: &M6, z: &Vector3<f64>, var: f64) -> (V6, M6) {
     let mut kh = M6::zeros();
     kh.fixed_view_mut::<6, 3>(0, 0).copy_from(&k);
     let i_kh = M6::identity() - kh;
-    let p_new = i_kh * p * i_kh.transpose() + k * k.transpose() * var;
+    let p_new = i_kh * p * i_kh.transpose() + k * r * k.transpose();
     (x_new, (p_new + p_new.transpose()) * 0.5)
 }
 
@@ -142,18 +143,33 @@ pub(crate) struct Estimate<S> {
 pub(crate) type FilteredAndSmoothed<S> = (Vec<Estimate<S>>, Vec<Estimate<S>>);
 
 /// Forward filter and RTS smoother over `times` (strictly increasing) with
-/// measurements `zs` (the first must be present). Returns `(filtered,
-/// smoothed)`, one estimate per time, or `None` when the inputs do not fit.
+/// measurements `zs` (the first must be present), each with `noise`'s
+/// variance. Returns `(filtered, smoothed)`, one estimate per time, or
+/// `None` when the inputs do not fit.
 pub(crate) fn filter_smooth<S: Chart>(
     times: &[f64],
     zs: &[Option<S>],
+    noise: &Noise,
+) -> Option<FilteredAndSmoothed<S>> {
+    let zs: Vec<Option<(S, Vector3<f64>)>> = zs
+        .iter()
+        .map(|z| z.map(|z| (z, Vector3::repeat(noise.measurement_var))))
+        .collect();
+    filter_smooth_var(times, &zs, noise)
+}
+
+/// [`filter_smooth`] with a variance per axis for each measurement (`R =
+/// diag(var)`); `noise.measurement_var` is the first step's prior.
+pub(crate) fn filter_smooth_var<S: Chart>(
+    times: &[f64],
+    zs: &[Option<(S, Vector3<f64>)>],
     noise: &Noise,
 ) -> Option<FilteredAndSmoothed<S>> {
     let n = times.len();
     if n == 0 || zs.len() != n {
         return None;
     }
-    let z0 = zs[0]?;
+    let (z0, var0) = zs[0]?;
     // Per step: reference, prior [in the previous step's chart], posterior
     // [in this step's chart].
     let mut refs: Vec<S> = Vec::with_capacity(n);
@@ -161,7 +177,7 @@ pub(crate) fn filter_smooth<S: Chart>(
     let mut posts: Vec<(V6, M6)> = Vec::with_capacity(n);
     let mut p0 = M6::zeros();
     for i in 0..3 {
-        p0[(i, i)] = noise.measurement_var;
+        p0[(i, i)] = var0[i];
         p0[(i + 3, i + 3)] = noise.initial_rate_var;
     }
     refs.push(z0);
@@ -183,8 +199,8 @@ pub(crate) fn filter_smooth<S: Chart>(
         x_k.fixed_rows_mut::<3>(3)
             .copy_from(&(S::jacobian(&r) * x_prior.fixed_rows::<3>(3)));
         let mut p_k = m * p_prior * m.transpose();
-        if let Some(z) = zs[k] {
-            (x_k, p_k) = update(&x_k, &p_k, &z.minus(&reference), noise.measurement_var);
+        if let Some((z, var)) = zs[k] {
+            (x_k, p_k) = update(&x_k, &p_k, &z.minus(&reference), &var);
         }
         refs.push(reference);
         posts.push((x_k, p_k));

@@ -89,5 +89,6 @@ pub use observe::{
 };
 pub use pipeline::{
     Gap, KalmanConfig, OutputTimes, Smoothing, StateSample, Track, TrackConfig, smooth, track,
+    track_with_sigmas,
 };
 pub use window::{WindowConfig, WindowEstimate, WindowTime, window_estimates};

@@ -333,6 +333,10 @@ pub struct RawEstimate {
     pub view_angle_deg: f64,
     /// `None` when accepted, else why not.
     pub rejection: Option<Rejection>,
+    /// One-sigma device position per axis of `W`, m, when the detector
+    /// gave a covariance ([`crate::track_with_sigmas`]); the Kalman filter
+    /// then weighs the observation by it.
+    pub position_sigma_m: Option<Vector3<f64>>,
 }
 
 impl RawEstimate {
@@ -476,6 +480,7 @@ pub fn screen_frames(
                 range_m: g.range_m,
                 view_angle_deg: g.view_angle_deg,
                 rejection,
+                position_sigma_m: None,
             });
         }
         diagnostics.push(row);

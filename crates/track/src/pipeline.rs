@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use tagtwin_core::{Pose, Trajectory};
 
 use crate::error::TrackError;
-use crate::kalman::{Estimate, Noise, filter_smooth};
+use crate::kalman::{Estimate, Noise, filter_smooth, filter_smooth_var};
 use crate::observe::{
     FrameObservations, MarkerMap, QualityConfig, RawEstimate, Screened, screen_frames,
 };
@@ -276,15 +276,25 @@ pub fn smooth(windows: &[WindowEstimate], frame_times: &[f64], cfg: &TrackConfig
             }
         }
         let times: Vec<f64> = steps.iter().map(|s| s.0).collect();
-        let zp: Vec<Option<Vector3<f64>>> = steps
+        // A window with a covariance is weighed by it (floored at 1 mm),
+        // the others by `position_sigma_m`.
+        let default_var = Vector3::repeat(cfg.kalman.position_sigma_m.powi(2));
+        let zp: Vec<Option<(Vector3<f64>, Vector3<f64>)>> = steps
             .iter()
-            .map(|s| s.1.map(|i| span[i].world_from_device.translation.vector))
+            .map(|s| {
+                s.1.map(|i| {
+                    let var = span[i]
+                        .position_var_m2
+                        .map_or(default_var, |v| v.map(|x| x.max(1e-6)));
+                    (span[i].world_from_device.translation.vector, var)
+                })
+            })
             .collect();
         let zr: Vec<Option<UnitQuaternion<f64>>> = steps
             .iter()
             .map(|s| s.1.map(|i| span[i].world_from_device.rotation))
             .collect();
-        let pos = filter_smooth(&times, &zp, &cfg.kalman.position_noise());
+        let pos = filter_smooth_var(&times, &zp, &cfg.kalman.position_noise());
         let rot = filter_smooth(&times, &zr, &cfg.kalman.rotation_noise());
         if let (Some((pf, ps)), Some((rf, rs))) = (pos, rot) {
             if let Some(last) = out.smoothed.last() {
@@ -349,11 +359,30 @@ pub fn track(
     device_from_camera: &Pose,
     cfg: &TrackConfig,
 ) -> Result<Track, TrackError> {
+    track_with_sigmas(frames, &[], markers, device_from_camera, cfg)
+}
+
+/// [`track`] with the one-sigma device position of each frame's pose
+/// (`sigmas[k]` for `frames[k]`, per axis of `W`, m; e.g. from a joint
+/// multi-marker PnP's covariance): every mapped observation of the frame
+/// carries it, a window's centre gets `Σ σᵢ² / n²`, and the Kalman filter
+/// uses that as its `R` instead of `kalman.position_sigma_m`. Frames
+/// beyond `sigmas` (or `None`) use `kalman.position_sigma_m`.
+pub fn track_with_sigmas(
+    frames: &[FrameObservations],
+    sigmas: &[Option<Vector3<f64>>],
+    markers: &MarkerMap,
+    device_from_camera: &Pose,
+    cfg: &TrackConfig,
+) -> Result<Track, TrackError> {
     cfg.validate()?;
     if frames.is_empty() {
         return Err(TrackError::NoFrames);
     }
-    let screened = screen_frames(frames, markers, device_from_camera, &cfg.quality)?;
+    let mut screened = screen_frames(frames, markers, device_from_camera, &cfg.quality)?;
+    for r in &mut screened.raw {
+        r.position_sigma_m = sigmas.get(r.frame_index).copied().flatten();
+    }
     let (seen, accepted, counts) = screened.totals();
     if seen == 0 {
         return Err(TrackError::NoObservations {
