@@ -92,9 +92,14 @@ fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
     // detections; the detections as observations.csv.
     let text = fs::read_to_string(&diag).unwrap();
     let header = text.lines().next().unwrap();
-    assert!(header.ends_with(",rejected_view_angle,file,detected,pose_failed,error"));
+    assert!(
+        header.ends_with(
+            ",rejected_view_angle,file,detected,pose_failed,frame_pose,disagreeing,error"
+        )
+    );
     assert_eq!(text.lines().count() - 1, listed);
-    assert!(data_lines(&obs) >= listed);
+    // One row per frame pose (the joint pose of the frame's markers).
+    assert!(data_lines(&obs) >= listed * 9 / 10);
     let svg = fs::read_to_string(d.join("stages.svg")).unwrap();
     assert!(svg.contains("smoothed") && svg.contains("truth"));
 
@@ -119,6 +124,75 @@ fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
         "sar with the trajectory tracked from rendered frames: mean 3D error {err:.3} m (paper: 0.38 m)"
     );
     assert!(err < 0.25, "{err}");
+}
+
+/// Issue 18: `shelf-markers-hard` (960x540, strong distortion, 1.1-2.3 m
+/// away, up to 60 degrees oblique, 12 ms motion blur, noise, distractor
+/// markers not in markers.csv, occluding strips), rendered at 5 Hz to keep
+/// the test short (219 frames, about 80 s in the test profile). Measured
+/// (seed 1): smoothed ATE RMSE 1.45 cm, max 8.2 cm, 95 % of the time
+/// covered, frame poses at most 22 cm off; with the per-marker poses of
+/// before (`[detect.frame_pose] mode = "per-marker"`) 3.24 cm, max 24 cm,
+/// raw poses up to 4.06 m off (mirrored solutions). Asserted with room:
+/// smoothed RMSE at most 2 cm (the issue's 1 cm is not reached yet), max
+/// at most 12 cm, at least 90 % of the frames' time covered, and no
+/// mirrored pose passed on (raw max under 30 cm).
+#[test]
+fn hard_preset_frames_are_tracked_without_mirrored_poses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("hard");
+    let cfg = write(tmp.path(), "frames.toml", "[frames]\nrate_hz = 5.0\n");
+    ok([
+        "simulate",
+        "shelf-markers-hard",
+        "--frames",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&d),
+        "--seed",
+        "1",
+    ]);
+    let frames = d.join("frames");
+    let tracked = d.join("tracked.tum");
+    let r = ok(track_frames(
+        &d,
+        &frames,
+        &tracked,
+        &["--truth", s(&frames.join("trajectory_true.tum"))],
+    ));
+    println!("{}", r.stdout);
+    r.stdout_has(&["markers not in markers.csv", "frame poses:"]);
+    let (raw, raw_max) = ate(&r.stdout, "raw");
+    let (smoothed, smoothed_max) = ate(&r.stdout, "smoothed");
+    assert!(smoothed <= 0.02, "smoothed ATE {smoothed}\n{}", r.stdout);
+    assert!(smoothed_max <= 0.12, "smoothed max {smoothed_max}");
+    assert!(
+        raw_max < 0.30,
+        "raw {raw} (max {raw_max}): a mirrored pose got through"
+    );
+    // Coverage: the tracked trajectory spans at least 90 % of the frames'
+    // time, counting only steps shorter than the 1 s gap limit.
+    let times = |p: &Path| -> Vec<f64> {
+        fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+            .map(|l| l.split_whitespace().next().unwrap().parse().unwrap())
+            .collect()
+    };
+    let truth_t = times(&frames.join("trajectory_true.tum"));
+    let span = truth_t.last().unwrap() - truth_t[0];
+    let t = times(&tracked);
+    let covered: f64 = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|dt| *dt <= 1.0)
+        .sum();
+    assert!(
+        covered >= 0.9 * span,
+        "covered {covered:.2} s of {span:.2} s"
+    );
 }
 
 /// A small rendered dataset (2 frames per second, 100 frames) to break,

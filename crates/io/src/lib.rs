@@ -134,8 +134,8 @@ pub use tags::{read_tags, read_tags_file, write_tags, write_tags_file};
 pub use transform::{parse_transform, read_transform_file};
 pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file};
 pub use tum::{
-    RepeatedStamp, RepeatedStamps, TumQuirks, TumReadOptions, read_tum, read_tum_file,
-    parse_tum_with, read_tum_file_with, write_tum, write_tum_file,
+    RepeatedStamp, RepeatedStamps, TumQuirks, TumReadOptions, parse_tum_with, read_tum,
+    read_tum_file, read_tum_file_with, write_tum, write_tum_file,
 };
 pub use twin::{TwinFiles, TwinSources, read_twin_sources, write_twin};
 pub use zones::{parse_scene_zones, parse_zones, read_zones_file, write_zones, write_zones_file};

@@ -15,8 +15,8 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use tagtwin_core::{Camera, GrayImage, Pose};
 use tagtwin_markers::{
-    DetectConfig, Dictionary, Homography, JointConfig, MarkerView, detect_poses, detect_with_camera,
-    estimate_pose, solve_joint,
+    DetectConfig, Dictionary, Homography, JointConfig, MarkerView, detect_poses,
+    detect_with_camera, estimate_pose, solve_joint,
 };
 
 /// The frame, its dictionary and camera.

@@ -47,6 +47,11 @@ pub struct DetectedFrames {
     pub reports: Vec<FrameReport>,
     /// Detections of ids absent from the marker map, `(id, count)` by id.
     pub unknown_ids: Vec<(usize, usize)>,
+    /// Per frame, the one-sigma camera position of its pose per axis of
+    /// `W`, m (from the joint pose's covariance; `None` without a pose or
+    /// in [`FramePoseMode::PerMarker`]): the weights for
+    /// `tagtwin_track::track_with_sigmas`.
+    pub frame_position_sigma_m: Vec<Option<nalgebra::Vector3<f64>>>,
 }
 
 impl DetectedFrames {
@@ -177,6 +182,7 @@ where
             *unknown.entry(d.detection.id).or_default() += 1;
         }
     }
+    let mut sigmas = vec![None; frames.len()];
     let observations: Vec<FrameObservations> = match config.frame_pose.mode {
         FramePoseMode::PerMarker => frames
             .iter()
@@ -195,7 +201,8 @@ where
                         .iter()
                         .filter_map(|d| {
                             let (m, p) = (map(d.detection.id)?, d.pose.as_ref()?);
-                            let mut solutions = vec![(p.camera_from_marker, p.reprojection_error_px)];
+                            let mut solutions =
+                                vec![(p.camera_from_marker, p.reprojection_error_px)];
                             solutions.extend(p.alternative);
                             Some(MarkerView {
                                 id: m.id,
@@ -214,8 +221,8 @@ where
                 .iter()
                 .zip(&found)
                 .zip(resolved.iter().zip(&views))
-                .zip(reports.iter_mut())
-                .map(|(((f, ds), (r, (_, vs))), report)| {
+                .zip(reports.iter_mut().zip(sigmas.iter_mut()))
+                .map(|(((f, ds), (r, (_, vs))), (report, sigma))| {
                     if report.error.is_none() {
                         report.frame_pose = Some(r.outcome);
                     }
@@ -227,6 +234,7 @@ where
                         .collect();
                     if let Some(p) = &r.pose {
                         report.disagreeing = p.rejected.len();
+                        *sigma = Some(p.position_sigma_m());
                         // The frame's pose, as an observation of its
                         // largest marker used: T_CM = T_CW T_WM.
                         let anchor = vs
@@ -253,6 +261,7 @@ where
         observations,
         reports,
         unknown_ids: unknown.into_iter().collect(),
+        frame_position_sigma_m: sigmas,
     };
     if out.failed().count() == out.reports.len() {
         return Err(FramesError::NoneReadable {

@@ -81,8 +81,9 @@ pub struct JointConfig {
     /// Default 6.
     pub prediction_margin_deg: f64,
     /// Frame poses whose camera position is less certain than this (one
-    /// sigma, the largest axis, from the covariance) are not passed on, m.
-    /// Default 0.05.
+    /// sigma, the largest axis, from the covariance) are not passed on, m;
+    /// the others reach the Kalman filter weighed by that covariance.
+    /// Default 0.15.
     pub max_position_sigma_m: f64,
 }
 
@@ -99,7 +100,7 @@ impl Default for JointConfig {
             max_prediction_age_s: 0.5,
             prediction_gate_deg: 15.0,
             prediction_margin_deg: 6.0,
-            max_position_sigma_m: 0.05,
+            max_position_sigma_m: 0.15,
         }
     }
 }
@@ -176,7 +177,8 @@ impl MarkerView {
 
     fn object(&self) -> [Point3<f64>; 4] {
         let h = self.size_m / 2.0;
-        [[-h, h], [h, h], [h, -h], [-h, -h]].map(|[x, y]| self.world_from_marker * Point3::new(x, y, 0.0))
+        [[-h, h], [h, h], [h, -h], [-h, -h]]
+            .map(|[x, y]| self.world_from_marker * Point3::new(x, y, 0.0))
     }
 }
 
@@ -206,7 +208,11 @@ impl JointPose {
 
     /// One-sigma position of the camera centre per axis of `W`, m.
     pub fn position_sigma_m(&self) -> Vector3<f64> {
-        let r = self.camera_from_world.rotation.to_rotation_matrix().into_inner();
+        let r = self
+            .camera_from_world
+            .rotation
+            .to_rotation_matrix()
+            .into_inner();
         let t = self.camera_from_world.translation.vector;
         let mut jc = nalgebra::Matrix3x6::zeros();
         jc.fixed_view_mut::<3, 3>(0, 0)
@@ -244,10 +250,10 @@ impl Problem<'_> {
     fn residuals(&self, cw: &Pose, out: &mut Vec<f64>) -> Option<()> {
         out.clear();
         for (v, obj) in self.views.iter().zip(&self.objects) {
-            for k in 0..4 {
-                let p = self.camera.project(&(cw * obj[k]))?;
-                out.push(p.x - v.corners[k][0]);
-                out.push(p.y - v.corners[k][1]);
+            for (o, c) in obj.iter().zip(&v.corners) {
+                let p = self.camera.project(&(cw * o))?;
+                out.push(p.x - c[0]);
+                out.push(p.y - c[1]);
             }
         }
         Some(())
@@ -367,9 +373,8 @@ impl Problem<'_> {
     /// RMS corner error of view `i` under `cw`, pixels.
     fn marker_rms(&self, cw: &Pose, i: usize) -> Option<f64> {
         let mut s = 0.0;
-        for k in 0..4 {
-            let p = self.camera.project(&(cw * self.objects[i][k]))?;
-            let c = self.views[i].corners[k];
+        for (o, c) in self.objects[i].iter().zip(&self.views[i].corners) {
+            let p = self.camera.project(&(cw * o))?;
             s += (p.x - c[0]).powi(2) + (p.y - c[1]).powi(2);
         }
         Some((s / 4.0).sqrt())
@@ -455,12 +460,12 @@ fn solve(
                 break;
             }
         }
-        let mut minima: Vec<(Pose, f64, Matrix6<f64>)> =
-            picked.into_iter().filter_map(|p| problem.solve(p)).collect();
+        let mut minima: Vec<(Pose, f64, Matrix6<f64>)> = picked
+            .into_iter()
+            .filter_map(|p| problem.solve(p))
+            .collect();
         minima.sort_by(|a, b| a.1.total_cmp(&b.1));
-        let Some(&(cw, cost, jtj)) = minima.first() else {
-            return None;
-        };
+        let &(cw, cost, jtj) = minima.first()?;
         // The marker that disagrees most, if any does.
         let worst = (0..active.len())
             .filter_map(|i| problem.marker_rms(&cw, i).map(|e| (i, e)))
@@ -546,12 +551,13 @@ mod tests {
             solutions: vec![],
         };
         let obj = v.object();
-        for k in 0..4 {
-            let p = cam.project(&(cw * obj[k])).unwrap();
-            v.corners[k] = [p.x + shift[0], p.y + shift[1]];
+        for (c, o) in v.corners.iter_mut().zip(&obj) {
+            let p = cam.project(&(cw * o)).unwrap();
+            *c = [p.x + shift[0], p.y + shift[1]];
         }
         let mp = estimate_pose(&v.corners, 0.1, cam).unwrap();
-        v.solutions.push((mp.camera_from_marker, mp.reprojection_error_px));
+        v.solutions
+            .push((mp.camera_from_marker, mp.reprojection_error_px));
         v.solutions.extend(mp.alternative);
         v
     }
@@ -598,7 +604,11 @@ mod tests {
         let cm = views[0].solutions[0].0;
         views[0].solutions = vec![(Pose::from_parts(cm.translation, wrong * cm.rotation), 0.1)];
         let j = solve_joint(&views, &cam, &JointConfig::default(), &[]).unwrap();
-        let dr = j.camera_from_world.rotation.angle_to(&cw.rotation).to_degrees();
+        let dr = j
+            .camera_from_world
+            .rotation
+            .angle_to(&cw.rotation)
+            .to_degrees();
         assert!(dr < 1e-4, "{dr}");
         assert!(j.rejected.is_empty());
     }

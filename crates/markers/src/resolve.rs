@@ -244,8 +244,7 @@ mod tests {
             device_from_camera: Pose::identity(),
             dictionary: None,
         };
-        let face =
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+        let face = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
         let wm = Pose::from_parts(Translation3::new(0.0, 0.0, 0.0), face);
         let wc = Pose::face_towards(
             &Point3::new(1.0, -2.0, 0.2),

@@ -202,14 +202,19 @@ pub fn run(a: Args) -> Result<()> {
         let reports = detected.as_ref().map(|d| d.reports.as_slice());
         tagtwin_io::write_atomic(d, |w| write_diagnostics(w, &screened.diagnostics, reports))?;
     }
-    let out = tagtwin_track::track(&frames, &map, &t_dc, &cfg).with_context(|| {
-        format!(
-            "{}: no trajectory (markers {}, camera {})",
-            what(&input),
-            a.markers.display(),
-            a.camera.display()
-        )
-    })?;
+    let sigmas = detected
+        .as_ref()
+        .map_or(&[][..], |d| d.frame_position_sigma_m.as_slice());
+    let out = tagtwin_track::track_with_sigmas(&frames, sigmas, &map, &t_dc, &cfg).with_context(
+        || {
+            format!(
+                "{}: no trajectory (markers {}, camera {})",
+                what(&input),
+                a.markers.display(),
+                a.camera.display()
+            )
+        },
+    )?;
     tagtwin_io::write_tum_file(&a.out, &out.trajectory)?;
     if let Some(d) = &detected {
         print_detection_summary(d, &markers);
@@ -260,7 +265,7 @@ fn write_diagnostics(
         header.push_str(r.name());
     }
     if reports.is_some() {
-        header.push_str(",file,detected,pose_failed,error");
+        header.push_str(",file,detected,pose_failed,frame_pose,disagreeing,error");
     }
     writeln!(w, "{header}")?;
     for d in rows {
@@ -271,10 +276,12 @@ fn write_diagnostics(
         if let Some(r) = reports.and_then(|r| r.get(d.frame_index)) {
             write!(
                 w,
-                ",{},{},{},{}",
+                ",{},{},{},{},{},{}",
                 csv_cell(&r.file),
                 r.detected,
                 r.pose_failed,
+                r.frame_pose.map_or("", |p| p.name()),
+                r.disagreeing,
                 csv_cell(r.error.as_deref().unwrap_or(""))
             )?;
         }
@@ -293,6 +300,18 @@ fn print_detection_summary(d: &DetectedFrames, markers: &[tagtwin_core::Marker])
         d.reports.len(),
         failed.len()
     );
+    let mut kinds: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
+    for p in d.reports.iter().filter_map(|r| r.frame_pose) {
+        *kinds.entry(p.name()).or_default() += 1;
+    }
+    if !kinds.is_empty() {
+        let list: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        let disagreeing: usize = d.reports.iter().map(|r| r.disagreeing).sum();
+        outln!(
+            "frame poses: {}; {disagreeing} markers rejected as disagreeing with the others",
+            list.join(", ")
+        );
+    }
     for r in failed.iter().take(5) {
         outln!("  frame {}: {}", r.file, r.error.as_deref().unwrap_or(""));
     }

@@ -486,7 +486,11 @@ pub(super) fn distractors(markers: &[Marker], n: u32, dict_len: usize, seed: u64
         }
         let t = base.world_from_marker;
         let ex = t.rotation * Vector3::x();
-        let centre_side = if t.translation.vector.x > 0.0 { -1.0 } else { 1.0 };
+        let centre_side = if t.translation.vector.x > 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
         let u = noise::uniform(noise::key(seed, &[STREAM_LOOK, 0xd15, k as u64]));
         let shift = (3.0 + 1.5 * (k / markers.len()) as f64) * base.size_m * centre_side;
         let mut world_from_marker = t;
@@ -517,7 +521,12 @@ pub(super) fn occluders(scene: &Scene, n: u32, seed: u64) -> Vec<Surface> {
         .map(|k| {
             let u = noise::uniform(noise::key(seed, &[STREAM_LOOK, 0x0cc, u64::from(k)]));
             let x = x0 + (x1 - x0) * (f64::from(k) + 0.15 + 0.15 * u) / f64::from(n);
-            let rect = RectShape::new([x, y0 - 0.25, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.02, 0.8]);
+            let rect = RectShape::new(
+                [x, y0 - 0.25, 1.0],
+                [0.0, -1.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.02, 0.8],
+            );
             Surface {
                 bounds: rect.bounds(),
                 shape: Shape::Rect(rect),
