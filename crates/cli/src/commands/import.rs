@@ -9,8 +9,10 @@ use tagtwin_io::adapters::{adarf, impinj};
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Export kind: `impinj` (sllurp/Impinj CSV: raw 0..4095 phase, FCC
-    /// channel index, EPC as b'...'; a file or a folder of them) or `adarf`
-    /// (an AdaRF experiment folder of N.csv.gz with ground_truth.csv).
+    /// channel index, EPC as b'...'; a file or a folder of them), `adarf`
+    /// (an AdaRF experiment folder of N.csv.gz with ground_truth.csv), `ros`
+    /// (a ROS 1 .bag, a ROS 2 bag folder or an .mcap: poses, TF chains,
+    /// reads, camera frames) or `euroc` (EuRoC / ASL ground-truth CSV).
     #[arg(value_enum)]
     pub kind: Kind,
     /// The file or folder to import.
@@ -24,6 +26,38 @@ pub struct Args {
     /// Step between Impinj channels, Hz.
     #[arg(long, default_value_t = 0.5e6)]
     pub channel_step_hz: f64,
+    /// ros: the pose topic (PoseStamped, PoseWithCovarianceStamped,
+    /// TransformStamped, Odometry) written as trajectory.tum.
+    #[arg(long)]
+    pub pose_topic: Option<String>,
+    /// ros: the TF chain PARENT:CHILD composed from /tf and /tf_static,
+    /// written as trajectory.tum.
+    #[arg(long, value_parser = parse_tf)]
+    pub tf: Option<(String, String)>,
+    /// ros: a topic of RFID reads (any message type the log defines).
+    #[arg(long)]
+    pub reads_topic: Option<String>,
+    /// ros: which field fills which reads.csv column, e.g.
+    /// `epc=epc,rssi_dbm=rssi,antenna=antenna_port` (`tags[].epc` for one
+    /// read per array element).
+    #[arg(long)]
+    pub reads_map: Option<tagtwin_rosbag::ReadsMap>,
+    /// ros: camera images (sensor_msgs Image / CompressedImage) into
+    /// frames/ with frames.csv.
+    #[arg(long)]
+    pub image_topic: Option<String>,
+    /// ros: sensor_msgs CameraInfo into camera.toml.
+    #[arg(long)]
+    pub camera_info_topic: Option<String>,
+}
+
+fn parse_tf(s: &str) -> Result<(String, String), String> {
+    match s.split_once(':') {
+        Some((p, c)) if !p.trim().is_empty() && !c.trim().is_empty() => {
+            Ok((p.trim().to_string(), c.trim().to_string()))
+        }
+        _ => Err(format!("'{s}' is not PARENT:CHILD (e.g. odom:base_link)")),
+    }
 }
 
 /// What is being imported.
@@ -33,10 +67,17 @@ pub enum Kind {
     Impinj,
     /// AdaRF rail-scan experiment folder.
     Adarf,
+    /// A ROS 1 bag, ROS 2 bag folder or MCAP file.
+    Ros,
+    /// EuRoC / ASL ground-truth CSV.
+    Euroc,
 }
 
 /// Run `import`.
 pub fn run(a: Args) -> Result<()> {
+    if matches!(a.kind, Kind::Ros) {
+        return run_ros(a);
+    }
     super::prepare_out_dir(&a.out)?;
     let j = |n: &str| a.out.join(n);
     match a.kind {
@@ -63,6 +104,17 @@ pub fn run(a: Args) -> Result<()> {
                 "  note: the device file lists the antenna ports seen at the origin; set their poses before localizing"
             );
         }
+        Kind::Ros => unreachable!("handled above"),
+        Kind::Euroc => {
+            let traj = tagtwin_rosbag::euroc::read_euroc_file(&a.input)?;
+            tagtwin_io::write_tum_file(j("trajectory.tum"), &traj)?;
+            outln!(
+                "imported {} poses from {} into {}",
+                traj.len(),
+                a.input.display(),
+                j("trajectory.tum").display()
+            );
+        }
         Kind::Adarf => {
             let imp = adarf::import_adarf_dir(&a.input)?;
             tagtwin_io::write_reads_file(j("reads.csv"), &imp.log)?;
@@ -77,6 +129,84 @@ pub fn run(a: Args) -> Result<()> {
                 a.out.display()
             );
         }
+    }
+    Ok(())
+}
+
+/// `import ros`: the library reads and writes; this prints what it did.
+fn run_ros(a: Args) -> Result<()> {
+    let opts = tagtwin_rosbag::ImportOptions {
+        pose_topic: a.pose_topic,
+        tf: a.tf,
+        reads_topic: a.reads_topic,
+        reads_map: a.reads_map,
+        image_topic: a.image_topic,
+        camera_info_topic: a.camera_info_topic,
+    };
+    if opts.pose_topic.is_none()
+        && opts.tf.is_none()
+        && opts.reads_topic.is_none()
+        && opts.image_topic.is_none()
+        && opts.camera_info_topic.is_none()
+    {
+        anyhow::bail!(
+            "import ros needs at least one of --pose-topic, --tf, --reads-topic, --image-topic, --camera-info-topic. Fix: run `tagtwin inspect {}` to see its topics and TF tree",
+            a.input.display()
+        );
+    }
+    let bag = tagtwin_rosbag::Bag::open(&a.input)?;
+    let imp = tagtwin_rosbag::import(&bag, &opts, &a.out)?;
+    outln!(
+        "{}: {} ({} bytes) -> {}",
+        a.input.display(),
+        bag.container,
+        imp.bytes,
+        a.out.display()
+    );
+    if let Some(p) = &imp.poses {
+        let src = opts
+            .pose_topic
+            .clone()
+            .or(p.chain.clone().map(|c| format!("TF {c}")))
+            .unwrap_or_default();
+        outln!("  trajectory.tum: {} poses from {src}", p.rows.len());
+        if p.covariance.is_some() {
+            outln!("  trajectory_covariance.csv: the covariance of each pose");
+        }
+        if p.duplicate_stamps + p.bad_quaternions + p.outside_span > 0 {
+            outln!(
+                "  skipped: {} repeated stamp(s), {} non-unit quaternion(s), {} stamp(s) outside a dynamic link's span",
+                p.duplicate_stamps,
+                p.bad_quaternions,
+                p.outside_span
+            );
+        }
+    }
+    if let Some(r) = &imp.reads {
+        outln!(
+            "  reads.csv: {} reads of {} tags",
+            r.reads.len(),
+            r.epcs.len()
+        );
+    }
+    if let Some(f) = &imp.frames {
+        outln!("  frames/: {} images + frames.csv", f.len());
+        for (enc, n) in &imp.frames_skipped {
+            outln!("  skipped {n} image(s) encoded {enc} (not an 8-bit image)");
+        }
+    }
+    if imp.camera.is_some() {
+        outln!(
+            "  camera.toml: from the first CameraInfo (T_DC set to identity: set the camera's pose on the device)"
+        );
+    }
+    if let Some(c) = &imp.cut {
+        eprintln!(
+            "warning: {} is cut short at byte {}: {}; the messages before the cut were imported",
+            a.input.display(),
+            c.offset,
+            c.what
+        );
     }
     Ok(())
 }

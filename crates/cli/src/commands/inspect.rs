@@ -8,9 +8,12 @@ use tagtwin_core::{AlignOptions, align_reads};
 /// Flags of `inspect`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
+    /// A robot log (ROS 1 .bag, ROS 2 bag folder, .mcap): its topics,
+    /// types, counts, time spans and TF tree.
+    pub bag: Option<PathBuf>,
     /// Reader log (reads.csv).
-    #[arg(long)]
-    pub reads: PathBuf,
+    #[arg(long, required_unless_present = "bag")]
+    pub reads: Option<PathBuf>,
     /// Device trajectory (TUM), to check coverage and gaps.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
@@ -30,10 +33,21 @@ pub struct Args {
 
 /// Run `inspect`.
 pub fn run(a: Args) -> Result<()> {
+    if let Some(bag) = &a.bag {
+        if a.reads.is_some() {
+            anyhow::bail!("give a bag or --reads, not both");
+        }
+        let insp = tagtwin_rosbag::inspect(&tagtwin_rosbag::Bag::open(bag)?)?;
+        super::print_block(&insp.table());
+        return Ok(());
+    }
+    let Some(reads) = &a.reads else {
+        anyhow::bail!("give a bag or --reads reads.csv");
+    };
     if let Some(p) = &a.plot {
         super::prepare_out_file(p)?;
     }
-    let log = tagtwin_io::read_reads_file(&a.reads)?;
+    let log = tagtwin_io::read_reads_file(reads)?;
     let traj = a
         .trajectory
         .as_ref()

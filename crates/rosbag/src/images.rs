@@ -1,0 +1,119 @@
+//! Camera images and CameraInfo into the files `track --frames` reads:
+//! 8-bit images as PNG (mono8 as greyscale; rgb8, bgr8, rgba8, bgra8 as
+//! RGB), compressed images written as they came (`.jpg` / `.png`), and the
+//! first CameraInfo as camera.toml (`plumb_bob` / `rational_polynomial`
+//! coefficients `k1 k2 p1 p2 k3`).
+
+use std::path::Path;
+
+use tagtwin_core::{Camera, GrayImage, RgbImage};
+
+use crate::error::BagError;
+use crate::known::{CameraImage, CameraInfo};
+
+/// Write frame `index` into `dir`: `Ok(Ok(file name))`, or `Ok(Err(encoding))`
+/// for an image this cannot turn into an 8-bit frame (counted, not written).
+pub fn write_frame(
+    dir: &Path,
+    index: usize,
+    img: &CameraImage,
+) -> Result<Result<String, String>, BagError> {
+    match img {
+        CameraImage::Compressed { format, data, .. } => {
+            let f = format.to_ascii_lowercase();
+            let ext = if data.starts_with(&[0x89, b'P', b'N', b'G']) || f.contains("png") {
+                "png"
+            } else if data.starts_with(&[0xff, 0xd8]) || f.contains("jpeg") || f.contains("jpg") {
+                "jpg"
+            } else {
+                return Ok(Err(format!("compressed '{format}'")));
+            };
+            let name = format!("{index:06}.{ext}");
+            tagtwin_io::write_atomic(&dir.join(&name), |w| w.write_all(data))?;
+            Ok(Ok(name))
+        }
+        CameraImage::Raw {
+            height,
+            width,
+            encoding,
+            step,
+            data,
+            ..
+        } => {
+            let (w, h, step) = (*width as usize, *height as usize, *step as usize);
+            let ch = match encoding.as_str() {
+                "mono8" | "8UC1" => 1,
+                "rgb8" | "bgr8" | "8UC3" => 3,
+                "rgba8" | "bgra8" | "8UC4" => 4,
+                other => return Ok(Err(other.to_string())),
+            };
+            if step < w * ch || data.len() < step * h {
+                return Ok(Err(format!(
+                    "{encoding} (data shorter than {h} rows of {step} bytes)"
+                )));
+            }
+            let name = format!("{index:06}.png");
+            let path = dir.join(&name);
+            if ch == 1 {
+                let mut px = Vec::with_capacity(w * h);
+                for r in 0..h {
+                    px.extend_from_slice(&data[r * step..r * step + w]);
+                }
+                let img = GrayImage {
+                    width: *width,
+                    height: *height,
+                    data: px,
+                };
+                tagtwin_io::write_gray_png_file(&path, &img)?;
+            } else {
+                let bgr = encoding.starts_with("bgr");
+                let mut px = Vec::with_capacity(w * h * 3);
+                for r in 0..h {
+                    let row = &data[r * step..r * step + w * ch];
+                    for p in row.chunks_exact(ch) {
+                        if bgr {
+                            px.extend_from_slice(&[p[2], p[1], p[0]]);
+                        } else {
+                            px.extend_from_slice(&p[..3]);
+                        }
+                    }
+                }
+                let img = RgbImage {
+                    width: *width,
+                    height: *height,
+                    data: px,
+                };
+                tagtwin_io::write_rgb_png_file(&path, &img)?;
+            }
+            Ok(Ok(name))
+        }
+    }
+}
+
+/// camera.toml's camera from a CameraInfo (`T_DC` identity: set it).
+pub fn camera_from_info(file: &str, ci: &CameraInfo) -> Result<Camera, BagError> {
+    let mut distortion = [0.0; 5];
+    match ci.distortion_model.as_str() {
+        "plumb_bob" | "rational_polynomial" | "" => {
+            for (d, v) in distortion.iter_mut().zip(&ci.d) {
+                *d = *v;
+            }
+        }
+        other => {
+            return Err(BagError::Usage(format!(
+                "{file}: CameraInfo distortion model '{other}' has no camera.toml form (supported: plumb_bob, rational_polynomial's first five)"
+            )));
+        }
+    }
+    Ok(Camera {
+        width: ci.width,
+        height: ci.height,
+        fx: ci.k[0],
+        fy: ci.k[4],
+        cx: ci.k[2],
+        cy: ci.k[5],
+        distortion,
+        device_from_camera: tagtwin_core::trajectory::Pose::identity(),
+        dictionary: None,
+    })
+}

@@ -1,0 +1,168 @@
+//! ROS 2 bags in sqlite3 storage (rosbag2_storage_default_plugins): a folder
+//! with `metadata.yaml` and `.db3` files, each with a `topics` table (`id`,
+//! `name`, `type`, `serialization_format`), a `messages` table (`topic_id`,
+//! `timestamp` in ns, `data`: the CDR message) and, since Iron, a
+//! `message_definitions` table (`topic_type`, `encoding`,
+//! `encoded_message_definition`).
+
+#[cfg(feature = "sqlite")]
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+#[cfg(feature = "sqlite")]
+use crate::bag::Connection;
+use crate::bag::{OnMessage, ScanEnd};
+use crate::error::BagError;
+#[cfg(feature = "sqlite")]
+use crate::wire::Encoding;
+
+/// The `compression_format` of a rosbag2 `metadata.yaml`, when it names one
+/// (rosbag2 compresses whole files or single messages with zstd).
+fn metadata_compression(folder: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(folder.join("metadata.yaml")).ok()?;
+    text.lines().find_map(|l| {
+        let v = l.trim().strip_prefix("compression_format:")?.trim();
+        let v = v.trim_matches(|c| c == '\'' || c == '"');
+        (!v.is_empty()).then(|| v.to_string())
+    })
+}
+
+/// Scan a rosbag2 sqlite3 folder (or one `.db3` file).
+#[cfg(feature = "sqlite")]
+pub fn scan(
+    path: &Path,
+    files: &[PathBuf],
+    on_message: &mut OnMessage<'_>,
+) -> Result<ScanEnd, BagError> {
+    use rusqlite::{Connection as Db, OpenFlags};
+    if path.is_dir()
+        && let Some(c) = metadata_compression(path)
+    {
+        return Err(BagError::Compression {
+            file: path.join("metadata.yaml").display().to_string(),
+            offset: 0,
+            compression: c,
+            supported: "uncompressed sqlite3 storage".into(),
+            fix: "decompress the bag first (`ros2 bag convert` with compression_mode none)".into(),
+        });
+    }
+    let mut end = ScanEnd::default();
+    let mut by_topic: HashMap<String, usize> = HashMap::new();
+    for f in files {
+        let shown = f.display().to_string();
+        let sql = |e: rusqlite::Error| BagError::Corrupt {
+            file: shown.clone(),
+            offset: 0,
+            message: format!("sqlite: {e}"),
+        };
+        end.bytes += std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+        let db = Db::open_with_flags(f, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(sql)?;
+        let mut defs: HashMap<String, String> = HashMap::new();
+        let has_defs: bool = db
+            .query_row(
+                "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'message_definitions'",
+                [],
+                |r| r.get::<_, i64>(0),
+            )
+            .map_err(sql)?
+            > 0;
+        if has_defs {
+            let mut st = db
+                .prepare("SELECT topic_type, encoding, encoded_message_definition FROM message_definitions")
+                .map_err(sql)?;
+            let rows = st
+                .query_map([], |r| {
+                    Ok((
+                        r.get::<_, String>(0)?,
+                        r.get::<_, String>(1)?,
+                        r.get::<_, String>(2)?,
+                    ))
+                })
+                .map_err(sql)?;
+            for row in rows {
+                let (t, enc, d) = row.map_err(sql)?;
+                if enc == "ros2msg" && !d.trim().is_empty() {
+                    defs.insert(t, d);
+                }
+            }
+        }
+        let mut local: HashMap<i64, usize> = HashMap::new();
+        {
+            let mut st = db
+                .prepare("SELECT id, name, type, serialization_format FROM topics")
+                .map_err(sql)?;
+            let rows = st
+                .query_map([], |r| {
+                    Ok((
+                        r.get::<_, i64>(0)?,
+                        r.get::<_, String>(1)?,
+                        r.get::<_, String>(2)?,
+                        r.get::<_, String>(3)?,
+                    ))
+                })
+                .map_err(sql)?;
+            for row in rows {
+                let (id, name, type_name, format) = row.map_err(sql)?;
+                if format != "cdr" {
+                    return Err(BagError::Corrupt {
+                        file: shown.clone(),
+                        offset: 0,
+                        message: format!(
+                            "topic '{name}' is serialized as '{format}'; only 'cdr' is read"
+                        ),
+                    });
+                }
+                let ci = *by_topic.entry(name.clone()).or_insert_with(|| {
+                    end.connections.push(Connection {
+                        topic: name,
+                        definition: defs.get(&type_name).cloned(),
+                        type_name,
+                        encoding: Encoding::Cdr,
+                    });
+                    end.connections.len() - 1
+                });
+                local.insert(id, ci);
+            }
+        }
+        let mut st = db
+            .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
+            .map_err(sql)?;
+        let mut rows = st.query([]).map_err(sql)?;
+        while let Some(row) = rows.next().map_err(sql)? {
+            let tid: i64 = row.get(0).map_err(sql)?;
+            let t: i64 = row.get(1).map_err(sql)?;
+            let data = row
+                .get_ref(2)
+                .map_err(sql)?
+                .as_blob()
+                .map_err(|e| sql(e.into()))?;
+            let Some(&ci) = local.get(&tid) else {
+                return Err(BagError::Corrupt {
+                    file: shown.clone(),
+                    offset: 0,
+                    message: format!("a message of topic id {tid}, which the topics table lacks"),
+                });
+            };
+            let conn = &end.connections[ci];
+            on_message(ci, conn, t.max(0) as u64, data)?;
+        }
+    }
+    Ok(end)
+}
+
+/// Without the `sqlite` feature: say so.
+#[cfg(not(feature = "sqlite"))]
+pub fn scan(
+    path: &Path,
+    _files: &[PathBuf],
+    _on_message: &mut OnMessage<'_>,
+) -> Result<ScanEnd, BagError> {
+    let _ = metadata_compression(path);
+    Err(BagError::Compression {
+        file: path.display().to_string(),
+        offset: 0,
+        compression: "sqlite3 storage".into(),
+        supported: "ROS 1 bags and MCAP".into(),
+        fix: "build tagtwin with the `sqlite` feature of tagtwin-rosbag (on by default)".into(),
+    })
+}
