@@ -21,6 +21,7 @@
 //! ```
 
 pub mod bag;
+pub mod cdr_write;
 pub mod error;
 pub mod euroc;
 pub mod images;
