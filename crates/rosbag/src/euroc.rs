@@ -160,6 +160,10 @@ pub fn parse_kitti(text: &str, times: Option<&str>, file: &str) -> Result<Trajec
 /// Read a TUM, EuRoC or KITTI trajectory, told by content.
 pub fn read_any(path: &Path, times: Option<&Path>) -> Result<(TrajFormat, Trajectory), BagError> {
     let file = path.display().to_string();
+    if std::fs::metadata(path).map_or(true, |m| !m.is_file() || m.len() == 0) {
+        // tagtwin-io's reader names a missing, empty or folder path best.
+        return Ok((TrajFormat::Tum, tagtwin_io::read_tum_file(path)?));
+    }
     let bytes = std::fs::read(path).map_err(|e| BagError::io(&file, "read", e))?;
     let text = String::from_utf8_lossy(&bytes);
     let Some(fmt) = detect(&text) else {

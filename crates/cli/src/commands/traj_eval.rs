@@ -38,12 +38,20 @@ pub enum PairsFromArg {
 /// Flags of `traj-eval`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Reference (ground-truth) trajectory, TUM format.
+    /// Reference (ground-truth) trajectory: TUM, EuRoC CSV or KITTI poses,
+    /// told apart by content.
     #[arg(long)]
     pub truth: PathBuf,
-    /// Estimated trajectory, TUM format.
+    /// Estimated trajectory: TUM, EuRoC CSV or KITTI poses.
     #[arg(long)]
     pub est: PathBuf,
+    /// Times file of a KITTI `--truth` (one time in seconds a line; without
+    /// it a KITTI file's poses are 1 s apart from 0).
+    #[arg(long)]
+    pub truth_times: Option<PathBuf>,
+    /// Times file of a KITTI `--est`.
+    #[arg(long)]
+    pub est_times: Option<PathBuf>,
     /// Alignment of the estimate onto the reference before the errors.
     #[arg(long, value_enum, default_value = "none")]
     pub align: AlignArg,
@@ -84,8 +92,8 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.plot {
         super::prepare_out_file(p)?;
     }
-    let truth = tagtwin_io::read_tum_file(&a.truth)?;
-    let est = tagtwin_io::read_tum_file(&a.est)?;
+    let (_, truth) = tagtwin_rosbag::euroc::read_any(&a.truth, a.truth_times.as_deref())?;
+    let (_, est) = tagtwin_rosbag::euroc::read_any(&a.est, a.est_times.as_deref())?;
     let cfg = TrajEvalConfig {
         max_diff_s: a.max_diff_s,
         offset_s: a.t_offset_s,
