@@ -230,6 +230,7 @@ fn ros1_bag_every_pose_topic_matches_the_reference() {
     }
 }
 
+#[cfg(feature = "sqlite")]
 #[test]
 fn ros2_sqlite_tf_chain_matches_the_reference() {
     let Some(path) = data("tf_example") else {
