@@ -117,3 +117,88 @@ pub fn camera_from_info(file: &str, ci: &CameraInfo) -> Result<Camera, BagError>
         dictionary: None,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::known::Header;
+
+    fn header() -> Header {
+        Header {
+            stamp_ns: 5,
+            frame_id: "cam".into(),
+        }
+    }
+
+    #[test]
+    fn raw_images_become_pngs_and_other_encodings_are_counted() {
+        let dir = tempfile::tempdir().expect("tmp");
+        // 2 x 2 bgr8 with a padded step of 8 bytes.
+        let data = vec![1, 2, 3, 4, 5, 6, 0, 0, 7, 8, 9, 10, 11, 12, 0, 0];
+        let img = CameraImage::Raw {
+            header: header(),
+            height: 2,
+            width: 2,
+            encoding: "bgr8".into(),
+            is_bigendian: false,
+            step: 8,
+            data,
+        };
+        let name = write_frame(dir.path(), 3, &img)
+            .expect("io")
+            .expect("written");
+        assert_eq!(name, "000003.png");
+        let back = tagtwin_io::read_rgb_png_file(dir.path().join(&name)).expect("png");
+        assert_eq!(back.data, vec![3, 2, 1, 6, 5, 4, 9, 8, 7, 12, 11, 10]);
+        let depth = CameraImage::Raw {
+            header: header(),
+            height: 1,
+            width: 1,
+            encoding: "16UC1".into(),
+            is_bigendian: false,
+            step: 2,
+            data: vec![0, 1],
+        };
+        assert_eq!(
+            write_frame(dir.path(), 4, &depth).expect("io"),
+            Err("16UC1".into())
+        );
+        let jpeg = CameraImage::Compressed {
+            header: header(),
+            format: "rgb8; jpeg compressed bgr8".into(),
+            data: vec![0xff, 0xd8, 0xff],
+        };
+        assert_eq!(
+            write_frame(dir.path(), 5, &jpeg).expect("io"),
+            Ok("000005.jpg".into())
+        );
+    }
+
+    #[test]
+    fn camera_info_gives_intrinsics() {
+        let ci = CameraInfo {
+            header: header(),
+            height: 480,
+            width: 640,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.1, -0.2, 0.001, 0.002, 0.03],
+            k: [500.0, 0.0, 320.5, 0.0, 501.0, 240.5, 0.0, 0.0, 1.0],
+        };
+        let c = camera_from_info("b", &ci).expect("camera");
+        assert_eq!(
+            (c.width, c.height, c.fx, c.fy, c.cx, c.cy),
+            (640, 480, 500.0, 501.0, 320.5, 240.5)
+        );
+        assert_eq!(c.distortion, [0.1, -0.2, 0.001, 0.002, 0.03]);
+        let fisheye = CameraInfo {
+            distortion_model: "equidistant".into(),
+            ..ci
+        };
+        assert!(
+            camera_from_info("b", &fisheye)
+                .unwrap_err()
+                .to_string()
+                .contains("equidistant")
+        );
+    }
+}

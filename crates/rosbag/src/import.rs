@@ -290,7 +290,7 @@ pub fn collect(
             file: file.clone(),
             parent: parent.clone(),
             child: child.clone(),
-            tree: tf.describe(),
+            tree: tf.describe_for(&[parent, child]),
         })?;
         let raw = chain
             .poses

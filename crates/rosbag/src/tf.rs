@@ -199,9 +199,19 @@ impl TfTree {
     /// The tree as text: every link with its kind, count and span, then which
     /// frames connect to which (the connected groups).
     pub fn describe(&self) -> String {
+        self.describe_for(&[])
+    }
+
+    /// [`TfTree::describe`], first saying which of `frames` are in no link.
+    pub fn describe_for(&self, frames: &[&str]) -> String {
         let mut s = String::new();
+        for f in frames {
+            if !self.links.keys().any(|(p, c)| p == f || c == f) {
+                s += &format!("  (frame '{f}' is in no link)\n");
+            }
+        }
         if self.links.is_empty() {
-            return "  (no TF links: the log has no /tf or /tf_static messages)\n".into();
+            return s + "  (no TF links: the log has no /tf or /tf_static messages)\n";
         }
         for ((p, c), l) in &self.links {
             if l.is_dynamic() {
