@@ -8,9 +8,12 @@ use tagtwin_core::{AlignOptions, align_reads};
 /// Flags of `inspect`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
+    /// A robot log (ROS 1 .bag, ROS 2 bag folder, .mcap): its topics,
+    /// types, counts, time spans and TF tree.
+    pub bag: Option<PathBuf>,
     /// Reader log (reads.csv).
-    #[arg(long)]
-    pub reads: PathBuf,
+    #[arg(long, required_unless_present = "bag")]
+    pub reads: Option<PathBuf>,
     /// Device trajectory (TUM), to check coverage and gaps.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
@@ -34,11 +37,22 @@ pub struct Args {
 
 /// Run `inspect`.
 pub fn run(a: Args) -> Result<()> {
+    if let Some(bag) = &a.bag {
+        if a.reads.is_some() {
+            anyhow::bail!("give a bag or --reads, not both");
+        }
+        let insp = tagtwin_rosbag::inspect(&tagtwin_rosbag::Bag::open(bag)?)?;
+        super::print_block(&insp.table());
+        return Ok(());
+    }
+    let Some(reads) = &a.reads else {
+        anyhow::bail!("give a bag or --reads reads.csv");
+    };
     if let Some(p) = &a.plot {
         super::prepare_out_file(p)?;
     }
     let (log, skipped) =
-        tagtwin_io::read_reads_file_with(&a.reads, super::localize::bad_rows(a.skip_bad_rows))?;
+        tagtwin_io::read_reads_file_with(reads, super::localize::bad_rows(a.skip_bad_rows))?;
     let traj = a
         .trajectory
         .as_ref()
@@ -82,7 +96,7 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         super::print_block(&insp.table());
     }
-    for line in super::localize::skipped_lines(&skipped, &a.reads) {
+    for line in super::localize::skipped_lines(&skipped, reads) {
         eprintln!("warning:{line}");
     }
     if let Some(p) = &a.plot {

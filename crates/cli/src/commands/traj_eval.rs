@@ -38,12 +38,20 @@ pub enum PairsFromArg {
 /// Flags of `traj-eval`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Reference (ground-truth) trajectory, TUM format.
+    /// Reference (ground-truth) trajectory: TUM, EuRoC CSV or KITTI poses,
+    /// told apart by content.
     #[arg(long)]
     pub truth: PathBuf,
-    /// Estimated trajectory, TUM format.
+    /// Estimated trajectory: TUM, EuRoC CSV or KITTI poses.
     #[arg(long)]
     pub est: PathBuf,
+    /// Times file of a KITTI `--truth` (one time in seconds a line; without
+    /// it a KITTI file's poses are 1 s apart from 0).
+    #[arg(long)]
+    pub truth_times: Option<PathBuf>,
+    /// Times file of a KITTI `--est`.
+    #[arg(long)]
+    pub est_times: Option<PathBuf>,
     /// Alignment of the estimate onto the reference before the errors.
     #[arg(long, value_enum, default_value = "none")]
     pub align: AlignArg,
@@ -99,6 +107,24 @@ fn read_lenient(path: &std::path::Path) -> Result<tagtwin_core::Trajectory> {
     Ok(traj)
 }
 
+/// A trajectory file by its content (TUM, EuRoC or KITTI with `times`);
+/// a TUM file is read as evo reads it (repeated timestamps kept once).
+fn read_traj(
+    path: &std::path::Path,
+    times: Option<&std::path::Path>,
+) -> Result<tagtwin_core::Trajectory> {
+    let text = std::fs::read(path)
+        .ok()
+        .map(|b| String::from_utf8_lossy(&b).into_owned());
+    let tum = text.as_deref().is_none_or(|t| {
+        tagtwin_rosbag::euroc::detect(t) == Some(tagtwin_rosbag::euroc::TrajFormat::Tum)
+    });
+    if tum {
+        return read_lenient(path);
+    }
+    Ok(tagtwin_rosbag::euroc::read_any(path, times)?.1)
+}
+
 fn parse_delta(s: &str) -> Result<RpeDelta, String> {
     s.parse()
 }
@@ -108,8 +134,8 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.plot {
         super::prepare_out_file(p)?;
     }
-    let truth = read_lenient(&a.truth)?;
-    let est = read_lenient(&a.est)?;
+    let truth = read_traj(&a.truth, a.truth_times.as_deref())?;
+    let est = read_traj(&a.est, a.est_times.as_deref())?;
     let cfg = TrajEvalConfig {
         max_diff_s: a.max_diff_s,
         offset_s: a.t_offset_s,
