@@ -251,7 +251,7 @@ fn pose_sigma_widens_every_sigma_and_keeps_the_positions() {
 }
 
 #[test]
-fn simulate_list_names_the_seven_scenarios() {
+fn simulate_list_names_the_eight_scenarios() {
     let r = ok(["simulate", "--list"]);
     for name in [
         "retail-rack",
@@ -261,6 +261,7 @@ fn simulate_list_names_the_seven_scenarios() {
         "store-etsi",
         "store-dense",
         "pan-tilt-scene",
+        "shelf-markers-hard",
     ] {
         assert!(
             r.stdout.lines().any(|l| l.starts_with(name)),
@@ -270,7 +271,7 @@ fn simulate_list_names_the_seven_scenarios() {
     }
     assert_eq!(
         r.stdout.lines().filter(|l| !l.trim().is_empty()).count(),
-        7,
+        8,
         "{}",
         r.describe()
     );
