@@ -106,7 +106,15 @@ fn killed_twin_leaves_wholly_old_or_wholly_new() {
     fs::create_dir(&work).unwrap();
     let out = work.join("twin");
     let (mut saw_old, mut saw_new) = (0, 0);
-    for k in 0..8u32 {
+    // Kill points spread over the measured run time, then later ones until
+    // a run got through (a loaded machine runs slower than the reference).
+    let points = (0..8u32)
+        .map(|k| full * k / 6)
+        .chain([2u32, 3, 5, 8, 13].into_iter().map(|m| full * m));
+    for (k, delay) in points.enumerate() {
+        if k >= 8 && saw_new > 0 {
+            break;
+        }
         ok(twin_args(d, "old", &out));
         let mut child = Command::new(env!("CARGO_BIN_EXE_tagtwin"))
             .args(twin_args(d, "new", &out))
@@ -114,7 +122,7 @@ fn killed_twin_leaves_wholly_old_or_wholly_new() {
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
-        std::thread::sleep(full * k / 6);
+        std::thread::sleep(delay);
         let _ = child.kill();
         let _ = child.wait();
         let now = snapshot(&out);
