@@ -199,6 +199,21 @@ pub struct PipelineConfig {
     pub phase_offsets: PhaseOffsetSource,
     /// What `auto` gives the tags sar does not localize.
     pub fallback: Fallback,
+    /// Where `auto`'s sar searches each tag.
+    pub sar_prior: SarPrior,
+}
+
+/// Where `auto`'s sar searches a tag's hologram.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SarPrior {
+    /// Inside the RSSI centroid's 95 % box (default): the reads' ranges
+    /// and the antenna's boresight rule out the lobes of the far side of
+    /// an aisle, of the floor and behind the reader, which a phase
+    /// hologram of a few tens of reads cannot tell apart.
+    #[default]
+    Centroid,
+    /// The whole search region (sar's own).
+    None,
 }
 
 impl Default for PipelineConfig {
@@ -211,6 +226,7 @@ impl Default for PipelineConfig {
             pose_sigma_m: 0.0,
             phase_offsets: PhaseOffsetSource::default(),
             fallback: Fallback::Centroid,
+            sar_prior: SarPrior::Centroid,
         }
     }
 }
@@ -391,7 +407,11 @@ fn phase_sar(
     let (table, used) = match &cfg.phase_offsets {
         PhaseOffsetSource::PerChannel => (Some(Vec::new()), UsedOffsets::PerChannel(None)),
         PhaseOffsetSource::Table(t) => (Some(t.clone()), UsedOffsets::Given(t.len())),
-        PhaseOffsetSource::Device | PhaseOffsetSource::Estimate(_) if device_has => (
+        PhaseOffsetSource::Device if device_has => (
+            None,
+            UsedOffsets::Given(scan.device.reader.phase_offsets.len()),
+        ),
+        PhaseOffsetSource::Estimate(oc) if device_has && oc.reference.is_empty() => (
             None,
             UsedOffsets::Given(scan.device.reader.phase_offsets.len()),
         ),
@@ -564,6 +584,17 @@ fn disagreement(a: &TagEstimate, b: &TagEstimate) -> Option<(f64, f64)> {
     Some((d2, (pa - pb).norm()))
 }
 
+/// The box around the RSSI centroid's 95 % ellipsoid (per axis, the
+/// centre ± `sqrt(χ²₃(0.95))` sigma), `None` without a position and sigma.
+fn centroid_box(r: &TagEstimate) -> Option<Region> {
+    let (p, s) = (r.position?, r.sigma?);
+    let k = crate::CHI2_3_95.sqrt();
+    s.iter().all(|v| v.is_finite() && *v > 0.0).then(|| Region {
+        min: p - s * k,
+        max: p + s * k,
+    })
+}
+
 /// `auto` (see [`Method::Auto`]).
 fn auto(
     scan: &ScanEvidence<'_>,
@@ -583,23 +614,27 @@ fn auto(
     let sar_ids: Vec<usize> = (0..n_tags)
         .filter(|&i| n_phase[i] >= min_phase && scan.is_selected(i))
         .collect();
-    progress.start(sar.name(), sar_ids.len());
-    let sar_rows: Vec<TagEstimate> = sar_ids
-        .par_iter()
-        .map(|&i| {
-            let e = sar.localize(&scan.tag(i), scan);
-            progress.inc();
-            e
-        })
-        .collect();
-    progress.finish();
-    // The RSSI centroid of every tag: the check on sar's lobe, and the
-    // fallback by default.
+    // The RSSI centroid of every tag: sar's prior region, the check on its
+    // lobe, and the fallback by default.
     let centroid = RssiCentroid::default();
     let cen: Vec<TagEstimate> = (0..n_tags)
         .into_par_iter()
         .map(|i| centroid.localize(&scan.tag(i), scan))
         .collect();
+    progress.start(sar.name(), sar_ids.len());
+    let sar_rows: Vec<TagEstimate> = sar_ids
+        .par_iter()
+        .map(|&i| {
+            let prior = match cfg.sar_prior {
+                SarPrior::Centroid => centroid_box(&cen[i]),
+                SarPrior::None => None,
+            };
+            let e = sar.localize_within(&scan.tag(i), scan, prior.as_ref());
+            progress.inc();
+            e
+        })
+        .collect();
+    progress.finish();
 
     // One slot per tag; `None` until a method has given the row.
     let mut rows: Vec<Option<TagEstimate>> = vec![None; n_tags];

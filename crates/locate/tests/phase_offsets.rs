@@ -187,3 +187,98 @@ fn sparse_channels_localize_with_the_table_and_say_why_without() {
     eprintln!("sparse rack with the table: median 3D error {median:.3} m");
     assert!(median < 0.15, "median {median}");
 }
+
+/// Reference tags bootstrap the table where no tag can: the sparse scan
+/// (under two reads per channel, so no tag's phase localizes it without
+/// the table), with 8 tags at their surveyed positions and the trajectory
+/// in the frame they were surveyed in (the true one: a trajectory
+/// centimetres off that frame, like the estimated one here, makes the
+/// references' residuals meaningless, and the estimate then says so by a
+/// low coherence). Measured: median table error 0.14 rad, the other 32
+/// tags at a median 3D error of 0.03 m.
+#[test]
+fn reference_tags_bootstrap_the_table_of_a_sparse_scan() {
+    let ds = rack();
+    let sparse = thin(&ds.reads);
+    let al = align_reads(
+        &sparse,
+        Some(&ds.trajectory_true),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    let scan = ScanEvidence::new(&sparse, None, &ds.device, &al);
+    let base = SarConfig {
+        region: Some(rack_region(&ds)),
+        ..SarConfig::default()
+    };
+    let refs: Vec<_> = ds
+        .truth
+        .iter()
+        .step_by(5)
+        .map(|t| (t.epc.clone(), t.position))
+        .collect();
+    assert_eq!(refs.len(), 8);
+    let est = estimate_phase_offsets(
+        &scan,
+        &base,
+        &OffsetConfig {
+            reference: refs.clone(),
+            ..small_estimate()
+        },
+    )
+    .unwrap();
+    assert!(est.offsets.len() >= 45, "{} channels", est.offsets.len());
+    let (mut errs, within) = table_errors(&est.offsets, &ds.phase_offsets);
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    eprintln!(
+        "offsets from 8 reference tags: {} channels, median error {median:.3} rad, {:.0} % within 2 sigma",
+        errs.len(),
+        100.0 * within
+    );
+    assert!(median < 0.3, "median {median}");
+    let loc = PhaseSar::new(SarConfig {
+        phase_offsets: Some(est.offsets),
+        ..base
+    });
+    let rows = localize_all(&scan, &loc, &|| {});
+    let mut errs: Vec<f64> = ds
+        .truth
+        .iter()
+        .filter(|t| !refs.iter().any(|(e, _)| *e == t.epc))
+        .map(|t| {
+            let r = rows.iter().find(|r| r.epc == t.epc).unwrap();
+            (r.position.unwrap() - t.position).norm()
+        })
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    eprintln!(
+        "the other {} tags: median 3D error {median:.3} m",
+        errs.len()
+    );
+    assert!(median < 0.1, "median {median}");
+}
+
+/// A reference list none of whose tags was read is an error, not a table
+/// of nothing.
+#[test]
+fn reference_tags_that_were_never_read_are_an_error() {
+    let ds = rack();
+    let al = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_true),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    let scan = ScanEvidence::new(&ds.reads, None, &ds.device, &al);
+    let cfg = OffsetConfig {
+        reference: vec![(
+            "ffffffffffffffffffffffff".parse().unwrap(),
+            Vector3::zeros(),
+        )],
+        ..small_estimate()
+    };
+    let why = estimate_phase_offsets(&scan, &SarConfig::default(), &cfg).unwrap_err();
+    assert!(why.contains("reference"), "{why}");
+}

@@ -183,6 +183,19 @@ pub struct BayesArgs {
     /// calibrated for this reader).
     #[arg(long, value_enum, default_value_t = FallbackArg::Centroid)]
     pub auto_fallback: FallbackArg,
+    /// Where `--method auto`'s sar searches each tag: `centroid` (default:
+    /// inside the RSSI centroid's 95 % box, which rules out the lobes of
+    /// the far side of an aisle and behind the reader) or `none` (sar's
+    /// whole region).
+    #[arg(long, value_enum, default_value_t = SarPriorArg::Centroid)]
+    pub auto_prior: SarPriorArg,
+    /// Tags at surveyed positions (truth.csv format: `epc,x,y,z`) from
+    /// which `--phase-offsets estimate` fits the reader's per-channel phase
+    /// offsets first (a store scan with tens of reads per tag over 50
+    /// hopping channels has no other bootstrap). They are localized as
+    /// usual; leave them out when you score.
+    #[arg(long, value_name = "FILE")]
+    pub reference_tags: Option<std::path::PathBuf>,
     /// `--phase-offsets`, once read.
     #[arg(skip)]
     pub phase_offset_source: PhaseOffsetSource,
@@ -195,6 +208,15 @@ pub enum FallbackArg {
     Centroid,
     /// The particle filter.
     Pf,
+}
+
+/// `--auto-prior`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SarPriorArg {
+    /// The RSSI centroid's 95 % box.
+    Centroid,
+    /// sar's whole region.
+    None,
 }
 
 /// `--tag-pattern`.
@@ -373,6 +395,10 @@ impl BayesArgs {
                 FallbackArg::Centroid => pipeline::Fallback::Centroid,
                 FallbackArg::Pf => pipeline::Fallback::Pf,
             },
+            sar_prior: match self.auto_prior {
+                SarPriorArg::Centroid => pipeline::SarPrior::Centroid,
+                SarPriorArg::None => pipeline::SarPrior::None,
+            },
         }
     }
 
@@ -392,6 +418,20 @@ impl BayesArgs {
                 PhaseOffsetSource::Table(d.reader.phase_offsets)
             }
         };
+        if let Some(path) = &self.reference_tags {
+            let PhaseOffsetSource::Estimate(oc) = &mut self.phase_offset_source else {
+                bail!(
+                    "--reference-tags {}: reference tags estimate the phase offsets; they need --phase-offsets estimate (the default)",
+                    path.display()
+                );
+            };
+            let tags = tagtwin_io::read_truth_file(path)
+                .with_context(|| format!("--reference-tags {}", path.display()))?;
+            if tags.is_empty() {
+                bail!("--reference-tags {}: the file lists no tag", path.display());
+            }
+            oc.reference = tags.into_iter().map(|t| (t.epc, t.position)).collect();
+        }
         Ok(())
     }
 

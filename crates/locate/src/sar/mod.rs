@@ -301,6 +301,22 @@ impl Localizer for PhaseSar {
     }
 
     fn localize(&self, obs: &TagEvidence<'_>, scan: &ScanEvidence<'_>) -> TagEstimate {
+        self.localize_within(obs, scan, None)
+    }
+}
+
+impl PhaseSar {
+    /// [`Localizer::localize`] with a per-tag prior region (for example the
+    /// RSSI centroid's 95 % box, which `auto` passes): the search region is
+    /// intersected with it (kept whole when they do not meet), so the
+    /// hologram's look-elsewhere, its peaks and the sigma of a tag whose
+    /// phase is not significant are those of the prior's box.
+    pub fn localize_within(
+        &self,
+        obs: &TagEvidence<'_>,
+        scan: &ScanEvidence<'_>,
+        prior: Option<&Region>,
+    ) -> TagEstimate {
         if obs.reads.is_empty() {
             return crate::no_reads_row(obs, self.name());
         }
@@ -480,6 +496,7 @@ impl Localizer for PhaseSar {
             Some(user) => user.intersect(&grown).unwrap_or(*user),
             None => grown,
         };
+        let region = prior.and_then(|p| p.intersect(&region)).unwrap_or(region);
         let size = region.size();
         let free = [size.x > 1e-9, size.y > 1e-9, size.z > 1e-9];
         let mut notes: Vec<Flag> = Vec::new();

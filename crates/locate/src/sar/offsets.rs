@@ -32,6 +32,14 @@
 //!    offset per tag), the coherent ones kept, the table refitted;
 //!    [`OffsetConfig::rounds`] times.
 //!
+//! With reference tags (tags at surveyed positions, [`OffsetConfig::reference`])
+//! the first table comes from their residuals at those positions instead,
+//! and they join every later fit: the bootstrap of a store scan, where no
+//! tag has a channel read twice. Their positions must be in the
+//! trajectory's frame to a fraction of a wavelength (a trajectory that
+//! drifts centimetres from the surveyed frame leaves the table incoherent,
+//! and the median coherence of the estimate says so).
+//!
 //! Offsets are defined up to one constant (it moves into every `a_t`); the
 //! table is reported with the circular mean of its offsets at zero. Sigma
 //! per channel: the circular standard deviation of its residuals,
@@ -45,7 +53,7 @@ use std::f64::consts::{PI, TAU};
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
-use tagtwin_core::{Flag, PhaseOffset, TagEstimate, wavelength_m};
+use tagtwin_core::{Epc, Flag, PhaseOffset, TagEstimate, wavelength_m};
 
 use super::{PhaseSar, SarConfig, wrap};
 use crate::{Localizer, ScanEvidence, TagEvidence};
@@ -65,6 +73,12 @@ pub struct OffsetConfig {
     pub min_tags_per_channel: usize,
     /// Fewest coherent tags for a table at all.
     pub min_tags: usize,
+    /// Tags at surveyed positions (world frame), `localize
+    /// --reference-tags`: the first table is fitted to their residuals at
+    /// those positions, and they join every later fit there. The only
+    /// bootstrap when no tag's phase localizes it without the table (a
+    /// store scan with 50 hopping channels and tens of reads per tag).
+    pub reference: Vec<(Epc, Vector3<f64>)>,
 }
 
 impl Default for OffsetConfig {
@@ -75,6 +89,7 @@ impl Default for OffsetConfig {
             rounds: 2,
             min_tags_per_channel: 3,
             min_tags: 8,
+            reference: Vec::new(),
         }
     }
 }
@@ -316,11 +331,51 @@ pub fn estimate_phase_offsets(
         .take(cfg.bootstrap_tags.max(1))
         .map(|(_, i)| *i)
         .collect();
+    // Reference tags: their reads and residuals at the surveyed positions.
+    let ids: BTreeMap<&Epc, usize> = scan.log.epcs.iter().zip(0..).collect();
+    let mut refs: Vec<(Vec<PhaseRead>, Vec<f64>)> = Vec::new();
+    for (epc, x) in &cfg.reference {
+        let Some(&i) = ids.get(epc) else { continue };
+        let r = ch.reads(&scan.tag(i), scan, scale);
+        if !r.is_empty() {
+            let res = residuals(&r, &ch, s, x);
+            refs.push((r, res));
+        }
+    }
+    if !cfg.reference.is_empty() && refs.is_empty() {
+        return Err(format!(
+            "none of the {} reference tags was read with phase",
+            cfg.reference.len()
+        ));
+    }
+    let boot: Vec<usize> = boot
+        .into_iter()
+        .filter(|i| !cfg.reference.iter().any(|(e, _)| *e == scan.log.epcs[*i]))
+        .collect();
     let tags: Vec<TagEvidence<'_>> = boot.iter().map(|&i| scan.tag(i)).collect();
     let reads: Vec<Vec<PhaseRead>> = tags.par_iter().map(|t| ch.reads(t, scan, scale)).collect();
     let mut table: Option<Vec<Option<f64>>> = None;
     let mut tried = 0;
     let mut last: Option<(Vec<ChannelFit>, usize, f64)> = None;
+    if !refs.is_empty() {
+        let fitted = fit(&refs, ch.keys.len());
+        table = Some(
+            fitted
+                .iter()
+                .map(|e| {
+                    e.filter(|(_, _, tags)| *tags >= cfg.min_tags_per_channel)
+                        .map(|(c, _, _)| c)
+                })
+                .collect(),
+        );
+        let kappa: Vec<f64> = refs
+            .iter()
+            .map(|(r, res)| coherence(r, res, table.as_deref()))
+            .collect();
+        let mut sorted = kappa.clone();
+        sorted.sort_by(f64::total_cmp);
+        last = Some((fitted, refs.len(), sorted[sorted.len() / 2]));
+    }
     for _round in 0..=cfg.rounds {
         let offsets = table.as_ref().map(|t| to_offsets(t, &ch, scale, None));
         let loc = PhaseSar::new(SarConfig {
@@ -329,8 +384,11 @@ pub fn estimate_phase_offsets(
         });
         let rows: Vec<TagEstimate> = tags.par_iter().map(|t| loc.localize(t, scan)).collect();
         tried += rows.len();
-        let mut used: Vec<(Vec<PhaseRead>, Vec<f64>)> = Vec::new();
-        let mut kappas = Vec::new();
+        let mut used: Vec<(Vec<PhaseRead>, Vec<f64>)> = refs.clone();
+        let mut kappas: Vec<f64> = refs
+            .iter()
+            .map(|(r, res)| coherence(r, res, table.as_deref()))
+            .collect();
         for (i, row) in rows.iter().enumerate() {
             let Some(x) = row.position else { continue };
             if row.flags.iter().any(|f| {
