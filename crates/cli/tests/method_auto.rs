@@ -197,3 +197,38 @@ fn auto_on_a_mixed_log_uses_both_in_tag_order() {
     );
     assert!(rows.iter().all(|r| r.position.is_some()), "{rows:?}");
 }
+
+/// `--reference-tags` estimate the offsets, so they refuse a fixed source;
+/// a file of no tag, or of tags never read, is an error naming it.
+#[test]
+fn reference_tags_need_the_estimate_and_a_tag_that_was_read() {
+    let s = Small::new();
+    s.write("square.tum", SQUARE_TRAJ);
+    s.write(
+        "reads.csv",
+        format!(
+            "{PHASE_HEADER}{}",
+            tag_rows("aa01", TAG_A, &times(0.0, 4.0, 40), true)
+        ),
+    );
+    s.write("refs.csv", "epc,x,y,z\nbb02,0,0,1\n");
+    s.write("empty.csv", "epc,x,y,z\n");
+    let refs = s.path("refs.csv").display().to_string();
+    let empty = s.path("empty.csv").display().to_string();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["--method", "auto"];
+        args.extend_from_slice(extra);
+        s.localize("reads.csv", Some("square.tum"), "device.toml", &args)
+    };
+    let r = run(&["--reference-tags", &refs, "--phase-offsets", "per-channel"]);
+    assert!(!r.ok, "{}", r.describe());
+    r.stderr_has(&["--reference-tags", "--phase-offsets estimate"]);
+    let r = run(&["--reference-tags", &empty]);
+    assert!(!r.ok, "{}", r.describe());
+    r.stderr_has(&["empty.csv", "no tag"]);
+    // Never read: the estimate fails and says why; sar keeps one offset
+    // per channel (a single channel here) and still localizes the tag.
+    let r = run(&["--reference-tags", &refs]);
+    assert!(r.ok, "{}", r.describe());
+    r.stdout_has(&["reference tags was read"]);
+}
