@@ -83,7 +83,7 @@ pub enum Flag {
     },
     /// The hologram's best peak is no higher than noise would give somewhere
     /// in the search region (its false-alarm probability): the phase does
-    /// not localize the tag, the sigma covers the region.
+    /// not localize the tag; the sigma mixes the peak with the region.
     PhaseNotSignificant {
         /// Probability that phases carrying no information give as high a
         /// peak somewhere in the region.
@@ -222,7 +222,7 @@ impl std::fmt::Display for Flag {
             ),
             Flag::PhaseNotSignificant { false_alarm } => write!(
                 f,
-                "phase not significant (false-alarm probability {false_alarm:.2}): noise would give as high a hologram peak somewhere in the region; sigma covers the region"
+                "phase not significant (false-alarm probability {false_alarm:.2}): noise would give as high a hologram peak somewhere in the region; sigma mixes the peak with the region"
             ),
             Flag::SarDisagrees { distance_m } => write!(
                 f,

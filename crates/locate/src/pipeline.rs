@@ -549,19 +549,21 @@ fn sar_row_is_good(r: &TagEstimate) -> bool {
         && !r.flags.iter().any(|f| {
             matches!(
                 f,
-                Flag::LowCoherence { .. }
-                    | Flag::PhaseNotSignificant { .. }
-                    | Flag::UnderdeterminedPhase { .. }
+                Flag::LowCoherence { .. } | Flag::UnderdeterminedPhase { .. }
             )
         })
 }
 
-/// Whether sar's row says its hologram has comparable peaks (its sigma
-/// covers them).
+/// Whether sar's row says its hologram has comparable peaks, or a peak
+/// noise could have made (its sigma covers them, or mixes the peak with
+/// the region).
 fn is_ambiguous(r: &TagEstimate) -> bool {
-    r.flags
-        .iter()
-        .any(|f| matches!(f, Flag::AmbiguousPeaks { .. }))
+    r.flags.iter().any(|f| {
+        matches!(
+            f,
+            Flag::AmbiguousPeaks { .. } | Flag::PhaseNotSignificant { .. }
+        )
+    })
 }
 
 /// The root of the summed per-axis variances (`∞` without a sigma).

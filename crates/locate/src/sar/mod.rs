@@ -225,7 +225,8 @@ pub struct SarConfig {
     /// Largest false-alarm probability of the hologram peak (the chance
     /// that phases carrying no information peak as high somewhere in the
     /// region) for the phase to count as localizing the tag; above it the
-    /// row is flagged and its sigma covers the region.
+    /// row is flagged and its sigma mixes the peak's with the region's
+    /// spread, by the least probability that noise made the peak.
     pub max_false_alarm: f64,
 }
 
@@ -612,9 +613,17 @@ impl PhaseSar {
         let mut sigma = sol.fit.sigma;
         let false_alarm = false_alarm(&set, s, &position, &region, free, lambda_min);
         if false_alarm > cfg.max_false_alarm {
-            // The region's own spread (uniform): what the phase leaves.
+            // A mixture: the peak with its own sigma, or (the chance that
+            // noise made it) anywhere in the region, uniform.
             let spread = region.size() / 12f64.sqrt();
-            sigma = Some(sigma.map_or(spread, |sg| sg.sup(&spread)));
+            let centre = (region.min + region.max) / 2.0;
+            let w0 = null_weight(false_alarm);
+            let peak = sigma.unwrap_or(spread);
+            sigma = Some(Vector3::from_fn(|a, _| {
+                ((1.0 - w0) * peak[a].powi(2)
+                    + w0 * (spread[a].powi(2) + (centre[a] - position[a]).powi(2)))
+                .sqrt()
+            }));
             notes.push(Flag::PhaseNotSignificant { false_alarm });
         }
         if let Some(amb) = ambiguity(&sol, &set, cfg.min_frontness) {
@@ -647,6 +656,24 @@ struct Solution {
     notes: Vec<String>,
     /// Every refined candidate, `(H, position)`, the kept one included.
     candidates: Vec<(f64, Vector3<f64>)>,
+}
+
+/// The least probability that a peak of false-alarm probability (p-value)
+/// `p` was made by noise, with even prior odds: the lower bound
+/// `B = −e p ln p` (for `p < 1/e`) on the Bayes factor of the null
+/// (Sellke, Bayarri and Berger 2001, "Calibration of p values for testing
+/// precise null hypotheses"), as `B / (1 + B)`; 1 from `p = 1/e` on, where
+/// the peak carries no evidence. A p-value is not that probability: under
+/// noise alone it is uniform, so `p = 0.05` still leaves at least 29 %.
+fn null_weight(p: f64) -> f64 {
+    if p.is_nan() || p <= 0.0 {
+        return 0.0;
+    }
+    if p >= (-1.0f64).exp() {
+        return 1.0;
+    }
+    let b = -std::f64::consts::E * p * p.ln();
+    b / (1.0 + b)
 }
 
 /// The hologram coherence `h` with what chance gives (`h0`, see
@@ -958,6 +985,23 @@ mod tests {
         assert_eq!(chance_corrected(1.0, 1.0), 0.0);
         assert!((chance_corrected(0.6, 0.2) - 0.5).abs() < 1e-12);
         assert_eq!(chance_corrected(0.1, 0.2), 0.0);
+    }
+
+    #[test]
+    fn null_weight_follows_the_p_value_calibration() {
+        // -e p ln p at p = 0.05: 0.4072, so 0.2894.
+        assert!((null_weight(0.05) - 0.2894).abs() < 1e-3);
+        assert!((null_weight(0.01) - 0.1113).abs() < 1e-3);
+        assert_eq!(null_weight(0.5), 1.0);
+        assert_eq!(null_weight(0.0), 0.0);
+        // Increasing in p up to 1/e, where it meets 1/2 ... and then 1.
+        let mut last = 0.0;
+        for i in 1..36 {
+            let w = null_weight(f64::from(i) * 0.01);
+            assert!(w > last, "{i}");
+            last = w;
+        }
+        assert!(last <= 0.5 + 1e-9);
     }
 
     #[test]
