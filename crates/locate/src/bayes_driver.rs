@@ -242,6 +242,10 @@ pub struct BayesLocalizer {
     pub opts: BayesOptions,
     /// The model tabulated for the scan.
     pub prepared: Prepared,
+    /// A prior box per tag id (empty, or `None` for a tag: none): the
+    /// tag's search region is intersected with it (kept whole when they do
+    /// not meet), for example the RSSI centroid's 95 % box.
+    pub priors: Vec<Option<Region>>,
     name: &'static str,
 }
 
@@ -253,6 +257,7 @@ impl BayesLocalizer {
             name: opts.method.name(opts.use_rssi),
             opts,
             prepared,
+            priors: Vec::new(),
         }
     }
 }
@@ -265,7 +270,30 @@ impl Localizer for BayesLocalizer {
     fn localize(&self, tag: &TagEvidence<'_>, scan: &ScanEvidence<'_>) -> TagEstimate {
         // The round table places reads by itself (a tag without placed
         // reads gets the filter's own reason).
-        localize_tag(tag.epc, tag.id, scan.rounds(), &self.prepared, &self.opts)
+        let whole = || localize_tag(tag.epc, tag.id, scan.rounds(), &self.prepared, &self.opts);
+        let Some(Some(prior)) = self.priors.get(tag.id.0 as usize) else {
+            return whole();
+        };
+        let limit = match &self.opts.region {
+            Some(r) => prior.intersect(r),
+            None => Some(*prior),
+        };
+        if limit.is_none() {
+            return whole();
+        }
+        let opts = BayesOptions {
+            region: limit,
+            ..self.opts
+        };
+        let r = localize_tag(tag.epc, tag.id, scan.rounds(), &self.prepared, &opts);
+        // The prior misses every position the reads allow: without it.
+        if r.flags
+            .iter()
+            .any(|f| matches!(f, Flag::RegionExcludesReads))
+        {
+            return whole();
+        }
+        r
     }
 }
 

@@ -116,6 +116,9 @@ pub struct BayesConfig {
     pub efficiency: Efficiency,
     /// Power of the likelihood (see [`BayesOptions::temper`]).
     pub temper: f64,
+    /// Where each tag's filter searches: inside the RSSI centroid's 95 %
+    /// box ([`SarPrior::Centroid`]) or the region from its reads alone.
+    pub prior: SarPrior,
 }
 
 impl Default for BayesConfig {
@@ -128,6 +131,7 @@ impl Default for BayesConfig {
             grid_fine_m: 0.1,
             efficiency: Efficiency::Auto,
             temper: 0.02,
+            prior: SarPrior::Centroid,
         }
     }
 }
@@ -499,7 +503,19 @@ fn bayes(
         progress.finish();
         rows
     };
+    // The RSSI centroid's 95 % box of every tag, the filters' prior region.
+    let priors: Vec<Option<Region>> = match cfg.bayes.prior {
+        SarPrior::Centroid => {
+            let centroid = RssiCentroid::default();
+            (0..scan.n_tags())
+                .into_par_iter()
+                .map(|i| centroid_box(&centroid.localize(&scan.tag(i), scan)))
+                .collect()
+        }
+        SarPrior::None => Vec::new(),
+    };
     let mut m = BayesLocalizer::new(model, scan, opts);
+    m.priors.clone_from(&priors);
     let setup_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let mut rows = pass(&m);
@@ -527,6 +543,7 @@ fn bayes(
         {
             opts.lut.efficiency = eta;
             m = BayesLocalizer::new(model, scan, opts);
+            m.priors = priors;
             rows = pass(&m);
         }
     }

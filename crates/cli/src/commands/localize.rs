@@ -183,12 +183,12 @@ pub struct BayesArgs {
     /// calibrated for this reader).
     #[arg(long, value_enum, default_value_t = FallbackArg::Centroid)]
     pub auto_fallback: FallbackArg,
-    /// Where `--method auto`'s sar searches each tag: `centroid` (default:
-    /// inside the RSSI centroid's 95 % box, which rules out the lobes of
-    /// the far side of an aisle and behind the reader) or `none` (sar's
-    /// whole region).
+    /// Where pf, grid and `--method auto`'s sar search each tag:
+    /// `centroid` (default: inside the RSSI centroid's 95 % box, which
+    /// rules out the far side of an aisle and behind the reader) or `none`
+    /// (the region from the tag's reads, and --region).
     #[arg(long, value_enum, default_value_t = SarPriorArg::Centroid)]
-    pub auto_prior: SarPriorArg,
+    pub prior: SarPriorArg,
     /// Tags at surveyed positions (truth.csv format: `epc,x,y,z`) from
     /// which `--phase-offsets estimate` fits the reader's per-channel phase
     /// offsets first (a store scan with tens of reads per tag over 50
@@ -210,7 +210,7 @@ pub enum FallbackArg {
     Pf,
 }
 
-/// `--auto-prior`.
+/// `--prior`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SarPriorArg {
     /// The RSSI centroid's 95 % box.
@@ -382,6 +382,7 @@ impl BayesArgs {
                 grid_fine_m: self.grid_fine_m,
                 efficiency: self.efficiency,
                 temper: self.temper,
+                prior: self.prior(),
             },
             sar: SarConfig {
                 reflectors: self.reflector_list.clone(),
@@ -395,10 +396,15 @@ impl BayesArgs {
                 FallbackArg::Centroid => pipeline::Fallback::Centroid,
                 FallbackArg::Pf => pipeline::Fallback::Pf,
             },
-            sar_prior: match self.auto_prior {
-                SarPriorArg::Centroid => pipeline::SarPrior::Centroid,
-                SarPriorArg::None => pipeline::SarPrior::None,
-            },
+            sar_prior: self.prior(),
+        }
+    }
+
+    /// `--prior`.
+    fn prior(&self) -> pipeline::SarPrior {
+        match self.prior {
+            SarPriorArg::Centroid => pipeline::SarPrior::Centroid,
+            SarPriorArg::None => pipeline::SarPrior::None,
         }
     }
 
