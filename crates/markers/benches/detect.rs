@@ -8,7 +8,17 @@
 //! the planar pose of the ten markers, and the joint pose of the frame
 //! from all ten ([`solve_joint`]).
 //!
-//! `cargo bench -p tagtwin-markers --bench detect`
+//! Per stage of the detector on one frame (`frame_stages/`): PNG decode,
+//! integral image + adaptive threshold, contours, quad fit, sub-pixel
+//! corners, decoding, the whole detection, the planar pose of every
+//! marker and the joint pose of the frame's mapped markers. The frame is
+//! the middle one of a simulated scan when `TAGTWIN_BENCH_SCAN` names its
+//! folder (`tagtwin simulate shelf-markers-hard --frames --out DIR`: the
+//! camera, the map and the frames of the scan), else the synthetic frame.
+//!
+//! `cargo bench -p tagtwin-markers --bench detect`, and with a scan:
+//! `TAGTWIN_BENCH_SCAN=/tmp/hard cargo bench -p tagtwin-markers --bench
+//! detect -- frame_stages --quick`
 #![allow(missing_docs)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -16,7 +26,7 @@ use std::hint::black_box;
 use tagtwin_core::{Camera, GrayImage, Pose};
 use tagtwin_markers::{
     DetectConfig, Dictionary, Homography, JointConfig, MarkerView, detect_poses,
-    detect_with_camera, estimate_pose, solve_joint,
+    detect_with_camera, estimate_pose, solve_joint, stages,
 };
 
 /// The frame, its dictionary and camera.
@@ -131,6 +141,7 @@ fn bench(c: &mut Criterion) {
                 size_m: 0.1,
                 world_from_marker: p.camera_from_marker,
                 solutions,
+                map_sigma_px: 0.0,
             })
         })
         .collect();
@@ -142,5 +153,128 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// The middle frame of the scan in `TAGTWIN_BENCH_SCAN` (its path, image,
+/// camera and map), if set.
+fn scan_frame() -> Option<(
+    std::path::PathBuf,
+    GrayImage,
+    Camera,
+    Vec<tagtwin_core::Marker>,
+)> {
+    let dir = std::path::PathBuf::from(std::env::var_os("TAGTWIN_BENCH_SCAN")?);
+    let load = || -> Result<_, tagtwin_io::IoError> {
+        let camera = tagtwin_io::read_camera_file(dir.join("camera.toml"))?;
+        let markers = tagtwin_io::read_markers_file(dir.join("markers.csv"))?;
+        let frames = tagtwin_io::read_frames_dir(dir.join("frames"))?;
+        let path = dir.join("frames").join(&frames[frames.len() / 2].file);
+        let img = tagtwin_io::read_gray_image_file(&path)?;
+        Ok((path, img, camera, markers))
+    };
+    match load() {
+        Ok(x) => Some(x),
+        Err(e) => {
+            eprintln!("TAGTWIN_BENCH_SCAN: {e}; using the synthetic frame");
+            None
+        }
+    }
+}
+
+fn frame_stages(c: &mut Criterion) {
+    let (path, img, cam, markers) = match scan_frame() {
+        Some((p, i, c, m)) => (Some(p), i, c, m),
+        None => {
+            let (img, _, cam) = scene();
+            (None, img, cam, Vec::new())
+        }
+    };
+    let dict = Dictionary::named(cam.dictionary.as_deref().unwrap_or("DICT_4X4_50"))
+        .expect("a predefined dictionary");
+    let config = DetectConfig::default();
+    let mut g = c.benchmark_group(format!("frame_stages_{}x{}", img.width, img.height));
+    g.throughput(Throughput::Elements(1));
+    if let Some(p) = &path {
+        g.bench_function("png_decode", |b| {
+            b.iter(|| tagtwin_io::read_gray_image_file(black_box(p)))
+        });
+    }
+    g.bench_function("threshold", |b| {
+        b.iter(|| stages::threshold_masks(black_box(&img), &config))
+    });
+    let masks = stages::threshold_masks(&img, &config);
+    g.bench_function("contours", |b| {
+        b.iter(|| stages::contours(&img, black_box(&masks), &config))
+    });
+    let contours = stages::contours(&img, &masks, &config);
+    g.bench_function("quad_fit", |b| {
+        b.iter(|| stages::quads(black_box(&contours), &config))
+    });
+    let quads = stages::quads(&contours, &config);
+    g.bench_function("refine_corners", |b| {
+        b.iter(|| stages::refine(&img, &dict, &config, Some(&cam), black_box(&quads)))
+    });
+    let refined = stages::refine(&img, &dict, &config, Some(&cam), &quads);
+    g.bench_function("decode", |b| {
+        b.iter(|| stages::decode(&img, &dict, &config, Some(&cam), black_box(&refined)))
+    });
+    let decoded = stages::decode(&img, &dict, &config, Some(&cam), &refined);
+    eprintln!(
+        "frame {}: {} masks, {} contours, {} quads, {} refined, {} decoded",
+        path.as_ref()
+            .map_or("synthetic".into(), |p| p.display().to_string()),
+        masks.len(),
+        contours.len(),
+        quads.len(),
+        refined.len(),
+        decoded.len()
+    );
+    g.bench_function("detect_whole", |b| {
+        b.iter(|| detect_with_camera(black_box(&img), &dict, &config, &cam))
+    });
+    let found = detect_with_camera(&img, &dict, &config, &cam);
+    let side = |id: usize| {
+        markers
+            .iter()
+            .find(|m| m.id as usize == id)
+            .map_or(0.1, |m| m.size_m)
+    };
+    g.bench_function("pose_per_marker", |b| {
+        b.iter(|| {
+            found
+                .iter()
+                .filter_map(|d| estimate_pose(black_box(&d.corners), side(d.id), &cam))
+                .count()
+        })
+    });
+    // The mapped markers (or, for the synthetic frame, all of them where
+    // their own poses put them).
+    let views: Vec<MarkerView> = found
+        .iter()
+        .filter_map(|d| {
+            let m = markers.iter().find(|m| m.id as usize == d.id);
+            if !markers.is_empty() && m.is_none() {
+                return None;
+            }
+            let p = estimate_pose(&d.corners, side(d.id), &cam)?;
+            let mut solutions = vec![(p.camera_from_marker, p.reprojection_error_px)];
+            solutions.extend(p.alternative);
+            Some(MarkerView {
+                id: d.id as u32,
+                corners: d.corners,
+                size_m: side(d.id),
+                world_from_marker: m.map_or(p.camera_from_marker, |m| m.world_from_marker),
+                solutions,
+                map_sigma_px: 0.0,
+            })
+        })
+        .collect();
+    let jc = JointConfig::default();
+    if solve_joint(&views, &cam, &jc, &[]).is_some() {
+        g.bench_function(format!("joint_pose_{}_markers", views.len()), |b| {
+            b.iter(|| solve_joint(black_box(&views), &cam, &jc, &[]))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, frame_stages);
 criterion_main!(benches);

@@ -757,6 +757,97 @@ fn otsu(values: &[f64]) -> f64 {
     best
 }
 
+/// The detector's stages one at a time, as [`detect_with_camera`] runs
+/// them, for the per-stage benchmark (`benches/detect.rs`). Run in this
+/// order on one image they do the detector's work, except that
+/// [`detect_with_camera`] skips a quad of the second threshold window that
+/// the first one already decoded (so the stages' sum is an upper bound).
+pub mod stages {
+    use super::{
+        DetectConfig, Detection, Dictionary, GrayImage, Lens, decode_quad, integral_image,
+        outer_contours, quad_from_contour, refine_corners, threshold,
+    };
+    use tagtwin_core::Camera;
+
+    /// Integral image and adaptive threshold, one dark mask per window of
+    /// `config.threshold_windows`.
+    pub fn threshold_masks(img: &GrayImage, config: &DetectConfig) -> Vec<Vec<bool>> {
+        let integral = integral_image(img);
+        config
+            .threshold_windows
+            .iter()
+            .map(|&win| threshold(img, &integral, win.max(3) | 1, config.threshold_offset))
+            .collect()
+    }
+
+    /// Outer contours of every mask with a perimeter in the configured
+    /// range.
+    pub fn contours(
+        img: &GrayImage,
+        masks: &[Vec<bool>],
+        config: &DetectConfig,
+    ) -> Vec<Vec<[i32; 2]>> {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let max_side = w.max(h) as f64;
+        let (lo, hi) = (
+            config.min_perimeter_rate * max_side,
+            config.max_perimeter_rate * max_side,
+        );
+        masks
+            .iter()
+            .flat_map(|m| outer_contours(m, w, h, lo / 4.0))
+            .filter(|c| (lo..=hi).contains(&(c.len() as f64)))
+            .collect()
+    }
+
+    /// The convex quadrilaterals among `contours` (polygon fit).
+    pub fn quads(contours: &[Vec<[i32; 2]>], config: &DetectConfig) -> Vec<[[f64; 2]; 4]> {
+        contours
+            .iter()
+            .filter_map(|c| quad_from_contour(c, config))
+            .collect()
+    }
+
+    /// Sub-pixel corners of each quad (edge-line fits, through `camera`'s
+    /// lens when given), in ideal pixels.
+    pub fn refine(
+        img: &GrayImage,
+        dict: &Dictionary,
+        config: &DetectConfig,
+        camera: Option<&Camera>,
+        quads: &[[[f64; 2]; 4]],
+    ) -> Vec<[[f64; 2]; 4]> {
+        let lens = Lens(camera);
+        quads
+            .iter()
+            .filter_map(|q| {
+                let ideal = q.map(|p| lens.ideal_of(p));
+                refine_corners(img, lens, ideal, dict.marker_size() + 2, config)
+            })
+            .collect()
+    }
+
+    /// Cell sampling, Otsu, border check and decoding of refined corners
+    /// (ideal pixels), corners back in image pixels.
+    pub fn decode(
+        img: &GrayImage,
+        dict: &Dictionary,
+        config: &DetectConfig,
+        camera: Option<&Camera>,
+        refined: &[[[f64; 2]; 4]],
+    ) -> Vec<Detection> {
+        let lens = Lens(camera);
+        refined
+            .iter()
+            .filter_map(|c| {
+                let mut d = decode_quad(img, lens, dict, *c, config)?;
+                d.corners = d.corners.map(|p| lens.image_of(p));
+                Some(d)
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {

@@ -14,8 +14,9 @@ use tagtwin_core::{Camera, Frame, FrameObservations, GrayImage, Marker, MarkerOb
 use crate::detect::DetectConfig;
 use crate::dictionary::Dictionary;
 use crate::frame::{PosedDetection, detect_poses};
-use crate::joint::{FramePoseMode, MarkerView};
+use crate::joint::{FramePoseMode, MarkerView, UnmappedMarkers};
 use crate::resolve::{FramePose, resolve_frames};
+use crate::selfmap::{SelfMapped, map_unmapped, view_of};
 
 /// What became of one frame.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -52,6 +53,14 @@ pub struct DetectedFrames {
     /// in [`FramePoseMode::PerMarker`]): the weights for
     /// `tagtwin_track::track_with_sigmas`.
     pub frame_position_sigma_m: Vec<Option<nalgebra::Vector3<f64>>>,
+    /// Per frame, the covariance of the camera position of its pose in
+    /// `W`, m² (`JointPose::position_covariance_m2`; `None` as above): the
+    /// weights for `tagtwin_track::track_with_covariances`.
+    pub frame_position_covariance_m2: Vec<Option<nalgebra::Matrix3<f64>>>,
+    /// The markers not in the map that were mapped from the scan and used
+    /// beside the map's ([`crate::selfmap`]; empty with
+    /// [`UnmappedMarkers::Ignore`]).
+    pub self_mapped: Vec<SelfMapped>,
 }
 
 impl DetectedFrames {
@@ -74,6 +83,19 @@ pub enum FramesError {
     NoFrames {
         /// The frames.csv, for the message.
         csv: String,
+    },
+    /// [`frames_from_detections`] was given detections or reports for
+    /// another number of frames than listed.
+    #[error(
+        "{frames} frames listed but detections for {detections} and reports for {reports}. Fix: pass detect_all's output for the same frames"
+    )]
+    Mismatch {
+        /// Frames listed.
+        frames: usize,
+        /// Frames with detections given.
+        detections: usize,
+        /// Reports given.
+        reports: usize,
     },
     /// Every image failed; the first one's reason.
     #[error("{dir}: none of the {n} frames could be read: {first}")]
@@ -111,12 +133,46 @@ pub fn marker_side_lookup(markers: &[Marker]) -> impl Fn(usize) -> Option<f64> +
     }
 }
 
+/// Per frame, its time and the mapped markers it saw with a pose, as
+/// [`crate::resolve_frames`] takes them (`found` from [`detect_all`], one
+/// entry per frame of `frames`).
+pub fn mapped_views(
+    frames: &[Frame],
+    found: &[Vec<PosedDetection>],
+    markers: &[Marker],
+) -> Vec<(f64, Vec<MarkerView>)> {
+    frames
+        .iter()
+        .zip(found)
+        .map(|(f, ds)| {
+            let v = ds
+                .iter()
+                .filter_map(|d| {
+                    let m = markers.iter().find(|m| m.id as usize == d.detection.id)?;
+                    let p = d.pose.as_ref()?;
+                    let mut solutions = vec![(p.camera_from_marker, p.reprojection_error_px)];
+                    solutions.extend(p.alternative);
+                    Some(MarkerView {
+                        id: m.id,
+                        corners: d.detection.corners,
+                        size_m: m.size_m,
+                        world_from_marker: m.world_from_marker,
+                        solutions,
+                        map_sigma_px: 0.0,
+                    })
+                })
+                .collect();
+            (f.time_s, v)
+        })
+        .collect()
+}
+
 /// Detect and pose the markers of `dict` in every frame of `dir` (listed
 /// in `frames`, file names relative to `dir`), in parallel. `load(path)`
 /// reads one image as grayscale (an error is the frame's reason); `tick` is
 /// called once per frame done (a progress bar). An image of another size
 /// than `camera` is refused, with the fix. Errors when the list is empty
-/// or no image could be used.
+/// or no image could be used. [`detect_all`] then [`frames_from_detections`].
 pub fn detect_frames<L>(
     dir: &Path,
     frames: &[Frame],
@@ -135,6 +191,26 @@ where
             csv: dir.join("frames.csv").display().to_string(),
         });
     }
+    let (found, reports) = detect_all(dir, frames, load, camera, dict, markers, config, tick);
+    frames_from_detections(dir, frames, found, reports, camera, markers, config)
+}
+
+/// The per-image step of [`detect_frames`] for every frame, in parallel:
+/// each frame's posed detections and its report (detection counts or why
+/// the image could not be used), in the order of `frames`.
+pub fn detect_all<L>(
+    dir: &Path,
+    frames: &[Frame],
+    load: L,
+    camera: &Camera,
+    dict: &Dictionary,
+    markers: &[Marker],
+    config: &DetectConfig,
+    tick: &(dyn Fn() + Sync),
+) -> (Vec<Vec<PosedDetection>>, Vec<FrameReport>)
+where
+    L: Fn(&Path) -> Result<GrayImage, String> + Sync,
+{
     let size_of = marker_side_lookup(markers);
     let results: Vec<(Vec<PosedDetection>, FrameReport)> = frames
         .par_iter()
@@ -167,7 +243,34 @@ where
             (found, report)
         })
         .collect();
-    let (found, mut reports): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+    results.into_iter().unzip()
+}
+
+/// The observations of [`detect_frames`] from [`detect_all`]'s detections
+/// and reports (one entry per frame of `frames`): the frame poses of
+/// `config.frame_pose` (resolved in time order), unmapped ids kept for the
+/// tracker to count. `dir` names the folder in errors.
+pub fn frames_from_detections(
+    dir: &Path,
+    frames: &[Frame],
+    found: Vec<Vec<PosedDetection>>,
+    mut reports: Vec<FrameReport>,
+    camera: &Camera,
+    markers: &[Marker],
+    config: &DetectConfig,
+) -> Result<DetectedFrames, FramesError> {
+    if frames.is_empty() {
+        return Err(FramesError::NoFrames {
+            csv: dir.join("frames.csv").display().to_string(),
+        });
+    }
+    if found.len() != frames.len() || reports.len() != frames.len() {
+        return Err(FramesError::Mismatch {
+            frames: frames.len(),
+            detections: found.len(),
+            reports: reports.len(),
+        });
+    }
     let observation = |d: &PosedDetection| {
         d.pose.as_ref().map(|p| MarkerObservation {
             marker_id: d.detection.id as u32,
@@ -182,7 +285,9 @@ where
             *unknown.entry(d.detection.id).or_default() += 1;
         }
     }
+    let mut self_mapped = Vec::new();
     let mut sigmas = vec![None; frames.len()];
+    let mut covariances = vec![None; frames.len()];
     let observations: Vec<FrameObservations> = match config.frame_pose.mode {
         FramePoseMode::PerMarker => frames
             .iter()
@@ -193,36 +298,39 @@ where
             })
             .collect(),
         FramePoseMode::Joint => {
-            let views: Vec<(f64, Vec<MarkerView>)> = frames
-                .iter()
-                .zip(&found)
-                .map(|(f, ds)| {
-                    let v = ds
-                        .iter()
-                        .filter_map(|d| {
-                            let (m, p) = (map(d.detection.id)?, d.pose.as_ref()?);
-                            let mut solutions =
-                                vec![(p.camera_from_marker, p.reprojection_error_px)];
-                            solutions.extend(p.alternative);
-                            Some(MarkerView {
-                                id: m.id,
-                                corners: d.detection.corners,
-                                size_m: m.size_m,
-                                world_from_marker: m.world_from_marker,
-                                solutions,
-                            })
-                        })
-                        .collect();
-                    (f.time_s, v)
-                })
-                .collect();
-            let resolved = resolve_frames(&views, camera, &config.frame_pose);
+            let mut views = mapped_views(frames, &found, markers);
+            let mut resolved = resolve_frames(&views, camera, &config.frame_pose);
+            if config.frame_pose.unmapped == UnmappedMarkers::Map {
+                self_mapped = map_unmapped(
+                    frames,
+                    &found,
+                    markers,
+                    &resolved,
+                    camera,
+                    &config.frame_pose,
+                );
+                if !self_mapped.is_empty() {
+                    for ((_, vs), ds) in views.iter_mut().zip(&found) {
+                        vs.extend(ds.iter().filter_map(|d| {
+                            let m = self_mapped
+                                .iter()
+                                .find(|m| m.id as usize == d.detection.id)?;
+                            view_of(m, d.detection.corners, camera)
+                        }));
+                    }
+                    resolved = resolve_frames(&views, camera, &config.frame_pose);
+                }
+            }
             frames
                 .iter()
                 .zip(&found)
                 .zip(resolved.iter().zip(&views))
-                .zip(reports.iter_mut().zip(sigmas.iter_mut()))
-                .map(|(((f, ds), (r, (_, vs))), (report, sigma))| {
+                .zip(
+                    reports
+                        .iter_mut()
+                        .zip(sigmas.iter_mut().zip(covariances.iter_mut())),
+                )
+                .map(|(((f, ds), (r, (_, vs))), (report, (sigma, cov)))| {
                     if report.error.is_none() {
                         report.frame_pose = Some(r.outcome);
                     }
@@ -235,11 +343,14 @@ where
                     if let Some(p) = &r.pose {
                         report.disagreeing = p.rejected.len();
                         *sigma = Some(p.position_sigma_m());
+                        *cov = Some(p.position_covariance_m2());
                         // The frame's pose, as an observation of its
                         // largest marker used: T_CM = T_CW T_WM.
+                        // (A frame steadied by self-mapped markers alone
+                        // has none: it gets no pose.)
                         let anchor = vs
                             .iter()
-                            .filter(|v| p.used.contains(&v.id))
+                            .filter(|v| p.used.contains(&v.id) && map(v.id as usize).is_some())
                             .max_by(|a, b| a.shortest_side_px().total_cmp(&b.shortest_side_px()));
                         if let Some(v) = anchor {
                             obs.push(MarkerObservation {
@@ -262,6 +373,8 @@ where
         reports,
         unknown_ids: unknown.into_iter().collect(),
         frame_position_sigma_m: sigmas,
+        frame_position_covariance_m2: covariances,
+        self_mapped,
     };
     if out.failed().count() == out.reports.len() {
         return Err(FramesError::NoneReadable {

@@ -85,6 +85,28 @@ pub struct JointConfig {
     /// the others reach the Kalman filter weighed by that covariance.
     /// Default 0.15.
     pub max_position_sigma_m: f64,
+    /// What becomes of markers whose ids the map lacks
+    /// ([`crate::selfmap`]). Default [`UnmappedMarkers::Map`].
+    pub unmapped: UnmappedMarkers,
+    /// Frames whose pose from the map's markers is certain to this (the
+    /// largest position sigma) are the anchors an unmapped marker is
+    /// triangulated from, m. Default 0.01.
+    pub anchor_sigma_m: f64,
+    /// An unmapped marker is mapped when at least this many anchors saw
+    /// it. Default 10.
+    pub min_anchor_views: usize,
+}
+
+/// What becomes of the markers whose ids are not in the map.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum UnmappedMarkers {
+    /// Mapped from the frames whose poses the map's markers fix well, then
+    /// used beside the map's markers ([`crate::selfmap`]). The default.
+    #[default]
+    Map,
+    /// Not used.
+    Ignore,
 }
 
 impl Default for JointConfig {
@@ -101,6 +123,9 @@ impl Default for JointConfig {
             prediction_gate_deg: 15.0,
             prediction_margin_deg: 6.0,
             max_position_sigma_m: 0.15,
+            unmapped: UnmappedMarkers::Map,
+            anchor_sigma_m: 0.01,
+            min_anchor_views: 10,
         }
     }
 }
@@ -119,12 +144,19 @@ impl JointConfig {
             ("prediction_gate_deg", self.prediction_gate_deg),
             ("prediction_margin_deg", self.prediction_margin_deg),
             ("max_position_sigma_m", self.max_position_sigma_m),
+            ("anchor_sigma_m", self.anchor_sigma_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
                     "detect.frame_pose.{name} must be a finite number > 0, got {v}"
                 ));
             }
+        }
+        if self.min_anchor_views < 2 {
+            return Err(format!(
+                "detect.frame_pose.min_anchor_views must be at least 2, got {}",
+                self.min_anchor_views
+            ));
         }
         Ok(())
     }
@@ -156,6 +188,9 @@ pub struct MarkerView {
     pub world_from_marker: Pose,
     /// Its planar solutions `T_CM` with their RMS errors, best first.
     pub solutions: Vec<(Pose, f64)>,
+    /// The error of `world_from_marker` as a corner sigma in this view,
+    /// pixels (0 for the map's markers; [`crate::selfmap`] for the others).
+    pub map_sigma_px: f64,
 }
 
 impl MarkerView {
@@ -169,10 +204,12 @@ impl MarkerView {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// `σᵢ` of the module doc, pixels.
+    /// `σᵢ` of the module doc, pixels (with `map_sigma_px` added in
+    /// quadrature).
     pub fn corner_sigma_px(&self, cfg: &JointConfig) -> f64 {
         let side = self.shortest_side_px().max(1.0);
-        cfg.corner_sigma_px * (cfg.reference_side_px / side).sqrt()
+        let s = cfg.corner_sigma_px * (cfg.reference_side_px / side).sqrt();
+        s.hypot(self.map_sigma_px)
     }
 
     fn object(&self) -> [Point3<f64>; 4] {
@@ -206,8 +243,9 @@ impl JointPose {
         self.camera_from_world.inverse()
     }
 
-    /// One-sigma position of the camera centre per axis of `W`, m.
-    pub fn position_sigma_m(&self) -> Vector3<f64> {
+    /// Covariance of the camera centre `c = −Rᵀ t` in `W`, m²
+    /// (`Σ_c = J_c Σ_δ J_cᵀ` of the module doc).
+    pub fn position_covariance_m2(&self) -> nalgebra::Matrix3<f64> {
         let r = self
             .camera_from_world
             .rotation
@@ -219,6 +257,12 @@ impl JointPose {
             .copy_from(&(-r.transpose() * t.cross_matrix()));
         jc.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-r.transpose()));
         let s = jc * self.covariance * jc.transpose();
+        (s + s.transpose()) * 0.5
+    }
+
+    /// One-sigma position of the camera centre per axis of `W`, m.
+    pub fn position_sigma_m(&self) -> Vector3<f64> {
+        let s = self.position_covariance_m2();
         Vector3::new(s[(0, 0)].sqrt(), s[(1, 1)].sqrt(), s[(2, 2)].sqrt())
     }
 
@@ -549,6 +593,7 @@ mod tests {
             size_m: 0.1,
             world_from_marker: wm,
             solutions: vec![],
+            map_sigma_px: 0.0,
         };
         let obj = v.object();
         for (c, o) in v.corners.iter_mut().zip(&obj) {

@@ -58,13 +58,20 @@ mod homography;
 pub mod joint;
 mod pose;
 pub mod resolve;
+pub mod selfmap;
 
-pub use detect::{DetectConfig, Detection, detect, detect_with_camera};
+pub use detect::{DetectConfig, Detection, detect, detect_with_camera, stages};
 pub use dictionary::{Decoded, Dictionary, MarkerError};
 pub use frame::{PosedDetection, detect_poses};
-pub use frames::{DetectedFrames, FrameReport, FramesError, detect_frames, marker_side_lookup};
+pub use frames::{
+    DetectedFrames, FrameReport, FramesError, detect_all, detect_frames, frames_from_detections,
+    mapped_views, marker_side_lookup,
+};
 pub use homography::Homography;
-pub use joint::{FramePoseMode, JointConfig, JointPose, MarkerView, refine_joint, solve_joint};
+pub use joint::{
+    FramePoseMode, JointConfig, JointPose, MarkerView, UnmappedMarkers, refine_joint, solve_joint,
+};
 pub use pose::{MarkerPose, estimate_pose};
 pub use resolve::{Choice, Dropped, FramePose, ResolvedFrame, resolve_frame, resolve_frames};
+pub use selfmap::{SelfMapped, map_unmapped};
 pub use tagtwin_core::GrayImage;

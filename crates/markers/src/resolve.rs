@@ -268,6 +268,7 @@ mod tests {
             size_m: 0.1,
             world_from_marker: wm,
             solutions: vec![(alt, 0.2), (mp.camera_from_marker, 0.2)],
+            map_sigma_px: 0.0,
         };
         // (The ambiguity, not the covariance gate, is under test.)
         let cfg = JointConfig {
