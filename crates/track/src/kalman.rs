@@ -18,7 +18,8 @@
 //!
 //! The process noise is the continuous white-acceleration model with
 //! spectral density `q`: `Q = q [dt³/3 I, dt²/2 I; dt²/2 I, dt I]`; the paper
-//! leaves `Q` open. The measurement noise is `R = σ² I`.
+//! leaves `Q` open. The measurement noise is `R = σ² I`, or each
+//! measurement's own covariance (a joint PnP's, [`filter_smooth_cov`]).
 
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
@@ -93,16 +94,16 @@ pub(crate) fn process_noise(dt: f64, psd: f64) -> M6 {
     q
 }
 
-/// Eqs. 2-4 with `H = [I 0]` and `R = diag(var)`, covariance in Joseph
-/// form (stays symmetric positive definite).
-fn update(x: &V6, p: &M6, z: &Vector3<f64>, var: &Vector3<f64>) -> (V6, M6) {
-    let r = Matrix3::from_diagonal(var);
+/// Eqs. 2-4 with `H = [I 0]` and the measurement covariance `r`,
+/// covariance in Joseph form (stays symmetric positive definite).
+fn update(x: &V6, p: &M6, z: &Vector3<f64>, r: &Matrix3<f64>) -> (V6, M6) {
+    let r = *r;
     let s = p.fixed_view::<3, 3>(0, 0) + r;
     let Some(s_inv) = s.try_inverse() else {
         return (*x, *p);
     };
-    let k = p.fixed_view::<6, 3>(0, 0) * s_inv;
     let innovation = z - x.fixed_rows::<3>(0);
+    let k = p.fixed_view::<6, 3>(0, 0) * s_inv;
     let x_new = x + k * innovation;
     let mut kh = M6::zeros();
     kh.fixed_view_mut::<6, 3>(0, 0).copy_from(&k);
@@ -146,23 +147,24 @@ pub(crate) type FilteredAndSmoothed<S> = (Vec<Estimate<S>>, Vec<Estimate<S>>);
 /// measurements `zs` (the first must be present), each with `noise`'s
 /// variance. Returns `(filtered, smoothed)`, one estimate per time, or
 /// `None` when the inputs do not fit.
+#[cfg(test)]
 pub(crate) fn filter_smooth<S: Chart>(
     times: &[f64],
     zs: &[Option<S>],
     noise: &Noise,
 ) -> Option<FilteredAndSmoothed<S>> {
-    let zs: Vec<Option<(S, Vector3<f64>)>> = zs
+    let zs: Vec<Option<(S, Matrix3<f64>)>> = zs
         .iter()
-        .map(|z| z.map(|z| (z, Vector3::repeat(noise.measurement_var))))
+        .map(|z| z.map(|z| (z, Matrix3::identity() * noise.measurement_var)))
         .collect();
-    filter_smooth_var(times, &zs, noise)
+    filter_smooth_cov(times, &zs, noise)
 }
 
-/// [`filter_smooth`] with a variance per axis for each measurement (`R =
-/// diag(var)`); `noise.measurement_var` is the first step's prior.
-pub(crate) fn filter_smooth_var<S: Chart>(
+/// [`filter_smooth`] with each measurement's own covariance `R` (the
+/// first one's is the initial state's).
+pub(crate) fn filter_smooth_cov<S: Chart>(
     times: &[f64],
-    zs: &[Option<(S, Vector3<f64>)>],
+    zs: &[Option<(S, Matrix3<f64>)>],
     noise: &Noise,
 ) -> Option<FilteredAndSmoothed<S>> {
     let n = times.len();
@@ -176,10 +178,11 @@ pub(crate) fn filter_smooth_var<S: Chart>(
     let mut priors: Vec<(V6, M6)> = Vec::with_capacity(n);
     let mut posts: Vec<(V6, M6)> = Vec::with_capacity(n);
     let mut p0 = M6::zeros();
+    p0.fixed_view_mut::<3, 3>(0, 0).copy_from(&var0);
     for i in 0..3 {
-        p0[(i, i)] = var0[i];
         p0[(i + 3, i + 3)] = noise.initial_rate_var;
     }
+
     refs.push(z0);
     priors.push((V6::zeros(), p0));
     posts.push((V6::zeros(), p0));
@@ -199,8 +202,8 @@ pub(crate) fn filter_smooth_var<S: Chart>(
         x_k.fixed_rows_mut::<3>(3)
             .copy_from(&(S::jacobian(&r) * x_prior.fixed_rows::<3>(3)));
         let mut p_k = m * p_prior * m.transpose();
-        if let Some((z, var)) = zs[k] {
-            (x_k, p_k) = update(&x_k, &p_k, &z.minus(&reference), &var);
+        if let Some((z, r)) = zs[k] {
+            (x_k, p_k) = update(&x_k, &p_k, &z.minus(&reference), &r);
         }
         refs.push(reference);
         posts.push((x_k, p_k));

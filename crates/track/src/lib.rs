@@ -88,7 +88,7 @@ pub use observe::{
     Rejection, RejectionCounts, Screened, ViewAngle, screen_frames, world_from_device,
 };
 pub use pipeline::{
-    Gap, KalmanConfig, OutputTimes, Smoothing, StateSample, Track, TrackConfig, smooth, track,
-    track_with_sigmas,
+    Estimates, Gap, KalmanConfig, OutputTimes, Smoothing, StateSample, Track, TrackConfig, smooth,
+    track, track_with_covariances, track_with_sigmas,
 };
 pub use window::{WindowConfig, WindowEstimate, WindowTime, window_estimates};

@@ -333,10 +333,10 @@ pub struct RawEstimate {
     pub view_angle_deg: f64,
     /// `None` when accepted, else why not.
     pub rejection: Option<Rejection>,
-    /// One-sigma device position per axis of `W`, m, when the detector
-    /// gave a covariance ([`crate::track_with_sigmas`]); the Kalman filter
+    /// Covariance of the device position in `W`, m², when the detector
+    /// gave one ([`crate::track_with_covariances`]); the Kalman filter
     /// then weighs the observation by it.
-    pub position_sigma_m: Option<Vector3<f64>>,
+    pub position_covariance_m2: Option<nalgebra::Matrix3<f64>>,
 }
 
 impl RawEstimate {
@@ -480,7 +480,7 @@ pub fn screen_frames(
                 range_m: g.range_m,
                 view_angle_deg: g.view_angle_deg,
                 rejection,
-                position_sigma_m: None,
+                position_covariance_m2: None,
             });
         }
         diagnostics.push(row);

@@ -1,12 +1,12 @@
 //! The whole pipeline: screening, windows, Kalman filter and RTS smoother,
 //! and the trajectory with its gaps.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use tagtwin_core::{Pose, Trajectory};
 
 use crate::error::TrackError;
-use crate::kalman::{Estimate, Noise, filter_smooth, filter_smooth_var};
+use crate::kalman::{Estimate, Noise, filter_smooth_cov};
 use crate::observe::{
     FrameObservations, MarkerMap, QualityConfig, RawEstimate, Screened, screen_frames,
 };
@@ -23,6 +23,7 @@ pub struct KalmanConfig {
     /// (the acceleration's standard deviation over 1 s is its square root).
     /// Default 0.5.
     pub position_psd_m2_s3: f64,
+
     /// `σ` of a window's position estimate per axis, m (`R = σ² I`).
     /// Default 0.01.
     pub position_sigma_m: f64,
@@ -127,6 +128,29 @@ pub struct TrackConfig {
     pub max_gap_s: f64,
     /// Where the trajectory has poses. Default at the frames.
     pub output: OutputTimes,
+    /// What the Kalman filter takes: window estimates or the frames'
+    /// own poses. Default [`Estimates::Auto`].
+    pub estimates: Estimates,
+}
+
+/// The estimates the Kalman filter and smoother take.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Estimates {
+    /// [`Estimates::Frames`] when every accepted observation carries a
+    /// covariance (one pose per frame from a joint PnP, which has already
+    /// rejected the outliers and resolved the planar ambiguity), else
+    /// [`Estimates::Windows`]. The default.
+    #[default]
+    Auto,
+    /// The paper's windows (II-B): overlapping windows reduced by
+    /// k-means to their largest cluster, for per-marker poses with
+    /// outliers and flipped solutions.
+    Windows,
+    /// One estimate per frame: the mean of its accepted observations,
+    /// with the covariance `Σ Σᵢ / n²` when each has one, so every frame's
+    /// pose is weighed by its own covariance.
+    Frames,
 }
 
 impl Default for TrackConfig {
@@ -137,6 +161,7 @@ impl Default for TrackConfig {
             kalman: KalmanConfig::default(),
             max_gap_s: 1.0,
             output: OutputTimes::Frames,
+            estimates: Estimates::Auto,
         }
     }
 }
@@ -202,6 +227,14 @@ pub struct Smoothing {
     pub gaps: Vec<Gap>,
 }
 
+/// `c` with its eigenvalues floored at 1 mm² (a covariance from a
+/// detector can be near singular along a well-fixed direction).
+fn floor_covariance(c: Matrix3<f64>) -> Matrix3<f64> {
+    let e = nalgebra::SymmetricEigen::new((c + c.transpose()) * 0.5);
+    let d = e.eigenvalues.map(|v| v.max(1e-6));
+    e.eigenvectors * Matrix3::from_diagonal(&d) * e.eigenvectors.transpose()
+}
+
 fn sample(
     time_s: f64,
     p: &Estimate<Vector3<f64>>,
@@ -243,59 +276,22 @@ pub fn smooth(windows: &[WindowEstimate], frame_times: &[f64], cfg: &TrackConfig
     let mut windows: Vec<&WindowEstimate> =
         windows.iter().filter(|w| w.time_s.is_finite()).collect();
     windows.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    // Each span's steps and measurements.
+    let mut spans: Vec<SpanInput> = Vec::new();
     let mut s0 = 0;
     while s0 < windows.len() {
         let mut s1 = s0 + 1;
         while s1 < windows.len() && windows[s1].time_s - windows[s1 - 1].time_s <= cfg.max_gap_s {
             s1 += 1;
         }
-        let span = &windows[s0..s1];
-        let (a, b) = (span[0].time_s, span[span.len() - 1].time_s);
-        // Steps: window times and frame times; a frame within 1 us of a
-        // window time is that window's step.
-        let mut all: Vec<(f64, Option<usize>)> = span
-            .iter()
-            .enumerate()
-            .map(|(i, w)| (w.time_s, Some(i)))
-            .collect();
-        if cfg.output == OutputTimes::Frames {
-            let f0 = frames.partition_point(|&t| t < a);
-            let f1 = frames.partition_point(|&t| t <= b);
-            all.extend(frames[f0..f1].iter().map(|&t| (t, None)));
-        }
-        all.sort_by(|x, y| x.0.total_cmp(&y.0));
-        let mut steps: Vec<(f64, Option<usize>)> = Vec::with_capacity(all.len());
-        for s in all {
-            match steps.last_mut() {
-                Some(last) if s.0 - last.0 < STEP_MERGE_S => {
-                    if last.1.is_none() && s.1.is_some() {
-                        *last = s;
-                    }
-                }
-                _ => steps.push(s),
-            }
-        }
-        let times: Vec<f64> = steps.iter().map(|s| s.0).collect();
-        // A window with a covariance is weighed by it (floored at 1 mm),
-        // the others by `position_sigma_m`.
-        let default_var = Vector3::repeat(cfg.kalman.position_sigma_m.powi(2));
-        let zp: Vec<Option<(Vector3<f64>, Vector3<f64>)>> = steps
-            .iter()
-            .map(|s| {
-                s.1.map(|i| {
-                    let var = span[i]
-                        .position_var_m2
-                        .map_or(default_var, |v| v.map(|x| x.max(1e-6)));
-                    (span[i].world_from_device.translation.vector, var)
-                })
-            })
-            .collect();
-        let zr: Vec<Option<UnitQuaternion<f64>>> = steps
-            .iter()
-            .map(|s| s.1.map(|i| span[i].world_from_device.rotation))
-            .collect();
-        let pos = filter_smooth_var(&times, &zp, &cfg.kalman.position_noise());
-        let rot = filter_smooth(&times, &zr, &cfg.kalman.rotation_noise());
+        spans.push(span_input(&windows[s0..s1], &frames, cfg));
+        s0 = s1;
+    }
+    let position_noise = cfg.kalman.position_noise();
+    for sp in &spans {
+        let times = &sp.times;
+        let pos = filter_smooth_cov(times, &sp.zp, &position_noise);
+        let rot = filter_smooth_cov(times, &sp.zr, &cfg.kalman.rotation_noise());
         if let (Some((pf, ps)), Some((rf, rs))) = (pos, rot) {
             if let Some(last) = out.smoothed.last() {
                 out.gaps.push(Gap {
@@ -304,16 +300,125 @@ pub fn smooth(windows: &[WindowEstimate], frame_times: &[f64], cfg: &TrackConfig
                 });
             }
             for k in 0..times.len() {
-                let measured = steps[k].1.is_some();
+                let measured = sp.zp[k].is_some();
                 out.filtered
                     .push(sample(times[k], &pf[k], &rf[k], measured));
                 out.smoothed
                     .push(sample(times[k], &ps[k], &rs[k], measured));
             }
         }
-        s0 = s1;
     }
     out
+}
+
+/// [`Estimates::Frames`]: one estimate per frame with accepted
+/// observations, sorted by time.
+fn frame_estimates(raw: &[RawEstimate]) -> Vec<WindowEstimate> {
+    let mut by_frame: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for (i, r) in raw.iter().enumerate() {
+        if r.accepted() && r.time_s.is_finite() {
+            by_frame.entry(r.frame_index).or_default().push(i);
+        }
+    }
+    let mut out: Vec<WindowEstimate> = by_frame
+        .into_values()
+        .filter_map(|members| {
+            let n = members.len() as f64;
+            let centre = members
+                .iter()
+                .map(|&i| raw[i].world_from_device.translation.vector)
+                .sum::<Vector3<f64>>()
+                / n;
+            let rotations: Vec<UnitQuaternion<f64>> = members
+                .iter()
+                .map(|&i| raw[i].world_from_device.rotation)
+                .collect();
+            let rotation = crate::cluster::mean_rotation(&rotations)?;
+            let spread_m = (members
+                .iter()
+                .map(|&i| (raw[i].world_from_device.translation.vector - centre).norm_squared())
+                .sum::<f64>()
+                / n)
+                .sqrt();
+            let position_covariance_m2 = members
+                .iter()
+                .map(|&i| raw[i].position_covariance_m2)
+                .sum::<Option<Matrix3<f64>>>()
+                .map(|c| c / (n * n));
+            let t = raw[members[0]].time_s;
+            Some(WindowEstimate {
+                start_s: t,
+                end_s: t,
+                time_s: t,
+                world_from_device: Isometry3::from_parts(Translation3::from(centre), rotation),
+                observations: members.len(),
+                cluster_sizes: vec![members.len()],
+                members,
+                spread_m,
+                position_covariance_m2,
+            })
+        })
+        .collect();
+    out.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    out.dedup_by(|later, earlier| later.time_s - earlier.time_s < STEP_MERGE_S);
+    out
+}
+
+/// One span's steps and its window estimates' measurements.
+struct SpanInput {
+    times: Vec<f64>,
+    zp: Vec<Option<(Vector3<f64>, Matrix3<f64>)>>,
+    zr: Vec<Option<(UnitQuaternion<f64>, Matrix3<f64>)>>,
+}
+
+fn span_input(span: &[&WindowEstimate], frames: &[f64], cfg: &TrackConfig) -> SpanInput {
+    let (a, b) = (span[0].time_s, span[span.len() - 1].time_s);
+    // Steps: window times and frame times; a frame within 1 us of a
+    // window time is that window's step.
+    let mut all: Vec<(f64, Option<usize>)> = span
+        .iter()
+        .enumerate()
+        .map(|(i, w)| (w.time_s, Some(i)))
+        .collect();
+    if cfg.output == OutputTimes::Frames {
+        let f0 = frames.partition_point(|&t| t < a);
+        let f1 = frames.partition_point(|&t| t <= b);
+        all.extend(frames[f0..f1].iter().map(|&t| (t, None)));
+    }
+    all.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut steps: Vec<(f64, Option<usize>)> = Vec::with_capacity(all.len());
+    for s in all {
+        match steps.last_mut() {
+            Some(last) if s.0 - last.0 < STEP_MERGE_S => {
+                if last.1.is_none() && s.1.is_some() {
+                    *last = s;
+                }
+            }
+            _ => steps.push(s),
+        }
+    }
+    // A window with a covariance is weighed by it (its eigenvalues
+    // floored at 1 mm²), the others by `position_sigma_m`.
+    let default_cov = Matrix3::identity() * cfg.kalman.position_sigma_m.powi(2);
+    let rot_cov = Matrix3::identity() * cfg.kalman.rotation_sigma_deg.to_radians().powi(2);
+    SpanInput {
+        times: steps.iter().map(|s| s.0).collect(),
+        zp: steps
+            .iter()
+            .map(|s| {
+                s.1.map(|i| {
+                    let cov = span[i]
+                        .position_covariance_m2
+                        .map_or(default_cov, floor_covariance);
+                    (span[i].world_from_device.translation.vector, cov)
+                })
+            })
+            .collect(),
+        zr: steps
+            .iter()
+            .map(|s| s.1.map(|i| (span[i].world_from_device.rotation, rot_cov)))
+            .collect(),
+    }
 }
 
 /// Everything [`track`] found.
@@ -363,14 +468,32 @@ pub fn track(
 }
 
 /// [`track`] with the one-sigma device position of each frame's pose
-/// (`sigmas[k]` for `frames[k]`, per axis of `W`, m; e.g. from a joint
-/// multi-marker PnP's covariance): every mapped observation of the frame
-/// carries it, a window's centre gets `Σ σᵢ² / n²`, and the Kalman filter
-/// uses that as its `R` instead of `kalman.position_sigma_m`. Frames
-/// beyond `sigmas` (or `None`) use `kalman.position_sigma_m`.
+/// (`sigmas[k]` for `frames[k]`, per axis of `W`, m): [`track_with_covariances`]
+/// with diagonal covariances.
 pub fn track_with_sigmas(
     frames: &[FrameObservations],
     sigmas: &[Option<Vector3<f64>>],
+    markers: &MarkerMap,
+    device_from_camera: &Pose,
+    cfg: &TrackConfig,
+) -> Result<Track, TrackError> {
+    let covs: Vec<Option<Matrix3<f64>>> = sigmas
+        .iter()
+        .map(|s| s.map(|s| Matrix3::from_diagonal(&s.component_mul(&s))))
+        .collect();
+    track_with_covariances(frames, &covs, markers, device_from_camera, cfg)
+}
+
+/// [`track`] with the covariance of the device position of each frame's
+/// pose (`covariances[k]` for `frames[k]`, in `W`, m²; e.g. from a joint
+/// multi-marker PnP, `markers::JointPose::position_covariance_m2`): every
+/// mapped observation of the frame carries it, a window's centre gets
+/// `Σ Σᵢ / n²`, and the Kalman filter uses that as its `R` instead of
+/// `kalman.position_sigma_m`. Frames beyond `covariances` (or `None`) use
+/// `kalman.position_sigma_m`.
+pub fn track_with_covariances(
+    frames: &[FrameObservations],
+    covariances: &[Option<Matrix3<f64>>],
     markers: &MarkerMap,
     device_from_camera: &Pose,
     cfg: &TrackConfig,
@@ -381,7 +504,7 @@ pub fn track_with_sigmas(
     }
     let mut screened = screen_frames(frames, markers, device_from_camera, &cfg.quality)?;
     for r in &mut screened.raw {
-        r.position_sigma_m = sigmas.get(r.frame_index).copied().flatten();
+        r.position_covariance_m2 = covariances.get(r.frame_index).copied().flatten();
     }
     let (seen, accepted, counts) = screened.totals();
     if seen == 0 {
@@ -395,7 +518,20 @@ pub fn track_with_sigmas(
             counts,
         });
     }
-    let windows = window_estimates(&screened.raw, &cfg.windows, cfg.max_gap_s)?;
+    let per_frame = match cfg.estimates {
+        Estimates::Windows => false,
+        Estimates::Frames => true,
+        Estimates::Auto => screened
+            .raw
+            .iter()
+            .filter(|r| r.accepted())
+            .all(|r| r.position_covariance_m2.is_some()),
+    };
+    let windows = if per_frame {
+        frame_estimates(&screened.raw)
+    } else {
+        window_estimates(&screened.raw, &cfg.windows, cfg.max_gap_s)?
+    };
     if windows.is_empty() {
         return Err(TrackError::NoWindowEstimates {
             accepted,

@@ -135,9 +135,9 @@ pub struct WindowEstimate {
     pub cluster_sizes: Vec<usize>,
     /// RMS distance of the members from the centre, m.
     pub spread_m: f64,
-    /// Variance per axis of the centre (the mean of the members), m²,
-    /// `Σ σᵢ² / n²`, when every member has a sigma.
-    pub position_var_m2: Option<Vector3<f64>>,
+    /// Covariance of the centre (the mean of the members) in `W`, m²,
+    /// `Σ Σᵢ / n²`, when every member has one.
+    pub position_covariance_m2: Option<nalgebra::Matrix3<f64>>,
 }
 
 fn window_rng(seed: u64, first: usize, last: usize) -> Xoshiro256PlusPlus {
@@ -242,10 +242,10 @@ fn estimate_window(
         WindowTime::ClusterMean => members.iter().map(|&i| raw[i].time_s).sum::<f64>() / n,
         WindowTime::Centre => 0.5 * (start + end),
     };
-    let position_var_m2 = members
+    let position_covariance_m2 = members
         .iter()
-        .map(|&i| raw[i].position_sigma_m.map(|s| s.component_mul(&s)))
-        .sum::<Option<Vector3<f64>>>()
+        .map(|&i| raw[i].position_covariance_m2)
+        .sum::<Option<nalgebra::Matrix3<f64>>>()
         .map(|v| v / (members.len() as f64).powi(2));
     Some(WindowEstimate {
         start_s: start,
@@ -256,7 +256,7 @@ fn estimate_window(
         members,
         cluster_sizes: km.sizes.clone(),
         spread_m,
-        position_var_m2,
+        position_covariance_m2,
     })
 }
 
@@ -273,7 +273,7 @@ mod tests {
             range_m: 1.0,
             view_angle_deg: 0.0,
             rejection: None,
-            position_sigma_m: None,
+            position_covariance_m2: None,
         }
     }
 
