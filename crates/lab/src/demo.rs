@@ -631,9 +631,9 @@ fn track_rendered_frames(
     progress.finish();
     let detected = detected?;
     let map = tagtwin_track::MarkerMap::new(&ds.markers)?;
-    let tr = tagtwin_track::track_with_sigmas(
+    let tr = tagtwin_track::track_with_covariances(
         &detected.observations,
-        &detected.frame_position_sigma_m,
+        &detected.frame_position_covariance_m2,
         &map,
         &camera.device_from_camera,
         &tagtwin_track::TrackConfig::default(),

@@ -220,19 +220,18 @@ pub fn run(a: Args) -> Result<()> {
         let reports = detected.as_ref().map(|d| d.reports.as_slice());
         tagtwin_io::write_atomic(d, |w| write_diagnostics(w, &screened.diagnostics, reports))?;
     }
-    let sigmas = detected
+    let covariances = detected
         .as_ref()
-        .map_or(&[][..], |d| d.frame_position_sigma_m.as_slice());
-    let out = tagtwin_track::track_with_sigmas(&frames, sigmas, &map, &t_dc, &cfg).with_context(
-        || {
+        .map_or(&[][..], |d| d.frame_position_covariance_m2.as_slice());
+    let out = tagtwin_track::track_with_covariances(&frames, covariances, &map, &t_dc, &cfg)
+        .with_context(|| {
             format!(
                 "{}: no trajectory (markers {}, camera {})",
                 what(&input),
                 a.markers.display(),
                 a.camera.display()
             )
-        },
-    )?;
+        })?;
     // Never a pose of NaN (inputs are range-checked; this guards the rest).
     let finite = |p: &tagtwin_core::Pose| {
         p.translation.vector.iter().all(|v| v.is_finite())
@@ -361,6 +360,17 @@ fn print_detection_summary(d: &DetectedFrames, markers: &[tagtwin_core::Marker])
             "  markers not in markers.csv (rejected): {}; the map has ids {}",
             list.join(", "),
             known.join(", ")
+        );
+    }
+    if !d.self_mapped.is_empty() {
+        let list: Vec<String> = d
+            .self_mapped
+            .iter()
+            .map(|m| format!("id {} ({} views, {:.0} mm)", m.id, m.views, m.size_m * 1e3))
+            .collect();
+        outln!(
+            "  mapped from the scan and used beside the map's markers: {}",
+            list.join(", ")
         );
     }
 }
