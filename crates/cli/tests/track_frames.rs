@@ -129,14 +129,16 @@ fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
 /// Issue 18: `shelf-markers-hard` (960x540, strong distortion, 1.1-2.3 m
 /// away, up to 60 degrees oblique, 12 ms motion blur, noise, distractor
 /// markers not in markers.csv, occluding strips), rendered at 5 Hz to keep
-/// the test short (219 frames, about 80 s in the test profile). Measured
-/// (seed 1): smoothed ATE RMSE 1.45 cm, max 8.2 cm, 95 % of the time
-/// covered, frame poses at most 22 cm off; with the per-marker poses of
-/// before (`[detect.frame_pose] mode = "per-marker"`) 3.24 cm, max 24 cm,
-/// raw poses up to 4.06 m off (mirrored solutions). Asserted with room:
-/// smoothed RMSE at most 2 cm (the issue's 1 cm is not reached yet), max
-/// at most 12 cm, at least 90 % of the frames' time covered, and no
-/// mirrored pose passed on (raw max under 30 cm).
+/// the test short (219 frames, about 80 s in the test profile). The
+/// distractors are mapped from the scan and steady the frames where only
+/// one column of the map's markers is in view. Measured over seeds 1-5
+/// (`frames_study`, docs/TRACKING.md): smoothed ATE RMSE 0.51 ± 0.20 cm
+/// (worst 0.80 cm), max 3.5 ± 2.1 cm (worst 6.7 cm), 100 % of the time
+/// covered; seed 1 here: SEED1. Before (one pose per frame, windows, no
+/// mapping): 1.42 ± 0.12 cm, max 7.6 cm. Asserted: the issue's targets,
+/// smoothed RMSE at most 1 cm and max at most 8 cm (the worst seed's
+/// with room), at least 95 % of the frames' time covered, and no
+/// mirrored pose passed on (raw max under 15 cm).
 #[test]
 fn hard_preset_frames_are_tracked_without_mirrored_poses() {
     let tmp = tempfile::tempdir().unwrap();
@@ -162,13 +164,17 @@ fn hard_preset_frames_are_tracked_without_mirrored_poses() {
         &["--truth", s(&frames.join("trajectory_true.tum"))],
     ));
     println!("{}", r.stdout);
-    r.stdout_has(&["markers not in markers.csv", "frame poses:"]);
+    r.stdout_has(&[
+        "markers not in markers.csv",
+        "frame poses:",
+        "mapped from the scan and used beside the map's markers: id 6",
+    ]);
     let (raw, raw_max) = ate(&r.stdout, "raw");
     let (smoothed, smoothed_max) = ate(&r.stdout, "smoothed");
-    assert!(smoothed <= 0.02, "smoothed ATE {smoothed}\n{}", r.stdout);
-    assert!(smoothed_max <= 0.12, "smoothed max {smoothed_max}");
+    assert!(smoothed <= 0.01, "smoothed ATE {smoothed}\n{}", r.stdout);
+    assert!(smoothed_max <= 0.08, "smoothed max {smoothed_max}");
     assert!(
-        raw_max < 0.30,
+        raw_max < 0.15,
         "raw {raw} (max {raw_max}): a mirrored pose got through"
     );
     // Coverage: the tracked trajectory spans at least 90 % of the frames'
@@ -190,7 +196,7 @@ fn hard_preset_frames_are_tracked_without_mirrored_poses() {
         .filter(|dt| *dt <= 1.0)
         .sum();
     assert!(
-        covered >= 0.9 * span,
+        covered >= 0.95 * span,
         "covered {covered:.2} s of {span:.2} s"
     );
 }

@@ -15,7 +15,9 @@
 //!    (centre, the edges' mean directions made orthonormal, the mean side).
 //!    A marker whose points are not a square to 1 % of its side, or whose
 //!    corners reproject in the anchors with a median RMS above
-//!    `max_marker_rms_px` (it moved, or was misread), is not used.
+//!    `max_marker_rms_px` (it moved, or was misread), is not used. (A
+//!    marker that moves along the camera's path can pass as a still one
+//!    at another depth: the rays cannot tell.)
 //! 4. **Weight**: its corners' position error in `W` is taken as the
 //!    anchors' median position sigma (the anchors' pose errors do not
 //!    average out), added to each view's corner sigma as
@@ -216,4 +218,127 @@ pub(crate) fn view_of(
         solutions,
         map_sigma_px: camera.fx.max(camera.fy) * m.sigma_m / z,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::detect::Detection;
+    use crate::frames::mapped_views;
+    use crate::resolve::resolve_frames;
+
+    fn camera() -> Camera {
+        Camera {
+            width: 960,
+            height: 540,
+            fx: 700.0,
+            fy: 700.0,
+            cx: 480.0,
+            cy: 270.0,
+            distortion: [0.05, -0.1, 0.0, 0.0, 0.0],
+            device_from_camera: Pose::identity(),
+            dictionary: None,
+        }
+    }
+
+    fn on_wall(x: f64, z: f64) -> Pose {
+        let face = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+        Pose::from_parts(Translation3::new(x, 0.0, z), face)
+    }
+
+    /// Twenty frames along x, 1.5 m from the wall y = 0: four mapped
+    /// markers and the unmapped id 9 (at `unmapped(frame)`), all in view.
+    fn scan(
+        unmapped: impl Fn(usize) -> Pose,
+    ) -> (Vec<Frame>, Vec<Vec<PosedDetection>>, Vec<Marker>) {
+        let cam = camera();
+        let markers: Vec<Marker> = [(0, -0.4, 0.0), (1, 0.4, 0.0), (2, 0.0, 0.3), (3, 0.3, -0.3)]
+            .map(|(id, x, z)| Marker {
+                id,
+                world_from_marker: on_wall(x, z),
+                size_m: 0.1,
+            })
+            .to_vec();
+        let mut frames = Vec::new();
+        let mut found = Vec::new();
+        for k in 0..20 {
+            let x = -0.5 + 0.05 * k as f64;
+            let wc = Pose::face_towards(
+                &Point3::new(x, -1.5, 0.1),
+                &Point3::new(0.0, 0.0, 0.0),
+                &-Vector3::z(),
+            );
+            let cw = wc.inverse();
+            let mut ds = Vec::new();
+            let all = markers
+                .iter()
+                .map(|m| (m.id as usize, m.world_from_marker, m.size_m))
+                .chain(std::iter::once((9, unmapped(k), 0.08)));
+            for (id, wm, size) in all {
+                let h = size / 2.0;
+                let mut corners = [[0.0; 2]; 4];
+                for (c, [a, b]) in corners.iter_mut().zip([[-h, h], [h, h], [h, -h], [-h, -h]]) {
+                    let p = cam.project(&(cw * (wm * Point3::new(a, b, 0.0)))).unwrap();
+                    *c = [p.x, p.y];
+                }
+                ds.push(PosedDetection {
+                    detection: Detection {
+                        id,
+                        corners,
+                        hamming: 0,
+                    },
+                    pose: estimate_pose(&corners, 0.1, &cam),
+                });
+            }
+            frames.push(Frame {
+                time_s: 0.1 * k as f64,
+                file: format!("{k}.png"),
+                depth_file: None,
+            });
+            found.push(ds);
+        }
+        (frames, found, markers)
+    }
+
+    #[test]
+    fn a_still_unmapped_marker_is_recovered_exactly_and_a_moving_one_is_not_used() {
+        let cam = camera();
+        let cfg = JointConfig {
+            corner_sigma_px: 0.1,
+            ..JointConfig::default()
+        };
+        let truth = on_wall(-0.1, -0.25);
+        let (frames, found, markers) = scan(|_| truth);
+        let views = mapped_views(&frames, &found, &markers);
+        let resolved = resolve_frames(&views, &cam, &cfg);
+        let m = map_unmapped(&frames, &found, &markers, &resolved, &cam, &cfg);
+        assert_eq!(m.len(), 1, "{m:?}");
+        assert_eq!((m[0].id, m[0].views), (9, 20));
+        let dt = (m[0].world_from_marker.translation.vector - truth.translation.vector).norm();
+        let dr = m[0].world_from_marker.rotation.angle_to(&truth.rotation);
+        assert!(dt < 1e-6 && dr < 1e-6, "{dt} m, {dr} rad");
+        assert!((m[0].size_m - 0.08).abs() < 1e-6, "{}", m[0].size_m);
+        // Its view adds the map's error as corner sigma.
+        let v = view_of(&m[0], found[3][4].detection.corners, &cam).unwrap();
+        assert!(
+            v.map_sigma_px > 0.0 && v.map_sigma_px < 1.0,
+            "{}",
+            v.map_sigma_px
+        );
+        // Too few anchors: not mapped.
+        let few = JointConfig {
+            min_anchor_views: 21,
+            ..cfg
+        };
+        assert!(map_unmapped(&frames, &found, &markers, &resolved, &cam, &few).is_empty());
+        // A marker that slides up 1 cm per frame is not a landmark. (One
+        // that slides along the camera's path can look like a still one
+        // at another depth, with another side: not detectable from the
+        // rays.)
+        let (frames, found, markers) = scan(|k| on_wall(-0.1, -0.25 + 0.01 * k as f64));
+        let views = mapped_views(&frames, &found, &markers);
+        let resolved = resolve_frames(&views, &cam, &cfg);
+        assert!(map_unmapped(&frames, &found, &markers, &resolved, &cam, &cfg).is_empty());
+    }
 }
