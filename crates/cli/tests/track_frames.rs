@@ -134,7 +134,8 @@ fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
 /// one column of the map's markers is in view. Measured over seeds 1-5
 /// (`frames_study`, docs/TRACKING.md): smoothed ATE RMSE 0.51 ± 0.20 cm
 /// (worst 0.80 cm), max 3.5 ± 2.1 cm (worst 6.7 cm), 100 % of the time
-/// covered; seed 1 here: SEED1. Before (one pose per frame, windows, no
+/// covered; seed 1 here: 0.52 cm, max 4.0 cm, frame poses at most 2.5 cm
+/// off. Before (one pose per frame, windows, no
 /// mapping): 1.42 ± 0.12 cm, max 7.6 cm. Asserted: the targets,
 /// smoothed RMSE at most 1 cm and max at most 8 cm (the worst seed's
 /// with room), at least 95 % of the frames' time covered, and no

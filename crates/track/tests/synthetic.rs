@@ -13,8 +13,8 @@ use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use tagtwin_core::{Marker, Pose};
 use tagtwin_track::{
-    FrameObservations, MarkerMap, MarkerObservation, Rejection, Track, TrackConfig, TrackError,
-    WindowConfig, track,
+    Estimates, FrameObservations, MarkerMap, MarkerObservation, Rejection, Track, TrackConfig,
+    TrackError, WindowConfig, track, track_with_covariances,
 };
 
 const FPS: f64 = 30.0;
@@ -571,4 +571,39 @@ fn config_reads_from_toml_with_defaults() {
     assert_eq!(cfg.kalman, TrackConfig::default().kalman);
     assert!(toml::from_str::<TrackConfig>("[windows]\nkk = 2\n").is_err());
     assert!(cfg.validate().is_ok());
+}
+
+/// With a covariance per frame the frames' own poses are the filter's
+/// estimates (`estimates = "auto"`), one per frame with accepted
+/// observations; without, the windows; `"windows"` forces them.
+#[test]
+fn frames_with_covariances_are_the_estimates() {
+    let s = scene(3);
+    let map = MarkerMap::new(&s.markers).unwrap();
+    let t_dc = device_from_camera();
+    let cfg = TrackConfig::default();
+    let covs = vec![Some(Matrix3::identity() * 1e-4); s.frames.len()];
+    let out = track_with_covariances(&s.frames, &covs, &map, &t_dc, &cfg).unwrap();
+    let mut accepted: Vec<usize> = out.accepted().map(|r| r.frame_index).collect();
+    accepted.dedup();
+    assert_eq!(out.windows.len(), accepted.len());
+    assert!(out.windows.iter().all(|w| w.start_s == w.end_s));
+    let cov = out.windows[0].position_covariance_m2.unwrap();
+    let n = out.windows[0].members.len() as f64;
+    assert!((cov[(0, 0)] - 1e-4 / n).abs() < 1e-12, "{cov}");
+    let windows = TrackConfig {
+        estimates: Estimates::Windows,
+        ..cfg
+    };
+    let out_w = track_with_covariances(&s.frames, &covs, &map, &t_dc, &windows).unwrap();
+    let plain = run(&s, &cfg);
+    assert_eq!(out_w.windows.len(), plain.windows.len());
+    assert!(out_w.windows.len() < out.windows.len());
+    assert!(
+        plain
+            .windows
+            .iter()
+            .all(|w| w.position_covariance_m2.is_none())
+    );
+    assert!(toml::from_str::<TrackConfig>("estimates = \"frames\"\n").is_ok());
 }
