@@ -162,7 +162,7 @@ fn fit_square(p: &[Point3<f64>; 4]) -> Option<(Pose, f64)> {
     let x = ((p[1] - p[0]) + (p[2] - p[3])) / 2.0;
     let y = ((p[0] - p[3]) + (p[1] - p[2])) / 2.0;
     let size = (x.norm() + y.norm()) / 2.0;
-    if !(size > 1e-3) {
+    if size.is_nan() || size <= 1e-3 {
         return None;
     }
     let xa = x.normalize();
