@@ -2,7 +2,8 @@
 //! preset (seed 1, its full physics: drawn link constants, second-order
 //! multipath, diffuse scatter, 50 FCC channels) with only the tags of the
 //! first gondola column kept (x < 0.6 m, about 500 tags, each read from one
-//! aisle walk), localized along the estimated trajectory through the same
+//! aisle walk; one read in 8 kept, see below), localized along the
+//! estimated trajectory through the same
 //! `pipeline::run` as `tagtwin localize`, analytic read model, defaults.
 //! One iteration is the whole subset; divide by the tag count printed at
 //! the start for the time per tag.
@@ -24,7 +25,18 @@ fn store(c: &mut Criterion) {
     sc.config.map.enabled = false;
     sc.config.images.enabled = false;
     sc.config.marker_observations.enabled = false;
-    let ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
+    let mut ds = tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap();
+    // With a twentieth of the tags in the field the Gen2 rounds are
+    // shorter and each tag is read about 8x as often as in the whole
+    // store; keep one read in 8 (a fixed xorshift draw, as replies lost to
+    // collisions) for the whole store's 25-30 reads per tag.
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    ds.reads.reads.retain(|_| {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x % 8 == 0
+    });
     let align = AlignOptions::default();
     let al = align_reads(&ds.reads, Some(&ds.trajectory_est), &ds.device, &align);
     let scan = ScanEvidence::new(&ds.reads, Some(&ds.trajectory_est), &ds.device, &al)
