@@ -35,7 +35,7 @@ fn store(c: &mut Criterion) {
         x ^= x << 13;
         x ^= x >> 7;
         x ^= x << 17;
-        x % 8 == 0
+        x.is_multiple_of(8)
     });
     let align = AlignOptions::default();
     let al = align_reads(&ds.reads, Some(&ds.trajectory_est), &ds.device, &align);
