@@ -5,7 +5,8 @@
 //! backscatter link budget ([`link`]), image-source multipath summed
 //! coherently ([`multipath`]), the reader's phase model with wrapping and
 //! quantization ([`phase`]) and frequency-hopping channel plans
-//! ([`channels`]). [`scatter`] has what only the simulator uses: Fresnel
+//! ([`channels`]); [`cull`] finds the few reflectors of a large scene that
+//! can matter to one antenna position. [`scatter`] has what only the simulator uses: Fresnel
 //! reflection coefficients, second-order images and paths with complex
 //! coefficients (the estimators' first-order model stays in [`multipath`]).
 //!
@@ -23,6 +24,7 @@
 //! ```
 
 pub mod channels;
+pub mod cull;
 pub mod link;
 pub mod multipath;
 pub mod pattern;
@@ -30,8 +32,9 @@ pub mod phase;
 pub mod scatter;
 
 pub use channels::ChannelPlan;
+pub use cull::{Aabb, cull_into};
 pub use link::LinkBudget;
-pub use multipath::{Ray, Reflector, propagation, rays, rays_into};
+pub use multipath::{Ray, Reflector, propagation, rays, rays_into, rays_into_culled};
 pub use pattern::{DipolePattern, PatchPattern};
 
 /// Decibels of a power ratio.

@@ -128,10 +128,52 @@ pub fn rays_into(
     reflectors: &[Reflector],
     out: &mut Vec<Ray>,
 ) {
+    let n = reflectors.len() as u32;
+    rays_over(antenna, tag, reflectors, 0..n, 0..n, out);
+}
+
+/// [`rays_into`] visiting only the reflectors `specular` (for a specular
+/// ray) and `blocking` (for a transmission loss), indices into
+/// `reflectors` in ascending order, as [`crate::cull::cull_into`] gives
+/// them. With lists that hold every reflector that matters for this
+/// antenna and tag, the rays are those of [`rays_into`], bit for bit (the
+/// same reflectors are visited in the same order).
+pub fn rays_into_culled(
+    antenna: &Point3<f64>,
+    tag: &Point3<f64>,
+    reflectors: &[Reflector],
+    specular: &[u32],
+    blocking: &[u32],
+    out: &mut Vec<Ray>,
+) {
+    rays_over(
+        antenna,
+        tag,
+        reflectors,
+        specular.iter().copied(),
+        blocking.iter().copied(),
+        out,
+    );
+}
+
+/// The rays over the reflectors of `specular`, attenuated by those of
+/// `blocking` they pass through.
+fn rays_over<S, B>(
+    antenna: &Point3<f64>,
+    tag: &Point3<f64>,
+    reflectors: &[Reflector],
+    specular: S,
+    blocking: B,
+    out: &mut Vec<Ray>,
+) where
+    S: Iterator<Item = u32>,
+    B: Iterator<Item = u32> + Clone,
+{
     out.clear();
-    let blocked = |a: &Point3<f64>, b: &Point3<f64>, skip: Option<usize>| -> f64 {
+    let blocked = |a: &Point3<f64>, b: &Point3<f64>, skip: Option<u32>| -> f64 {
         let mut loss_db = 0.0;
-        for (i, r) in reflectors.iter().enumerate() {
+        for i in blocking.clone() {
+            let r = &reflectors[i as usize];
             if r.transmission_loss_db > 0.0 && Some(i) != skip && r.crosses(a, b) {
                 loss_db += r.transmission_loss_db;
             }
@@ -147,7 +189,8 @@ pub fn rays_into(
         arrival: d / len,
         coefficient: c,
     });
-    for (i, r) in reflectors.iter().enumerate() {
+    for i in specular {
+        let r = &reflectors[i as usize];
         if let Some(p) = r.specular_point(antenna, tag) {
             let a = p - antenna;
             let b = tag - p;

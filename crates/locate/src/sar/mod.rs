@@ -213,6 +213,13 @@ pub struct SarConfig {
     /// estimate are left out of the model, m; unbounded planes (floor,
     /// walls) always count.
     pub reflector_reach_m: f64,
+    /// With reflectors: per antenna position, visit only the planes that
+    /// can reflect toward or stand between it and the search box
+    /// (`tagtwin_rf::cull`); the estimate is the same bit for bit, at a
+    /// cost that grows with the planes near the tag rather than with all
+    /// of them. `false` is the reference computation (the tests and the
+    /// `reflectors` bench compare the two).
+    pub cull_reflectors: bool,
     /// The reader's phase offsets per channel (estimated over the scan, see
     /// [`estimate_phase_offsets`]); `None`: those of device.toml (usually
     /// none). Channels with a known offset share one unknown per tag.
@@ -257,6 +264,7 @@ impl Default for SarConfig {
             reflector_search_m: 0.2,
             fit_tag_axis: true,
             reflector_reach_m: 2.0,
+            cull_reflectors: true,
             phase_offsets: None,
             max_false_alarm: 0.01,
             probe_lobes: true,
@@ -545,6 +553,7 @@ impl Localizer for PhaseSar {
                     patterns: &patterns,
                     scale,
                     tag_axis: None,
+                    cull_planes: cfg.cull_reflectors,
                 };
                 let (x, h) = model.search(
                     &set,

@@ -38,8 +38,12 @@
 //! everywhere (a specular point leaves its panel), so the global part is
 //! derivative-free and the local part is guarded by the score.
 
+use std::ops::Deref;
+
 use nalgebra::{Complex, Matrix3, Point3, Vector3};
-use tagtwin_rf::{DipolePattern, PatchPattern, Reflector, rays_into};
+use tagtwin_rf::{
+    Aabb, DipolePattern, PatchPattern, Reflector, cull_into, rays_into, rays_into_culled,
+};
 
 use super::ReadSet;
 use crate::steps::Region;
@@ -56,6 +60,10 @@ const STARTS: usize = 3;
 const MIN_STEP_M: f64 = 1e-4;
 /// Most Gauss-Newton iterations of the final polish.
 const POLISH_ITERATIONS: usize = 8;
+/// Margin of the culling box beyond the search box, m: the compass
+/// search and the polish may step a little past the box (a position
+/// outside the culling box is computed over every plane).
+const CULL_PAD_M: f64 = 0.1;
 /// Dipole axes tried (a hemisphere: an axis and its opposite are the same).
 const AXES: usize = 48;
 /// Rounds of position search and axis fit.
@@ -95,6 +103,10 @@ pub(super) struct SceneModel<'a> {
     pub scale: f64,
     /// The tag's dipole axis, once fitted (`None`: an isotropic tag).
     pub tag_axis: Option<Vector3<f64>>,
+    /// Visit per read only the planes that can matter inside the search
+    /// box (`tagtwin_rf::cull`; the same result, bit for bit). Off: every
+    /// plane for every read, the reference the tests compare with.
+    pub cull_planes: bool,
 }
 
 /// The reflectors that can matter for a tag near `x`: every unbounded
@@ -122,21 +134,89 @@ pub(super) fn nearby(reflectors: &[Reflector], x: &Vector3<f64>, reach_m: f64) -
         .collect()
 }
 
+/// A [`ReadSet`] with, per read, the reflectors that can matter for a tag
+/// inside a box (`tagtwin_rf::cull`): the hologram then visits a few
+/// planes per read instead of all of them, and gives the same bits.
+pub(super) struct Culled<'s> {
+    set: &'s ReadSet,
+    /// Positions the lists hold for.
+    tags: Aabb,
+    /// Per read: its ranges in `specular` and `blocking`.
+    spans: Vec<[u32; 4]>,
+    specular: Vec<u32>,
+    blocking: Vec<u32>,
+}
+
+impl Deref for Culled<'_> {
+    type Target = ReadSet;
+    fn deref(&self) -> &ReadSet {
+        self.set
+    }
+}
+
+impl<'s> Culled<'s> {
+    /// The lists of every read of `set` for a tag inside `tags`.
+    pub(super) fn new(set: &'s ReadSet, reflectors: &[Reflector], tags: Aabb) -> Culled<'s> {
+        let mut out = Culled {
+            set,
+            tags,
+            spans: Vec::with_capacity(set.len()),
+            specular: Vec::new(),
+            blocking: Vec::new(),
+        };
+        let (mut sp, mut bl) = (Vec::new(), Vec::new());
+        for p in &set.pos {
+            cull_into(&Point3::from(*p), &tags, reflectors, &mut sp, &mut bl);
+            let (s0, b0) = (out.specular.len() as u32, out.blocking.len() as u32);
+            out.specular.extend_from_slice(&sp);
+            out.blocking.extend_from_slice(&bl);
+            out.spans
+                .push([s0, out.specular.len() as u32, b0, out.blocking.len() as u32]);
+        }
+        out
+    }
+
+    /// No lists: every position is computed over every plane.
+    pub(super) fn all(set: &'s ReadSet) -> Culled<'s> {
+        Culled {
+            set,
+            tags: Aabb {
+                lo: Point3::from(Vector3::repeat(f64::INFINITY)),
+                hi: Point3::from(Vector3::repeat(f64::NEG_INFINITY)),
+            },
+            spans: Vec::new(),
+            specular: Vec::new(),
+            blocking: Vec::new(),
+        }
+    }
+
+    /// Planes kept per read, on average (the cost of one evaluation).
+    pub(super) fn mean_kept(&self) -> f64 {
+        (self.specular.len() + self.blocking.len()) as f64 / self.spans.len().max(1) as f64
+    }
+}
+
 impl SceneModel<'_> {
     /// The model's scaled phase (before the sign and the offset) of a read
     /// from antenna `p` with boresight `bore` on channel `f`, tag at `x`.
     fn phase(
         &self,
-        set: &ReadSet,
+        set: &Culled,
         f: usize,
-        p: &Vector3<f64>,
-        bore: &Vector3<f64>,
+        i: usize,
         x: &Point3<f64>,
         buf: &mut Vec<tagtwin_rf::Ray>,
     ) -> f64 {
         // set.k is the scaled round-trip wavenumber, scale · 4π / λ.
         let k1 = set.k[f] / (2.0 * self.scale);
-        rays_into(&Point3::from(*p), x, &self.reflectors, buf);
+        let (p, bore) = (Point3::from(set.pos[i]), &set.bore[i]);
+        if set.tags.contains(x) {
+            let [s0, s1, b0, b1] = set.spans[i].map(|v| v as usize);
+            let (sp, bl) = (&set.specular[s0..s1], &set.blocking[b0..b1]);
+            rays_into_culled(&p, x, &self.reflectors, sp, bl, buf);
+        } else {
+            rays_into(&p, x, &self.reflectors, buf);
+        }
         let pat = &self.patterns[f.min(self.patterns.len().saturating_sub(1))];
         let mut h = Complex::new(0.0, 0.0);
         for r in buf.iter() {
@@ -152,14 +232,14 @@ impl SceneModel<'_> {
     }
 
     /// `H_scene(x)` of the module doc with sign `s`.
-    pub(super) fn hologram(&self, set: &ReadSet, s: f64, x: &Vector3<f64>) -> f64 {
+    pub(super) fn hologram(&self, set: &Culled, s: f64, x: &Vector3<f64>) -> f64 {
         let xp = Point3::from(*x);
         let mut buf = Vec::with_capacity(1 + self.reflectors.len());
         let mut total = 0.0;
         for (f, r) in set.ranges.iter().enumerate() {
             let (mut re, mut im) = (0.0, 0.0);
             for i in r.clone() {
-                let m = s * self.phase(set, f, &set.pos[i], &set.bore[i], &xp, &mut buf);
+                let m = s * self.phase(set, f, i, &xp, &mut buf);
                 let (sn, cs) = (set.phase[i] - m).sin_cos();
                 re += set.w[i] * cs;
                 im += set.w[i] * sn;
@@ -182,8 +262,17 @@ impl SceneModel<'_> {
         fit_axis: bool,
     ) -> (Vector3<f64>, f64) {
         let per = |n: usize| (n / set.ranges.len().max(1)).max(4);
-        let coarse = set.subsample(per(COARSE_READS));
-        let fine = set.subsample(per(FINE_READS));
+        let (coarse, fine) = (
+            set.subsample(per(COARSE_READS)),
+            set.subsample(per(FINE_READS)),
+        );
+        let tags = Aabb::around(&Point3::from(*x0), search_m + CULL_PAD_M);
+        let cull = |s| match self.cull_planes {
+            true => Culled::new(s, &self.reflectors, tags),
+            false => Culled::all(s),
+        };
+        let (coarse, fine, set) = (cull(&coarse), cull(&fine), cull(set));
+        let set = &set;
         let best = self.grid_and_compass(&coarse, &fine, s, x0, free, region, search_m);
         if !fit_axis {
             return self.polish(set, s, best.0, free, region);
@@ -235,8 +324,8 @@ impl SceneModel<'_> {
     #[allow(clippy::too_many_arguments)]
     fn grid_and_compass(
         &self,
-        coarse: &ReadSet,
-        fine: &ReadSet,
+        coarse: &Culled,
+        fine: &Culled,
         s: f64,
         x0: &Vector3<f64>,
         free: [bool; 3],
@@ -285,6 +374,7 @@ impl SceneModel<'_> {
             patterns: self.patterns,
             scale: self.scale,
             tag_axis: Some(axis),
+            cull_planes: self.cull_planes,
         }
     }
 
@@ -294,7 +384,7 @@ impl SceneModel<'_> {
     /// it raises `H_scene`: `(position, H_scene)`.
     fn polish(
         &self,
-        set: &ReadSet,
+        set: &Culled,
         s: f64,
         mut x: Vector3<f64>,
         free: [bool; 3],
@@ -312,7 +402,7 @@ impl SceneModel<'_> {
                 let mut rows = Vec::with_capacity(r.len());
                 let (mut re, mut im) = (0.0, 0.0);
                 for i in r.clone() {
-                    let psi = s * self.phase(set, f, &set.pos[i], &set.bore[i], &xp, &mut buf);
+                    let psi = s * self.phase(set, f, i, &xp, &mut buf);
                     let mut jac = Vector3::zeros();
                     for ax in (0..3).filter(|ax| free[*ax]) {
                         let mut lo = xp;
@@ -320,8 +410,8 @@ impl SceneModel<'_> {
                         lo[ax] -= H;
                         hi[ax] += H;
                         let d = super::wrap(
-                            self.phase(set, f, &set.pos[i], &set.bore[i], &hi, &mut buf)
-                                - self.phase(set, f, &set.pos[i], &set.bore[i], &lo, &mut buf),
+                            self.phase(set, f, i, &hi, &mut buf)
+                                - self.phase(set, f, i, &lo, &mut buf),
                         );
                         jac[ax] = -s * d / (2.0 * H);
                     }
@@ -382,7 +472,7 @@ impl SceneModel<'_> {
     /// Compass (coordinate pattern) search from `x` with first step `step`.
     fn compass(
         &self,
-        set: &ReadSet,
+        set: &Culled,
         s: f64,
         mut x: Vector3<f64>,
         free: [bool; 3],
@@ -433,6 +523,141 @@ mod tests {
             let v = axes(200).nth(i).unwrap();
             let best = a.iter().map(|q| q.dot(&v).abs()).fold(0.0, f64::max);
             assert!(best > 20f64.to_radians().cos(), "{v:?}: {best}");
+        }
+    }
+
+    /// Shelving around a tag at the origin's aisle: bays of 1.2 m along x
+    /// in rows 2.4 m apart, each bay five two-sided boards with a 6 dB
+    /// loss, a back panel and a divider, over a floor; `n` planes in all.
+    fn store(n: usize) -> Vec<Reflector> {
+        let panel =
+            |o: [f64; 3], normal: [f64; 3], u: [f64; 3], half: [f64; 2], loss: f64| Reflector {
+                name: String::new(),
+                origin: o,
+                normal,
+                u,
+                half_extent: Some(half),
+                coefficient: -0.8,
+                transmission_loss_db: loss,
+            };
+        let mut out = vec![Reflector::floor(0.0, -0.4)];
+        'bays: for k in 0usize.. {
+            // Bays ordered outward: x index -k/2.., rows alternating sides.
+            let i = if k % 2 == 0 {
+                (k / 2) as f64
+            } else {
+                -((k / 2 + 1) as f64)
+            };
+            for row in [0.0, -1.0, 1.0] {
+                let y = 1.2 + 2.4 * row;
+                let x = 1.2 * (i % 9.0);
+                let yb = y + 2.4 * (i / 9.0).trunc();
+                for z in [0.3, 0.7, 1.1, 1.5, 1.9] {
+                    for nz in [1.0, -1.0] {
+                        out.push(panel(
+                            [x, yb + 0.2, z],
+                            [0.0, 0.0, nz],
+                            [1.0, 0.0, 0.0],
+                            [0.6, 0.2],
+                            6.0,
+                        ));
+                    }
+                }
+                out.push(panel(
+                    [x, yb + 0.4, 1.1],
+                    [0.0, -1.0, 0.0],
+                    [1.0, 0.0, 0.0],
+                    [0.6, 1.1],
+                    0.0,
+                ));
+                out.push(panel(
+                    [x + 0.6, yb + 0.2, 1.1],
+                    [-1.0, 0.0, 0.0],
+                    [0.0, 1.0, 0.0],
+                    [0.2, 1.1],
+                    3.0,
+                ));
+                if out.len() >= n {
+                    break 'bays;
+                }
+            }
+        }
+        out.truncate(n);
+        out
+    }
+
+    /// A sweep of the aisle at y = 0 past a tag on the first shelf, four
+    /// channels, phase from the image-source model at the tag (offset 0).
+    fn sweep(model: &SceneModel, tag: &Vector3<f64>) -> ReadSet {
+        let mut set = ReadSet {
+            n_groups: 4,
+            group: (0..4).collect(),
+            ..ReadSet::default()
+        };
+        for f in 0..4 {
+            let lambda = 0.33 - 0.005 * f as f64;
+            set.k
+                .push(model.scale * 4.0 * std::f64::consts::PI / lambda);
+            let start = set.pos.len();
+            for j in 0..40 {
+                let t = j as f64 / 39.0;
+                set.pos.push(Vector3::new(
+                    -1.0 + 2.0 * t,
+                    0.0,
+                    1.0 + 0.15 * (6.0 * t + f as f64).sin(),
+                ));
+                set.bore.push(Vector3::y());
+                set.w.push(1.0);
+            }
+            set.ranges.push(start..set.pos.len());
+        }
+        set.total_w = set.w.len() as f64;
+        let all = Culled::all(&set);
+        let mut buf = Vec::new();
+        let phase: Vec<f64> = (0..4)
+            .flat_map(|f| set.ranges[f].clone().map(move |i| (f, i)))
+            .map(|(f, i)| model.phase(&all, f, i, &Point3::from(*tag), &mut buf))
+            .collect();
+        set.phase = phase;
+        set
+    }
+
+    #[test]
+    fn culling_the_planes_gives_the_same_search_result() {
+        let patterns = [PatchPattern::default()];
+        let tag = Vector3::new(0.1, 1.05, 0.95);
+        let region = Region::from_array([-3.0, 0.3, 0.0, 3.0, 2.0, 2.5]);
+        for n in [20, 300] {
+            let model = |cull_planes| SceneModel {
+                reflectors: store(n),
+                patterns: &patterns,
+                scale: 1.0,
+                tag_axis: None,
+                cull_planes,
+            };
+            let set = sweep(&model(false), &tag);
+            let x0 = tag + Vector3::new(0.03, -0.02, 0.01);
+            let free = [true, true, false];
+            let run = |cull| model(cull).search(&set, 1.0, &x0, free, &region, 0.08, false);
+            let (full, culled) = (run(false), run(true));
+            assert!(
+                (full.0 - culled.0).norm() <= 1e-12,
+                "{n} planes: {full:?} vs {culled:?}"
+            );
+            assert!(
+                (full.1 - culled.1).abs() <= 1e-12,
+                "{n} planes: {full:?} vs {culled:?}"
+            );
+            // And it is a real search: the noise-free tag is found.
+            assert!(
+                (culled.0 - tag).xy().norm() < 2e-3,
+                "{n} planes: {culled:?}"
+            );
+            let box_ = Aabb::around(&Point3::from(x0), 0.08 + CULL_PAD_M);
+            let kept = Culled::new(&set, &model(true).reflectors, box_).mean_kept();
+            if n == 300 {
+                assert!(kept < 0.2 * n as f64, "{kept} of {n} planes kept per read");
+            }
         }
     }
 
