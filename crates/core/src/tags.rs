@@ -128,6 +128,15 @@ pub enum Flag {
         /// Rows left out.
         n: usize,
     },
+    /// The grid filter's cells would have been more than its cap (the
+    /// tag's search region is large for the cell size), so a pass ran on
+    /// coarser cells than asked: the estimate is coarser, not wrong.
+    GridCoarsened {
+        /// Cell size asked for, m.
+        asked_m: f64,
+        /// Cell size used, m.
+        used_m: f64,
+    },
     /// Free text: a diagnostic, or a note read back from a file.
     Note(String),
 }
@@ -175,6 +184,7 @@ impl Flag {
             Flag::LeftToPf => "left to pf".into(),
             Flag::ReadsInGap { .. } => "reads dropped in a trajectory gap".into(),
             Flag::SkippedBadRows { .. } => "bad rows skipped".into(),
+            Flag::GridCoarsened { .. } => "grid coarsened at its cell cap".into(),
             Flag::Note(_) => "note".into(),
             // A kind added later is shown as it renders.
             #[allow(unreachable_patterns)]
@@ -249,6 +259,10 @@ impl std::fmt::Display for Flag {
             Flag::SkippedBadRows { n } => write!(
                 f,
                 "{n} row(s) of reads.csv skipped for a bad value (--skip-bad-rows)"
+            ),
+            Flag::GridCoarsened { asked_m, used_m } => write!(
+                f,
+                "grid cells of {used_m:.3} m instead of {asked_m} m: the search region gives more cells than the grid's cap; give a smaller --region or a larger --grid-cell-m"
             ),
             Flag::Note(s) => f.write_str(s),
         }

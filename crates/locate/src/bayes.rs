@@ -63,6 +63,10 @@ pub struct Posterior {
     pub mean: Vector3<f64>,
     /// Covariance, m^2.
     pub cov: Matrix3<f64>,
+    /// The grid filter only: `(asked, used)` cell size of a pass, m, when
+    /// the cap on cells ([`crate::caps::Caps::grid_cells`]) made it
+    /// coarser than asked.
+    pub coarsened_m: Option<(f64, f64)>,
 }
 
 fn summarize(points: &[[f32; 3]], w: &[f64]) -> Posterior {
@@ -78,7 +82,11 @@ fn summarize(points: &[[f32; 3]], w: &[f64]) -> Posterior {
         cov += d * d.transpose() * *wi;
     }
     cov /= sw;
-    Posterior { mean, cov }
+    Posterior {
+        mean,
+        cov,
+        coarsened_m: None,
+    }
 }
 
 /// Normalised weights `exp(lw - max)` (not summing to one).
@@ -277,10 +285,13 @@ impl Default for GridConfig {
     }
 }
 
-fn grid_cells(region: &Region, cell: f64) -> Vec<[f32; 3]> {
+/// The cells of `region` at `asked` m, or coarser when that gives more
+/// than the cap on cells, and the cell size used.
+fn grid_cells(region: &Region, asked: f64) -> (Vec<[f32; 3]>, f64) {
     let s = region.size();
-    // Never allocate past the cap (the CLI refuses such knobs up front).
-    let cell = crate::caps::Caps::default().grid_cell_within([s[0], s[1], s[2]], cell);
+    // Never allocate past the cap (the CLI refuses such knobs up front;
+    // a tag's own region can still be large): the row is flagged.
+    let cell = crate::caps::Caps::default().grid_cell_within([s[0], s[1], s[2]], asked);
     let n: Vec<usize> = (0..3)
         .map(|k| ((s[k] / cell).round() as usize).max(1))
         .collect();
@@ -299,7 +310,7 @@ fn grid_cells(region: &Region, cell: f64) -> Vec<[f32; 3]> {
             }
         }
     }
-    out
+    (out, cell)
 }
 
 fn grid_pass(steps: &[Step], luts: &[Lut], cells: &[[f32; 3]], use_rssi: bool) -> Vec<f64> {
@@ -324,9 +335,11 @@ pub fn grid_filter(
     cfg: &GridConfig,
     use_rssi: bool,
 ) -> Posterior {
-    let cells = grid_cells(region, cfg.coarse_m);
+    let coarsened = |asked: f64, used: f64| (used > asked).then_some((asked, used));
+    let (cells, used) = grid_cells(region, cfg.coarse_m);
     let lw = grid_pass(steps, luts, &cells, use_rssi);
-    let coarse = summarize(&cells, &weights(&lw));
+    let mut coarse = summarize(&cells, &weights(&lw));
+    coarse.coarsened_m = coarsened(cfg.coarse_m, used);
     let three_sigma = coarse.cov.diagonal().map(|v| 3.0 * v.max(0.0).sqrt());
     if cfg.fine_m >= cfg.coarse_m || three_sigma.max() >= 0.5 {
         return coarse;
@@ -338,9 +351,11 @@ pub fn grid_filter(
     }
     .intersect(region)
     .unwrap_or(*region);
-    let cells = grid_cells(&fine_region, cfg.fine_m);
+    let (cells, used) = grid_cells(&fine_region, cfg.fine_m);
     let lw = grid_pass(steps, luts, &cells, use_rssi);
-    summarize(&cells, &weights(&lw))
+    let mut fine = summarize(&cells, &weights(&lw));
+    fine.coarsened_m = coarsened(cfg.fine_m, used).or(coarse.coarsened_m);
+    fine
 }
 
 /// Which Bayesian estimator.

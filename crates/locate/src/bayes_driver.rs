@@ -217,13 +217,16 @@ pub fn localize_tag(
     if !(post.mean.iter().all(|v| v.is_finite()) && sigma.iter().all(|v| v.is_finite())) {
         return TagEstimate::unlocalized(epc.clone(), n_reads, name, Flag::Degenerate);
     }
-    let flags = if ts.reads < opts.min_reads {
+    let mut flags = if ts.reads < opts.min_reads {
         vec![Flag::WeakEvidence {
             reads: ts.reads as usize,
         }]
     } else {
         Vec::new()
     };
+    if let Some((asked_m, used_m)) = post.coarsened_m {
+        flags.push(Flag::GridCoarsened { asked_m, used_m });
+    }
     TagEstimate {
         epc: epc.clone(),
         position: Some(post.mean),

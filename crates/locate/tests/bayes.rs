@@ -255,3 +255,31 @@ fn same_seed_same_tags_whatever_the_thread_count() {
     };
     assert_eq!(run(1), run(2));
 }
+
+#[test]
+fn a_grid_past_its_cell_cap_runs_coarser_and_says_so() {
+    let model = AnalyticModel::from_device(&device());
+    let truth = Vector3::new(0.3, -0.2, 1.1);
+    let steps = expected_steps(&model, truth, 200);
+    let luts = lut(&model);
+    let region = Region {
+        min: truth - Vector3::repeat(0.6),
+        max: truth + Vector3::repeat(0.6),
+    };
+    let run = |cell_m: f64| {
+        let cfg = GridConfig {
+            coarse_m: cell_m,
+            fine_m: cell_m,
+        };
+        grid_filter(&steps[..1], &luts, &region, &cfg, false)
+    };
+    assert_eq!(run(0.04).coarsened_m, None);
+    // 1.2 m / 4 mm = 300 cells per axis, 2.7e7 cells: over the 1e7 cap.
+    let (asked, used) = run(0.004).coarsened_m.unwrap();
+    assert_eq!(asked, 0.004);
+    let cells = tagtwin_locate::caps::grid_cells([1.2; 3], used);
+    assert!(
+        used > asked && cells <= 1e7 && cells > 1e7 / 1.25f64.powi(3),
+        "{used} m gives {cells} cells"
+    );
+}
