@@ -705,6 +705,7 @@ impl BenchReport {
             extra: Vec::new(),
             duplicates: Vec::new(),
             summary,
+            scopes: Vec::new(),
         }
     }
 

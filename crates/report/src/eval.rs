@@ -202,6 +202,62 @@ pub struct MethodSummary {
     pub overconfident: f64,
 }
 
+/// Why a tag (or a row) is not among a summary's errors.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "reason")]
+pub enum LeftOutReason {
+    /// The tag is in the truth but the estimates have no row of it (of
+    /// the summary's method).
+    NoRow,
+    /// The row has no position (the estimator gave up), with its note.
+    NoPosition {
+        /// The row's note (why).
+        note: Option<String>,
+    },
+    /// The row repeats an earlier row of the same EPC and method.
+    RepeatedRow,
+    /// The row's tag is not in the truth.
+    NotInTruth,
+}
+
+impl std::fmt::Display for LeftOutReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LeftOutReason::NoRow => f.write_str("no row"),
+            LeftOutReason::NoPosition { note: None } => f.write_str("no position"),
+            LeftOutReason::NoPosition { note: Some(n) } => write!(f, "no position: {n}"),
+            LeftOutReason::RepeatedRow => f.write_str("repeated row"),
+            LeftOutReason::NotInTruth => f.write_str("not in the truth"),
+        }
+    }
+}
+
+/// A tag or row a summary leaves out, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LeftOut {
+    /// The tag.
+    pub epc: Epc,
+    /// Why.
+    #[serde(flatten)]
+    pub reason: LeftOutReason,
+}
+
+/// What one summary of [`Evaluation::summary`] is over: how many tags of
+/// the truth it compares and what it leaves out.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SummaryScope {
+    /// The summary's method (or [`ALL_METHODS`]).
+    pub method: String,
+    /// Distinct tags of the truth.
+    pub n_truth: usize,
+    /// Distinct tags of the truth the summary has an error for.
+    pub n_compared_tags: usize,
+    /// What it leaves out, in truth order then estimate order: tags of the
+    /// truth without a compared row, rows without a position, repeated
+    /// rows, rows of tags not in the truth.
+    pub left_out: Vec<LeftOut>,
+}
+
 /// The result of [`evaluate`].
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Evaluation {
@@ -221,6 +277,9 @@ pub struct Evaluation {
     /// One summary per method in order of first appearance, then the pooled
     /// [`ALL_METHODS`] group.
     pub summary: Vec<MethodSummary>,
+    /// Per summary (same order): the subset of the truth it is over and
+    /// what it leaves out, and why (empty for an evaluation built by hand).
+    pub scopes: Vec<SummaryScope>,
 }
 
 /// Mahalanobis distance of `d` with per-axis `sigma`, if all sigmas are
@@ -263,10 +322,17 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
     let mut extra_seen = HashSet::new();
     let mut methods: Vec<&str> = Vec::new();
     let mut duplicates = Vec::new();
+    // Per row left out before the comparison: (method, what).
+    let mut rows_out: Vec<(&str, LeftOut)> = Vec::new();
     let mut rows_seen: HashSet<(&Epc, &str)> = HashSet::new();
     for est in estimates {
+        let out = |reason| LeftOut {
+            epc: est.epc.clone(),
+            reason,
+        };
         if !rows_seen.insert((&est.epc, est.method.as_str())) {
             duplicates.push(est.epc.clone());
+            rows_out.push((&est.method, out(LeftOutReason::RepeatedRow)));
             continue;
         }
         if !methods.contains(&est.method.as_str()) {
@@ -276,6 +342,7 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
             if extra_seen.insert(&est.epc) {
                 extra.push(est.epc.clone());
             }
+            rows_out.push((&est.method, out(LeftOutReason::NotInTruth)));
             continue;
         };
         let Some(pos) = est.position else {
@@ -334,6 +401,57 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
         .collect();
     summary.push(summarize(ALL_METHODS, &|_: &str| true));
 
+    // The scope of each summary: every distinct truth tag either has a
+    // compared row of the method, or is left out with the reason of its
+    // row (no position) or for having none.
+    let mut truth_epcs: Vec<&Epc> = Vec::new();
+    let mut seen = HashSet::new();
+    for t in truth {
+        if seen.insert(&t.epc) {
+            truth_epcs.push(&t.epc);
+        }
+    }
+    let scope = |name: &str, pick: &dyn Fn(&str) -> bool| {
+        let compared: HashSet<&Epc> = tags
+            .iter()
+            .filter(|t| pick(&t.method))
+            .map(|t| &t.epc)
+            .collect();
+        let mut left_out = Vec::new();
+        for e in &truth_epcs {
+            if compared.contains(e) {
+                continue;
+            }
+            let reason = match unlocalized.iter().find(|u| &u.epc == *e && pick(&u.method)) {
+                Some(u) => LeftOutReason::NoPosition {
+                    note: u.note.clone(),
+                },
+                None => LeftOutReason::NoRow,
+            };
+            left_out.push(LeftOut {
+                epc: (*e).clone(),
+                reason,
+            });
+        }
+        left_out.extend(
+            rows_out
+                .iter()
+                .filter(|(m, _)| pick(m))
+                .map(|(_, o)| o.clone()),
+        );
+        SummaryScope {
+            method: name.to_string(),
+            n_truth: truth_epcs.len(),
+            n_compared_tags: compared.len(),
+            left_out,
+        }
+    };
+    let mut scopes: Vec<SummaryScope> = methods
+        .iter()
+        .map(|m| scope(m, &|x: &str| x == *m))
+        .collect();
+    scopes.push(scope(ALL_METHODS, &|_: &str| true));
+
     Evaluation {
         tags,
         missing,
@@ -341,6 +459,7 @@ pub fn evaluate(truth: &[TruthTag], estimates: &[TagEstimate]) -> Evaluation {
         extra,
         duplicates,
         summary,
+        scopes,
     }
 }
 
@@ -477,7 +596,52 @@ impl Evaluation {
             }
         }
         out.push_str(&t.render(2));
+        out.push_str(&self.scope_lines());
         out
+    }
+
+    /// For each summary, the subset of the truth it is over and what it
+    /// left out, and why (a few EPCs of each reason; the full lists are
+    /// above and in the JSON).
+    fn scope_lines(&self) -> String {
+        let mut out = String::new();
+        for sc in &self.scopes {
+            let mut line = format!(
+                "  {}: {} of {} truth tags compared",
+                sc.method, sc.n_compared_tags, sc.n_truth
+            );
+            // Group by reason kind, keeping the first note of each.
+            let mut groups: Vec<(String, Vec<&LeftOut>)> = Vec::new();
+            for o in &sc.left_out {
+                let kind = match &o.reason {
+                    LeftOutReason::NoPosition { .. } => "no position".to_string(),
+                    r => r.to_string(),
+                };
+                match groups.iter_mut().find(|(k, _)| *k == kind) {
+                    Some((_, v)) => v.push(o),
+                    None => groups.push((kind, vec![o])),
+                }
+            }
+            for (i, (kind, v)) in groups.iter().enumerate() {
+                line.push_str(if i == 0 { "; left out: " } else { ", " });
+                let shown: Vec<String> = v
+                    .iter()
+                    .take(3)
+                    .map(|o| match &o.reason {
+                        LeftOutReason::NoPosition { note: Some(n) } => format!("{} ({n})", o.epc),
+                        _ => o.epc.to_string(),
+                    })
+                    .collect();
+                let more = if v.len() > 3 { ", ..." } else { "" };
+                line.push_str(&format!("{} {kind} ({}{more})", v.len(), shown.join(", ")));
+            }
+            out.push_str(&line);
+            out.push('\n');
+        }
+        if out.is_empty() {
+            return out;
+        }
+        format!("\nWhat each summary is over\n{out}")
     }
 }
 
@@ -507,6 +671,62 @@ mod tests {
 
     fn close(a: f64, b: f64) {
         assert!((a - b).abs() < 1e-12, "{a} != {b}");
+    }
+
+    #[test]
+    fn a_summary_over_a_subset_says_what_it_left_out_and_why() {
+        let truth = vec![
+            truth("01", 0.0, 0.0, 0.0),
+            truth("02", 1.0, 0.0, 0.0),
+            truth("03", 2.0, 0.0, 0.0),
+            truth("04", 3.0, 0.0, 0.0),
+        ];
+        let mut gave_up = est("02", 0.0, 0.0, 0.0, "pf");
+        gave_up.position = None;
+        gave_up.flags = vec!["no read inside the search region".into()];
+        let ests = vec![
+            est("01", 0.1, 0.0, 0.0, "pf"),
+            gave_up,
+            est("01", 0.2, 0.0, 0.0, "pf"),
+            est("09", 0.0, 0.0, 0.0, "pf"),
+            est("03", 2.0, 0.5, 0.0, "sar"),
+        ];
+        let ev = evaluate(&truth, &ests);
+        let pf = &ev.scopes[0];
+        assert_eq!(
+            (pf.method.as_str(), pf.n_truth, pf.n_compared_tags),
+            ("pf", 4, 1)
+        );
+        let reasons: Vec<(String, String)> = pf
+            .left_out
+            .iter()
+            .map(|o| (o.epc.to_string(), o.reason.to_string()))
+            .collect();
+        let want = [
+            ("02", "no position: no read inside the search region"),
+            ("03", "no row"),
+            ("04", "no row"),
+            ("01", "repeated row"),
+            ("09", "not in the truth"),
+        ];
+        let want: Vec<(String, String)> = want
+            .iter()
+            .map(|(e, r)| (epc(e).to_string(), r.to_string()))
+            .collect();
+        assert_eq!(reasons, want);
+        let all = ev.scopes.last().unwrap();
+        assert_eq!((all.n_compared_tags, all.left_out.len()), (2, 4));
+        let t = ev.table();
+        assert!(
+            t.contains("pf: 1 of 4 truth tags compared; left out: 1 no position"),
+            "{t}"
+        );
+        assert!(
+            t.contains("sar: 1 of 4 truth tags compared; left out: 3 no row"),
+            "{t}"
+        );
+        let json = serde_json::to_value(&ev).unwrap();
+        assert_eq!(json["scopes"][0]["left_out"][0]["reason"], "no_position");
     }
 
     #[test]

@@ -61,8 +61,9 @@ mod text;
 pub mod traj;
 
 pub use eval::{
-    ALL_METHODS, EXPECTED_COVERAGE_3D, ErrorStats, Evaluation, MethodSummary, SigmaCoverage,
-    TagError, Unlocalized, evaluate, median, percentile,
+    ALL_METHODS, EXPECTED_COVERAGE_3D, ErrorStats, Evaluation, LeftOut, LeftOutReason,
+    MethodSummary, SigmaCoverage, SummaryScope, TagError, Unlocalized, evaluate, median,
+    percentile,
 };
 pub use inspect::{
     AlignmentSummary, ChannelShare, DropReason, GAP_THRESHOLD_S, Gap, Inspection, PhasePeriod,
