@@ -257,11 +257,24 @@ impl PowerLevelModel {
 
     fn validate(&self, i: usize) -> Result<(), String> {
         let at = |m: String| format!("levels[{i}]: {m}");
+        // The physical ranges of docs/FORMATS.md ("Physical ranges").
         if !self.tx_power_dbm.is_finite() {
             return Err(at("tx_power_dbm is not a finite number".into()));
         }
+        if !(-40.0..=50.0).contains(&self.tx_power_dbm) {
+            return Err(at(format!(
+                "tx_power_dbm = {} is outside -40..50 dBm",
+                self.tx_power_dbm
+            )));
+        }
         if self.origin.iter().any(|v| !v.is_finite()) {
             return Err(at("origin has a non-finite value".into()));
+        }
+        if self.origin.iter().any(|v| v.abs() > 1e4) {
+            return Err(at(format!(
+                "origin {:?} is more than 10 km from the antenna",
+                self.origin
+            )));
         }
         if self.dims.contains(&0) {
             return Err(at(format!("dims {:?} has a zero", self.dims)));
@@ -304,17 +317,33 @@ impl PowerLevelModel {
         if let Some(j) = self.rssi_mean.iter().position(|v| v.is_infinite()) {
             return Err(at(format!("rssi_mean[{j}] is infinite")));
         }
-        if self.logistic.iter().any(|v| !v.is_finite()) {
-            return Err(at("logistic has a non-finite coefficient".into()));
-        }
-        if self
-            .rssi_fit
-            .is_some_and(|c| c.iter().any(|v| !v.is_finite()))
+        if let Some(j) = self
+            .rssi_mean
+            .iter()
+            .position(|v| !v.is_nan() && !(-120.0..=0.0).contains(v))
         {
-            return Err(at("rssi_fit has a non-finite coefficient".into()));
+            return Err(at(format!(
+                "rssi_mean[{j}] = {} is outside -120..0 dBm (null where no read is near)",
+                self.rssi_mean[j]
+            )));
         }
-        if !(self.rssi_sd.is_finite() && self.rssi_sd >= 0.0) {
-            return Err(at(format!("rssi_sd = {} must be >= 0", self.rssi_sd)));
+        // Fitted coefficients of logits and dB: beyond 1e4 is no fit.
+        let coef_ok = |v: &f64| v.is_finite() && v.abs() <= 1e4;
+        if !self.logistic.iter().all(coef_ok) {
+            return Err(at(
+                "logistic has a non-finite coefficient or one beyond 1e4".into(),
+            ));
+        }
+        if self.rssi_fit.is_some_and(|c| !c.iter().all(coef_ok)) {
+            return Err(at(
+                "rssi_fit has a non-finite coefficient or one beyond 1e4".into(),
+            ));
+        }
+        if !(self.rssi_sd.is_finite() && (0.0..=100.0).contains(&self.rssi_sd)) {
+            return Err(at(format!(
+                "rssi_sd = {} must be within 0..100 dB",
+                self.rssi_sd
+            )));
         }
         if self.reads > self.trials {
             return Err(at(format!(
@@ -393,8 +422,8 @@ impl EmpiricalModel {
                 self.version
             ));
         }
-        if !(self.cell_m.is_finite() && self.cell_m > 0.0) {
-            return Err(format!("cell_m = {} must be > 0", self.cell_m));
+        if !(self.cell_m.is_finite() && self.cell_m > 0.0 && self.cell_m <= 10.0) {
+            return Err(format!("cell_m = {} must be within (0, 10] m", self.cell_m));
         }
         if self.levels.is_empty() {
             return Err("the model has no power level".into());
