@@ -220,6 +220,21 @@ fn bad_inputs_get_clear_errors() {
         s(&dir.path().join("i")),
     ])
     .stderr_has(&["no read with pan_rad/tilt_rad"]);
+    // A PNG past the pixel cap is refused before it is rendered.
+    let big = dir.path().join("big");
+    fails([
+        "rssi-image",
+        "--reads",
+        s(&reads),
+        "--device",
+        s(&device),
+        "--out",
+        s(&big),
+        "--cell-px",
+        "100000",
+    ])
+    .stderr_has(&["--cell-px 100000 gives a", "cap 1.3e8); lower --cell-px"]);
+    assert!(!big.exists());
     // One bearing only: a row without a bearing, and why.
     let one = write(
         dir.path(),

@@ -34,6 +34,20 @@ pub enum DatasetError {
     /// No frame time falls in the trajectory.
     #[error("the scan has no frame times (empty trajectory or frames.rate_hz)")]
     NoFrameTimes,
+    /// The scan would have more frames than the cap.
+    #[error(
+        "frames.rate_hz {rate_hz} Hz over the {span_s:.1} s scan gives {count:.1e} frames (cap {cap}); lower [frames] rate_hz in --config or raise --max-frames"
+    )]
+    TooManyFrames {
+        /// The frame rate, Hz.
+        rate_hz: f64,
+        /// The scan's length, s.
+        span_s: f64,
+        /// The frames it gives.
+        count: f64,
+        /// The cap.
+        cap: usize,
+    },
     /// A frame time without a true pose.
     #[error("frame {index} at {time_s} s has no true pose")]
     NoPose {
@@ -127,8 +141,17 @@ pub fn write_frames(
     dir: &Path,
     progress: &dyn Progress,
 ) -> Result<usize, DatasetError> {
-    tagtwin_io::create_dir_all(dir)?;
     let truth = &ds.trajectory_true;
+    let count = tagtwin_sim::image_count(truth, r.config());
+    if count > r.max_frames() as f64 {
+        return Err(DatasetError::TooManyFrames {
+            rate_hz: r.config().rate_hz,
+            span_s: truth.span_s().map_or(0.0, |(a, b)| b - a),
+            count,
+            cap: r.max_frames(),
+        });
+    }
+    tagtwin_io::create_dir_all(dir)?;
     let times = tagtwin_sim::image_times(truth, r.config());
     if times.is_empty() {
         return Err(DatasetError::NoFrameTimes);

@@ -48,7 +48,7 @@ pub mod render;
 pub mod scene;
 mod textures;
 
-pub use camera_images::{ImageError, ImageRenderer, image_times};
+pub use camera_images::{ImageError, ImageRenderer, image_count, image_times};
 pub use config::{
     ConfigError, Diffuse, DiffuseModel, FixtureShape, FrameRenderConfig, Gen2Config, HopOrder,
     ImageConfig, LinkConstants, LinkDraw, LinkRanges, LinkTruth, MapConfig,

@@ -57,6 +57,27 @@ fn png_bytes(img: &tagtwin_core::RgbImage) -> Result<Vec<u8>> {
     Ok(v)
 }
 
+/// Refuse a `--cell-px` whose PNG would have more pixels than the image
+/// readers take (`tagtwin_io::image::MAX_IMAGE_PIXELS`), before rendering.
+fn check_png_size(images: &[RssiImage], cell_px: u32) -> Result<()> {
+    let cap = tagtwin_io::image::MAX_IMAGE_PIXELS;
+    let s = f64::from(cell_px.max(1));
+    let largest = images
+        .iter()
+        .map(|im| (im.grid.n_az as f64 * s, im.grid.n_el as f64 * s))
+        .max_by(|a, b| (a.0 * a.1).total_cmp(&(b.0 * b.1)));
+    if let Some((w, h)) = largest
+        && w * h > cap as f64
+    {
+        bail!(
+            "--cell-px {cell_px} gives a {w} x {h} PNG ({:.1e} pixels, cap {:.1e}); lower --cell-px or raise --step-deg",
+            w * h,
+            cap as f64
+        );
+    }
+    Ok(())
+}
+
 /// Run `rssi-image`.
 pub fn run(a: Args) -> Result<()> {
     if !(a.step_deg > 0.0 && a.smooth_deg >= 0.0) {
@@ -80,6 +101,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     let set = rssi_images(&log, &device, &opts)
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.reads.display()))?;
+    check_png_size(&set.images, a.cell_px)?;
     let show = |im: &RssiImage| {
         let peak = im
             .peak()

@@ -40,6 +40,10 @@ pub struct Args {
     /// settings in the `[frames]` section of --config.
     #[arg(long)]
     pub frames: bool,
+    /// With --frames: the most frames of the scan (refused before any is
+    /// rendered when `[frames] rate_hz` times the scan's length gives more).
+    #[arg(long, default_value_t = tagtwin_sim::camera_images::DEFAULT_MAX_FRAMES)]
+    pub max_frames: usize,
 }
 
 /// Run `simulate`.
@@ -67,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
         sc.config = override_config(&sc.config, cfg)?;
     }
     let renderer = if a.frames {
-        Some(frame_renderer(&sc, a.seed)?)
+        Some(frame_renderer(&sc, a.seed)?.with_max_frames(a.max_frames))
     } else {
         None
     };

@@ -115,12 +115,44 @@ pub enum ImageError {
         /// Focal length y.
         fy: f64,
     },
+    /// The camera has more pixels than a frame may have.
+    #[error(
+        "camera of {width} x {height} px gives {pixels:.1e} pixels per frame (cap {cap:.1e}, what the image readers take); give the camera fewer pixels (width, height in camera.toml or the scenario)"
+    )]
+    TooManyPixels {
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+        /// Their product.
+        pixels: f64,
+        /// The cap.
+        cap: f64,
+    },
     /// A bad `[frames]` setting.
     #[error("{0}")]
     Config(String),
     /// The dictionary is unknown or a marker's id is not in it.
     #[error(transparent)]
     Marker(#[from] MarkerError),
+}
+
+/// The most pixels of one frame: what `tagtwin_io`'s image readers take
+/// (`MAX_IMAGE_PIXELS`), so every frame written can be read back.
+pub const MAX_FRAME_PIXELS: u64 = 1 << 27;
+
+/// The most frames of one scan by default (`simulate --max-frames`).
+pub const DEFAULT_MAX_FRAMES: usize = 100_000;
+
+/// An upper bound on the number of [`image_times`] of `trajectory`
+/// (`span · rate_hz + 1`), without allocating them.
+pub fn image_count(trajectory: &Trajectory, cfg: &FrameRenderConfig) -> f64 {
+    match trajectory.span_s() {
+        Some((t0, t1)) if cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0 => {
+            ((t1 - t0).max(0.0) * cfg.rate_hz).floor() + 1.0
+        }
+        _ => 0.0,
+    }
 }
 
 /// The image times of a scan: `k / rate_hz` for every `k >= 0` at which
@@ -159,6 +191,8 @@ pub struct ImageRenderer {
     camera: Camera,
     cfg: FrameRenderConfig,
     seed: u64,
+    /// The most frames [`ImageRenderer::max_frames`] lets a scan have.
+    max_frames: usize,
     markers: Vec<Marker>,
     surfaces: Vec<Surface>,
     /// Undistorted normalised coordinates of the integer pixel grid from
@@ -207,6 +241,15 @@ impl ImageRenderer {
                 height: camera.height,
                 fx: camera.fx,
                 fy: camera.fy,
+            });
+        }
+        let pixels = u64::from(camera.width) * u64::from(camera.height);
+        if pixels > MAX_FRAME_PIXELS {
+            return Err(ImageError::TooManyPixels {
+                width: camera.width,
+                height: camera.height,
+                pixels: pixels as f64,
+                cap: MAX_FRAME_PIXELS as f64,
             });
         }
         let dict = Dictionary::named(camera.dictionary.as_deref().unwrap_or(DEFAULT_DICTIONARY))?;
@@ -286,6 +329,7 @@ impl ImageRenderer {
             camera,
             cfg: *cfg,
             seed,
+            max_frames: DEFAULT_MAX_FRAMES,
             markers,
             surfaces,
             rays,
@@ -311,6 +355,19 @@ impl ImageRenderer {
     /// The settings.
     pub fn config(&self) -> &FrameRenderConfig {
         &self.cfg
+    }
+
+    /// This renderer with a cap of `n` frames per scan (default
+    /// [`DEFAULT_MAX_FRAMES`]).
+    pub fn with_max_frames(mut self, n: usize) -> Self {
+        self.max_frames = n;
+        self
+    }
+
+    /// The most frames of one scan: a scan whose [`image_count`] is larger
+    /// is refused before anything is rendered.
+    pub fn max_frames(&self) -> usize {
+        self.max_frames
     }
 
     /// The auto-exposure gain at `time_s`: `1 + exposure_variation s(t)`,
