@@ -50,7 +50,7 @@ fn tags_csv(x: f64) -> String {
 }
 
 /// Every file of a folder (recursively) with its bytes.
-fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+fn snapshot(dir: &Path) -> Snapshot {
     let mut m = BTreeMap::new();
     let mut todo = vec![dir.to_path_buf()];
     while let Some(d) = todo.pop() {
@@ -83,28 +83,24 @@ fn twin_args(d: &Path, run: &str, out: &Path) -> Vec<String> {
     ]
 }
 
-/// Kill `twin` at spread points of its run (before, during and after the
-/// swap): the folder is always wholly the old run or wholly the new, and the
-/// next run cleans what the killed one left.
-#[test]
-fn killed_twin_leaves_wholly_old_or_wholly_new() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    fs::write(d.join("old.ply"), floor_ply(0.0)).unwrap();
-    fs::write(d.join("old.csv"), tags_csv(1.0)).unwrap();
-    fs::write(d.join("new.ply"), floor_ply(0.1)).unwrap();
-    fs::write(d.join("new.csv"), tags_csv(2.0)).unwrap();
-    // The two reference outputs.
-    let (ref_old, ref_new) = (d.join("ref-old"), d.join("ref-new"));
-    ok(twin_args(d, "old", &ref_old));
+/// Kill the run of `new_args` (writing `out`, a folder holding the run of
+/// `old_args`) at spread points of its run time (before, during and after
+/// the swap): the folder must be wholly the old run or wholly the new each
+/// time, compared byte for byte with references in `refs`. Returns the
+/// two references and how often each was seen.
+fn kill_at_spread_points(
+    old_args: &dyn Fn(&Path) -> Vec<String>,
+    new_args: &dyn Fn(&Path) -> Vec<String>,
+    refs: &Path,
+    out: &Path,
+) -> (Snapshot, Snapshot, u32, u32) {
+    let (ref_old, ref_new) = (refs.join("ref-old"), refs.join("ref-new"));
+    ok(old_args(&ref_old));
     let t0 = Instant::now();
-    ok(twin_args(d, "new", &ref_new));
+    ok(new_args(&ref_new));
     let full = t0.elapsed();
     let (old, new) = (snapshot(&ref_old), snapshot(&ref_new));
     assert_ne!(old, new);
-    let work = d.join("work");
-    fs::create_dir(&work).unwrap();
-    let out = work.join("twin");
     let (mut saw_old, mut saw_new) = (0, 0);
     // Kill points spread over the measured run time, then later ones until
     // a run got through (a loaded machine runs slower than the reference).
@@ -115,9 +111,9 @@ fn killed_twin_leaves_wholly_old_or_wholly_new() {
         if k >= 8 && saw_new > 0 {
             break;
         }
-        ok(twin_args(d, "old", &out));
+        ok(old_args(out));
         let mut child = Command::new(env!("CARGO_BIN_EXE_tagtwin"))
-            .args(twin_args(d, "new", &out))
+            .args(new_args(out))
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
@@ -125,10 +121,10 @@ fn killed_twin_leaves_wholly_old_or_wholly_new() {
         std::thread::sleep(delay);
         let _ = child.kill();
         let _ = child.wait();
-        let now = snapshot(&out);
+        let now = snapshot(out);
         assert!(
             now == old || now == new,
-            "kill point {k}: a mix of two runs"
+            "kill point {k} ({delay:?} of {full:?}): a mix of two runs"
         );
         if now == old {
             saw_old += 1;
@@ -136,6 +132,31 @@ fn killed_twin_leaves_wholly_old_or_wholly_new() {
             saw_new += 1;
         }
     }
+    (old, new, saw_old, saw_new)
+}
+
+type Snapshot = BTreeMap<PathBuf, Vec<u8>>;
+
+/// Kill `twin` at spread points of its run: the folder is always wholly
+/// the old run or wholly the new, and the next run cleans what the killed
+/// one left.
+#[test]
+fn killed_twin_leaves_wholly_old_or_wholly_new() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    fs::write(d.join("old.ply"), floor_ply(0.0)).unwrap();
+    fs::write(d.join("old.csv"), tags_csv(1.0)).unwrap();
+    fs::write(d.join("new.ply"), floor_ply(0.1)).unwrap();
+    fs::write(d.join("new.csv"), tags_csv(2.0)).unwrap();
+    let work = d.join("work");
+    fs::create_dir(&work).unwrap();
+    let out = work.join("twin");
+    let (_, new, saw_old, saw_new) = kill_at_spread_points(
+        &|o| twin_args(d, "old", o),
+        &|o| twin_args(d, "new", o),
+        d,
+        &out,
+    );
     assert!(saw_old > 0 && saw_new > 0, "old {saw_old}, new {saw_new}");
     // The next run cleans the killed runs' staging folders.
     ok(twin_args(d, "new", &out));
@@ -144,6 +165,35 @@ fn killed_twin_leaves_wholly_old_or_wholly_new() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(left, ["twin"]);
+    assert_eq!(snapshot(&out), new);
+}
+
+/// The same for `simulate`: retail-rack with seed 1 in the folder, a run
+/// with seed 2 killed at spread points of its run (simulating, writing
+/// reads.csv, the trajectories, cloud.ply, scene.json, the swap).
+#[test]
+fn killed_simulate_leaves_wholly_old_or_wholly_new() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = |seed: &'static str| {
+        move |o: &Path| -> Vec<String> {
+            ["simulate", "retail-rack", "--seed", seed, "--out", s(o)]
+                .iter()
+                .map(|a| a.to_string())
+                .collect()
+        }
+    };
+    let work = d.join("work");
+    fs::create_dir(&work).unwrap();
+    let out = work.join("rr");
+    let (_, new, saw_old, saw_new) = kill_at_spread_points(&sim("1"), &sim("2"), d, &out);
+    assert!(saw_old > 0 && saw_new > 0, "old {saw_old}, new {saw_new}");
+    ok(sim("2")(&out));
+    let left: Vec<_> = fs::read_dir(&work)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["rr"]);
     assert_eq!(snapshot(&out), new);
 }
 
@@ -271,6 +321,29 @@ fn negative_numbers_reach_the_range_checks_and_caps_say_the_size() {
         .stderr_has(&["--grid-fine-m 0.0001 gives 1.0e12 cells (cap 1.0e7); raise --grid-fine-m"]);
     fails(with(&["--particles", "100000000"]))
         .stderr_has(&["--particles 100000000 gives 1.0e8 particles (cap 1.0e6)"]);
+    assert!(!out.exists());
+}
+
+/// Counts past their caps are refused before anything is rendered, with
+/// the size they give and the flag to change.
+#[test]
+fn simulated_frames_are_capped() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sm");
+    let args = |max: &'static str| {
+        let o = s(&out).to_string();
+        vec![
+            "simulate".to_string(),
+            "shelf-markers".into(),
+            "--frames".into(),
+            "--max-frames".into(),
+            max.into(),
+            "--out".into(),
+            o,
+        ]
+    };
+    fails(args("3"))
+        .stderr_has(&["frames (cap 3); lower [frames] rate_hz in --config or raise --max-frames"]);
     assert!(!out.exists());
 }
 
