@@ -17,7 +17,9 @@
 //! - `culled/N`: the default.
 //!
 //! The setup checks that both give the same position (to 1e-12 m) where
-//! both run.
+//! both run. The phase is that of the direct path while the model has the
+//! planes, so the estimate moves by about 0.1 m: a bench of the time, not
+//! of the accuracy (that is `retail_rack_reflectors` in the `sar` bench).
 #![allow(missing_docs)]
 
 use std::f64::consts::TAU;

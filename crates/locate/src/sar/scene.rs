@@ -191,6 +191,7 @@ impl<'s> Culled<'s> {
     }
 
     /// Planes kept per read, on average (the cost of one evaluation).
+    #[cfg(test)]
     pub(super) fn mean_kept(&self) -> f64 {
         (self.specular.len() + self.blocking.len()) as f64 / self.spans.len().max(1) as f64
     }
