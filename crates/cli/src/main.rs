@@ -67,6 +67,12 @@ enum Command {
     ///
     /// Example: tagtwin localize --reads data/rack/reads.csv --trajectory data/rack/trajectory.tum --device data/rack/device.toml --out data/rack/tags.csv
     Localize(commands::localize::Args),
+    /// Self-calibration from the scan (RF bundle adjustment): refine the
+    /// antenna lever arms, the clock offset, the channel phase offsets, the
+    /// trajectory and the tags jointly from the phase of every tag.
+    ///
+    /// Example: tagtwin refine --reads data/rack/reads.csv --trajectory data/rack/trajectory.tum --device data/rack/device.toml --out data/rack/refined
+    Refine(commands::refine::Args),
     /// Compare localized tags against ground truth: per-tag errors and a
     /// summary (mean, median, p90, max; 3D and horizontal 2D).
     ///
@@ -167,6 +173,7 @@ fn main() -> ExitCode {
         Command::Inspect(a) => commands::inspect::run(a),
         Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Localize(a) => commands::localize::run(a),
+        Command::Refine(a) => commands::refine::run(a),
         Command::Eval(a) => commands::eval::run(a),
         Command::Track(a) => commands::track::run(a),
         Command::TrajEval(a) => commands::traj_eval::run(a),

@@ -37,6 +37,7 @@ pub mod evidence;
 pub mod lut;
 pub mod model;
 pub mod pipeline;
+pub mod refine;
 pub mod rounds;
 pub mod sar;
 pub mod shard;

@@ -10,6 +10,7 @@ pub mod import;
 pub mod inspect;
 pub mod localize;
 pub mod objects;
+pub mod refine;
 pub mod rssi_image;
 pub mod simulate;
 pub mod track;

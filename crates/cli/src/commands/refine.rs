@@ -1,0 +1,245 @@
+//! `tagtwin refine`: self-calibration from the scan (RF bundle adjustment,
+//! `tagtwin_locate::refine`). Flags to a config, the library call, and the
+//! output folder published whole.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use tagtwin_locate::refine::{
+    Block, Note, RefineConfig, Refined, UnobservedKind, parse_blocks, refine, sar_start,
+};
+use tagtwin_locate::steps::Region;
+
+use crate::outln;
+
+/// Flags of `tagtwin refine`.
+#[derive(Debug, Parser)]
+pub struct Args {
+    /// Reader log (reads.csv) with phase.
+    #[arg(long)]
+    pub reads: PathBuf,
+    /// Device trajectory (TUM).
+    #[arg(long)]
+    pub trajectory: PathBuf,
+    /// Device file (device.toml): the rig to refine.
+    #[arg(long)]
+    pub device: PathBuf,
+    /// Search region of the sar start xmin,ymin,zmin,xmax,ymax,zmax (m, world).
+    #[arg(long, value_parser = super::parse_region, allow_hyphen_values = true)]
+    pub region: Option<[f64; 6]>,
+    /// What to solve, comma separated: lever, clock, offsets, trajectory,
+    /// tags, or all (default: all the scan makes observable).
+    #[arg(long)]
+    pub solve: Option<String>,
+    /// Spacing of the trajectory correction's knots, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub knot_spacing_s: f64,
+    /// Random-walk prior of the trajectory correction, m per sqrt(s)
+    /// (the tracker's drift).
+    #[arg(long, default_value_t = 0.004)]
+    pub drift_m_per_sqrt_s: f64,
+    /// Output folder: device.toml, trajectory.tum, tags.csv, refine.json,
+    /// correction.png/.svg.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Run `tagtwin refine`.
+pub fn run(a: Args) -> Result<()> {
+    let t0 = Instant::now();
+    // Flags first: a typo fails before any reading.
+    let solve = a.solve.as_deref().map(parse_blocks).transpose()?;
+    if !(a.knot_spacing_s.is_finite() && a.knot_spacing_s > 0.0) {
+        anyhow::bail!("--knot-spacing-s must be positive, got {}", a.knot_spacing_s);
+    }
+    if !(a.drift_m_per_sqrt_s.is_finite() && a.drift_m_per_sqrt_s > 0.0) {
+        anyhow::bail!(
+            "--drift-m-per-sqrt-s must be positive, got {}",
+            a.drift_m_per_sqrt_s
+        );
+    }
+    super::check_out_dir(&a.out)?;
+    super::refuse_out_over_inputs(
+        &a.out,
+        &[
+            ("--reads", Some(&a.reads)),
+            ("--trajectory", Some(&a.trajectory)),
+            ("--device", Some(&a.device)),
+        ],
+    )?;
+    let trajectory = tagtwin_io::read_tum_file(&a.trajectory)?;
+    let device = tagtwin_io::read_device_file(&a.device)?;
+    let mut log = tagtwin_io::read_reads_file(&a.reads)?;
+    log.canonicalize();
+    let cfg = RefineConfig {
+        solve,
+        knot_spacing_s: a.knot_spacing_s,
+        drift_m_per_sqrt_s: a.drift_m_per_sqrt_s,
+        region: a.region.map(Region::from_array),
+        ..RefineConfig::default()
+    };
+    let start = sar_start(&log, &trajectory, &device, &cfg)
+        .with_context(|| format!("refine {}", a.reads.display()))?;
+    let t_start = t0.elapsed().as_secs_f64();
+    let out = refine(&log, &trajectory, &device, &start, &cfg)
+        .with_context(|| format!("refine {}", a.reads.display()))?;
+    let t_refine = t0.elapsed().as_secs_f64() - t_start;
+    publish(&a, &out)?;
+    let r = &out.report;
+    for l in &r.lever_arms {
+        let (b, f) = (l.translation_m.before, l.translation_m.after);
+        outln!(
+            "port {}: lever arm {} -> {} m (moved {:.1} mm)",
+            l.port,
+            xyz(&b),
+            xyz(&f),
+            1e3 * ((f[0] - b[0]).powi(2) + (f[1] - b[1]).powi(2) + (f[2] - b[2]).powi(2)).sqrt()
+        );
+    }
+    outln!(
+        "time_offset_s: {:.4} -> {:.4} s (sigma {})",
+        r.time_offset_s.before,
+        r.time_offset_s.after,
+        r.time_offset_s
+            .sigma_after
+            .map_or("-".into(), |s| format!("{:.4}", s))
+    );
+    outln!(
+        "{} tags, {} phase reads, {} unknowns in the reduced system; median coherence {:.3} -> {:.3}; trajectory correction rms {:.1} mm, max {:.1} mm; {} iterations",
+        r.tags.len(),
+        r.n_reads,
+        r.n_globals,
+        r.median_coherence[0],
+        r.median_coherence[1],
+        1e3 * r.trajectory_correction.rms_m,
+        1e3 * r.trajectory_correction.max_m,
+        r.iterations
+    );
+    for n in &r.notes {
+        outln!("  note: {}", note_text(n));
+    }
+    outln!(
+        "sar start {:.2} s, refine {:.2} s; wrote {}",
+        t_start,
+        t_refine,
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn xyz(v: &[f64; 3]) -> String {
+    format!("({:.4}, {:.4}, {:.4})", v[0], v[1], v[2])
+}
+
+/// The text of a note (refine.json carries the typed note too).
+pub fn note_text(n: &Note) -> String {
+    match n {
+        Note::NotSolved { block } => {
+            format!("{} not solved (--solve): kept as given", block.name())
+        }
+        Note::Unobservable(u) => {
+            let what = match u.kind {
+                UnobservedKind::Clock => "the clock offset".to_string(),
+                UnobservedKind::LeverArm => {
+                    let mut s = String::new();
+                    for (port, v) in &u.lever {
+                        if v.iter().any(|c| c.abs() > 0.1) {
+                            let _ = write!(s, "port {port} lever arm along {} ", xyz(v));
+                        }
+                    }
+                    s.trim_end().to_string()
+                }
+            };
+            format!(
+                "{what} (device frame) is not determined by the scan (data sigma {:.1} mm): held at the device file's value",
+                1e3 * u.data_sigma_m
+            )
+        }
+        Note::TagsLeftOut { count } => format!(
+            "{count} tag(s) without a coherent sar start left out of the adjustment; localized by sar with the refined rig"
+        ),
+        Note::NotConverged { iterations } => {
+            format!("stopped after {iterations} iterations before converging")
+        }
+    }
+}
+
+/// Write the output folder all or nothing.
+fn publish(a: &Args, out: &Refined) -> Result<()> {
+    let r = &out.report;
+    let mut device = Vec::new();
+    {
+        let mut head = String::from("# Refined by tagtwin refine.\n");
+        for l in &r.lever_arms {
+            if r.solved.contains(&Block::LeverArm) {
+                let _ = writeln!(
+                    head,
+                    "# port {}: translation {} -> {} m",
+                    l.port,
+                    xyz(&l.translation_m.before),
+                    xyz(&l.translation_m.after)
+                );
+            }
+        }
+        if r.solved.contains(&Block::Clock) {
+            let _ = writeln!(
+                head,
+                "# time_offset_s {} -> {} s",
+                r.time_offset_s.before, r.time_offset_s.after
+            );
+        }
+        if r.solved.contains(&Block::Offsets) {
+            let _ = writeln!(
+                head,
+                "# [[phase_offset]]: {} channel offsets fitted jointly with the rig",
+                r.phase_offsets.len()
+            );
+        }
+        for n in &r.notes {
+            let _ = writeln!(head, "# note: {}", note_text(n));
+        }
+        device.extend_from_slice(head.as_bytes());
+        tagtwin_io::write_device(&mut device, &out.device)?;
+    }
+    let mut traj = Vec::new();
+    tagtwin_io::write_tum(&mut traj, &out.trajectory)?;
+    let mut tags = Vec::new();
+    tagtwin_io::write_tags(&mut tags, &out.tags)?;
+    let notes: Vec<String> = r.notes.iter().map(note_text).collect();
+    let json = serde_json::to_vec_pretty(&serde_json::json!({
+        "report": r,
+        "note_text": notes,
+    }))?;
+    let series = vec![tagtwin_report::plot::PositionSeries {
+        name: "trajectory correction (m)".into(),
+        points: r
+            .trajectory_correction
+            .time_s
+            .iter()
+            .zip(&r.trajectory_correction.offset_m)
+            .map(|(t, q)| (*t, nalgebra::Vector3::from(*q)))
+            .collect(),
+        dots: false,
+    }];
+    tagtwin_io::write_dir(&a.out, &[], |stage| -> Result<()> {
+        for (name, bytes) in [
+            ("device.toml", &device),
+            ("trajectory.tum", &traj),
+            ("tags.csv", &tags),
+            ("refine.json", &json),
+        ] {
+            tagtwin_io::write_atomic(&stage.join(name), |w| w.write_all(bytes))?;
+        }
+        if !series[0].points.is_empty() {
+            tagtwin_report::plot::plot_position_stages(
+                "refine: trajectory correction along the path",
+                &series,
+                &stage.join("correction.png"),
+            )?;
+        }
+        Ok(())
+    })
+}

@@ -1,0 +1,1136 @@
+//! Self-calibration from a scan (`tagtwin refine`): an RF bundle
+//! adjustment over the phase of every coherent tag.
+//!
+//! # Model
+//!
+//! A read of tag `t` on channel `f` (port `j`, carrier) at reader time
+//! `τ_i` reports (module doc of [`crate::sar`], scaled to a 2π period)
+//!
+//! ```text
+//! phi'_i = s k_f |x_t − p_i| + c_f + a_t + noise,
+//! p_i = T_WD(τ_i + τ_0 + Δτ) · (l_j + δ_j) + q(τ_i + τ_0 + Δτ)
+//! ```
+//!
+//! with `x_t`, `a_t` the tag's position and phase constant, `c_f` the
+//! channel's offset, `l_j` the port's lever arm from device.toml (`T_DA`
+//! translation) and `δ_j` its correction (device frame), `τ_0` the device's
+//! `time_offset_s` and `Δτ` its correction, and `q(t)` a smooth correction
+//! of the trajectory: knots every [`RefineConfig::knot_spacing_s`] in world
+//! position, linear in between, with a random-walk prior
+//! ([`RefineConfig::drift_m_per_sqrt_s`] per √s between knots, the first
+//! knot held at [`RefineConfig::start_sigma_m`]). Rotation corrections are
+//! not modelled (for a point source they move the antenna only through the
+//! lever arm).
+//!
+//! # Solver
+//!
+//! Damped Gauss-Newton (Levenberg-Marquardt) on the robust wrapped cost
+//! `Σ (1 − cos r_i) / σ²` (von Mises: its optimum is the hologram's, as in
+//! sar's refinement), by iteratively reweighted least squares (weights
+//! `sin r / r`), plus the Gaussian priors. Each tag's 4 unknowns are
+//! eliminated by the Schur complement, in parallel over the tags; the
+//! reduced system over the rig, the channel offsets and the knots (a few
+//! hundred to a few thousand unknowns) is dense and solved by Cholesky
+//! (see ARCHITECTURE.md for why dense). `σ²` is the robust variance of the
+//! start's residuals.
+//!
+//! # Start
+//!
+//! [`sar_start`] gives the point-source sar estimates with the channel
+//! offsets estimated jointly over the scan ([`crate::sar::estimate_phase_offsets`],
+//! the same code `localize` uses). Tags whose start is unflagged, has
+//! [`RefineConfig::min_reads`] phase reads and a coherence of at least
+//! [`RefineConfig::min_coherence`] enter the adjustment; the others are
+//! localized again by sar with the refined rig, trajectory and offsets.
+//!
+//! # What the scan cannot observe
+//!
+//! A rigid motion of the whole map and path is fixed by the first knot's
+//! prior. For the rig (lever arms and clock), the information the data
+//! gives, with the tags, offsets and knots marginalized out, is
+//! eigen-decomposed (the clock scaled by the antenna's RMS speed, so every
+//! direction is in metres); a direction whose data sigma exceeds
+//! [`RefineConfig::unobservable_m`] is held at its start value and
+//! reported ([`Unobserved`]): a lever arm along an axis the device never
+//! rotated about moves every antenna position by the same vector, which
+//! the tags absorb; a clock offset of a device that barely moved changes
+//! nothing.
+//!
+//! ```
+//! use tagtwin_locate::refine::{Block, parse_blocks};
+//! let b = parse_blocks("lever,clock").unwrap();
+//! assert!(b.contains(&Block::LeverArm) && !b.contains(&Block::Trajectory));
+//! assert!(parse_blocks("levr").is_err());
+//! ```
+
+mod problem;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde::Serialize;
+use tagtwin_core::{
+    AlignOptions, Device, PhaseOffset, ReadLog, TagEstimate, Trajectory, align_reads, wavelength_m,
+};
+
+use crate::sar::{OffsetConfig, PhaseSar, SarConfig, estimate_phase_offsets};
+use crate::steps::Region;
+use crate::{ScanEvidence, localize_all};
+use problem::{Obs, Priors, Problem, State, reduce, wrap};
+
+/// A group of unknowns the adjustment can solve for (`--solve`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Block {
+    /// Each port's lever arm (translation of `T_DA`), `lever`.
+    LeverArm,
+    /// The reader-to-trajectory clock offset, `clock`.
+    Clock,
+    /// The per-channel reader phase offsets, `offsets`.
+    Offsets,
+    /// The smooth trajectory correction, `trajectory`.
+    Trajectory,
+    /// The tag positions (their phase constants are always free), `tags`.
+    Tags,
+}
+
+impl Block {
+    /// Every block.
+    pub const ALL: [Block; 5] = [
+        Block::LeverArm,
+        Block::Clock,
+        Block::Offsets,
+        Block::Trajectory,
+        Block::Tags,
+    ];
+
+    /// The name `--solve` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Block::LeverArm => "lever",
+            Block::Clock => "clock",
+            Block::Offsets => "offsets",
+            Block::Trajectory => "trajectory",
+            Block::Tags => "tags",
+        }
+    }
+}
+
+/// Parse a `--solve` list (comma separated names of [`Block::name`], or
+/// `all`).
+pub fn parse_blocks(list: &str) -> Result<BTreeSet<Block>, RefineError> {
+    let mut out = BTreeSet::new();
+    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        if name == "all" {
+            out.extend(Block::ALL);
+            continue;
+        }
+        match Block::ALL.iter().find(|b| b.name() == name) {
+            Some(b) => {
+                out.insert(*b);
+            }
+            None => {
+                return Err(RefineError::UnknownBlock {
+                    name: name.to_string(),
+                });
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(RefineError::UnknownBlock {
+            name: list.to_string(),
+        });
+    }
+    Ok(out)
+}
+
+/// Why a refinement could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum RefineError {
+    /// `--solve` named something unknown.
+    #[error(
+        "--solve: unknown block {name:?}; known: lever, clock, offsets, trajectory, tags (or all)"
+    )]
+    UnknownBlock {
+        /// The name given.
+        name: String,
+    },
+    /// No read carries phase.
+    #[error(
+        "no read carries phase: refine fits the phase of the tags; record phase (Impinj: enable phase reporting) or use localize"
+    )]
+    NoPhase,
+    /// The phase sign is `auto`.
+    #[error("phase_sign is \"auto\" in the device file: give the sign (localize --method sar with phase_sign = \"auto\" reports which one fits)")]
+    PhaseSignAuto,
+    /// The trajectory covers too few of the reads.
+    #[error(
+        "the trajectory ({traj_t0:.3}..{traj_t1:.3} s) covers {covered} of {total} phase reads ({read_t0:.3}..{read_t1:.3} s with time_offset_s): check that the trajectory belongs to this log and the clock offset"
+    )]
+    TrajectoryMissesReads {
+        /// Phase reads inside the trajectory's span.
+        covered: usize,
+        /// Phase reads placed by the trajectory.
+        total: usize,
+        /// The trajectory's span, s.
+        traj_t0: f64,
+        /// The trajectory's span, s.
+        traj_t1: f64,
+        /// The reads' span on the trajectory clock, s.
+        read_t0: f64,
+        /// The reads' span on the trajectory clock, s.
+        read_t1: f64,
+    },
+    /// Two ports have the same `T_DA`.
+    #[error(
+        "ports {a} and {b} share one antenna pose in the device file: a lever arm per port is not separable; give each port its own translation/rotation (or drop the duplicate)"
+    )]
+    SharedAntennaPose {
+        /// First port.
+        a: u32,
+        /// Second port.
+        b: u32,
+    },
+    /// Too few tags have coherent phase at the start.
+    #[error(
+        "only {usable} tag(s) have coherent phase at the sar start (need {needed}): nothing to calibrate against"
+    )]
+    TooFewTags {
+        /// Tags that qualified.
+        usable: usize,
+        /// Tags needed.
+        needed: usize,
+    },
+    /// The reduced system could not be solved.
+    #[error("the adjustment's normal equations are singular")]
+    Singular,
+    /// No trajectory or device antenna to place reads with.
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// Settings of the adjustment.
+#[derive(Clone, Debug)]
+pub struct RefineConfig {
+    /// Blocks to solve; `None`: every block the scan makes observable.
+    pub solve: Option<BTreeSet<Block>>,
+    /// Spacing of the trajectory correction's knots, s.
+    pub knot_spacing_s: f64,
+    /// Random-walk prior of the trajectory correction, m per √s.
+    pub drift_m_per_sqrt_s: f64,
+    /// Prior sigma of the first knot (the correction at the scan's start),
+    /// m: fixes the rigid motion of map and path together.
+    pub start_sigma_m: f64,
+    /// Prior sigma of each lever-arm component around device.toml's, m.
+    pub lever_sigma_m: f64,
+    /// Prior sigma of the clock offset around device.toml's, s.
+    pub clock_sigma_s: f64,
+    /// Prior sigma of the channel offsets around the start table (reader
+    /// units, rad).
+    pub offset_sigma_rad: f64,
+    /// A rig direction (lever arm, or clock times the antenna's RMS speed)
+    /// whose data sigma is larger than this is held at its start value, m.
+    pub unobservable_m: f64,
+    /// Fewest start coherence (0..1) for a tag to enter the adjustment.
+    pub min_coherence: f64,
+    /// Fewest phase reads for a tag to enter.
+    pub min_reads: usize,
+    /// Fewest tags for an adjustment at all.
+    pub min_tags: usize,
+    /// Gauss-Newton iterations at most.
+    pub max_iterations: usize,
+    /// Search region of the sar start (`--region`).
+    pub region: Option<Region>,
+    /// The sar localizer's settings (start and the tags left out).
+    pub sar: SarConfig,
+    /// The joint offset estimate of the start.
+    pub offsets: OffsetConfig,
+}
+
+impl Default for RefineConfig {
+    fn default() -> Self {
+        RefineConfig {
+            solve: None,
+            knot_spacing_s: 0.5,
+            drift_m_per_sqrt_s: 0.004,
+            start_sigma_m: 0.01,
+            lever_sigma_m: 0.1,
+            clock_sigma_s: 0.2,
+            offset_sigma_rad: 10.0,
+            unobservable_m: 0.01,
+            min_coherence: 0.3,
+            min_reads: 10,
+            min_tags: 3,
+            max_iterations: 40,
+            region: None,
+            sar: SarConfig::default(),
+            offsets: OffsetConfig::default(),
+        }
+    }
+}
+
+impl RefineConfig {
+    fn solves(&self, b: Block) -> bool {
+        self.solve.as_ref().is_none_or(|s| s.contains(&b))
+    }
+}
+
+/// The point-source start: sar's row per tag (tag-id order) and the
+/// channel offsets it used.
+#[derive(Clone, Debug)]
+pub struct Start {
+    /// One row per tag of the log, tag-id order.
+    pub tags: Vec<TagEstimate>,
+    /// The channel offsets (device.toml's, or estimated over the scan).
+    pub offsets: Vec<PhaseOffset>,
+}
+
+/// Check the inputs (errors of [`RefineError`]) and localize every tag by
+/// sar with the channel offsets of the device, or estimated jointly over
+/// the scan when it has none.
+pub fn sar_start(
+    log: &ReadLog,
+    trajectory: &Trajectory,
+    device: &Device,
+    cfg: &RefineConfig,
+) -> Result<Start, RefineError> {
+    check_inputs(log, trajectory, device)?;
+    let alignment = align_reads(log, Some(trajectory), device, &AlignOptions::default());
+    let scan = ScanEvidence::new(log, Some(trajectory), device, &alignment);
+    let sar = SarConfig {
+        region: cfg.region,
+        phase_offsets: None,
+        ..cfg.sar.clone()
+    };
+    let offsets = if device.reader.phase_offsets.is_empty() {
+        estimate_phase_offsets(&scan, &sar, &cfg.offsets)
+            .map(|e| e.offsets)
+            .unwrap_or_default()
+    } else {
+        device.reader.phase_offsets.clone()
+    };
+    let loc = PhaseSar::new(SarConfig {
+        phase_offsets: Some(offsets.clone()),
+        ..sar
+    });
+    let tags = localize_all(&scan, &loc, &|| {});
+    Ok(Start { tags, offsets })
+}
+
+/// The input checks of [`sar_start`] and [`refine`].
+fn check_inputs(log: &ReadLog, trajectory: &Trajectory, device: &Device) -> Result<(), RefineError> {
+    if device.reader.phase_sign.factor().is_none() {
+        return Err(RefineError::PhaseSignAuto);
+    }
+    for (i, a) in device.antennas.iter().enumerate() {
+        for b in &device.antennas[i + 1..] {
+            let dt = (a.device_from_antenna.translation.vector
+                - b.device_from_antenna.translation.vector)
+                .norm();
+            let dr = a
+                .device_from_antenna
+                .rotation
+                .angle_to(&b.device_from_antenna.rotation);
+            if dt < 1e-6 && dr < 1e-6 {
+                return Err(RefineError::SharedAntennaPose {
+                    a: a.port,
+                    b: b.port,
+                });
+            }
+        }
+    }
+    let phase: Vec<f64> = log
+        .reads
+        .iter()
+        .filter(|r| r.phase_rad.is_some_and(f64::is_finite) && r.antenna_in_world.is_none())
+        .map(|r| r.time_s + device.reader.time_offset_s)
+        .collect();
+    if phase.is_empty() {
+        return Err(RefineError::NoPhase);
+    }
+    let Some((t0, t1)) = trajectory.span_s() else {
+        return Err(RefineError::Setup("the trajectory is empty".into()));
+    };
+    let covered = phase.iter().filter(|t| (t0..=t1).contains(*t)).count();
+    if 2 * covered < phase.len() {
+        let (lo, hi) = phase
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+                (a.min(*t), b.max(*t))
+            });
+        return Err(RefineError::TrajectoryMissesReads {
+            covered,
+            total: phase.len(),
+            traj_t0: t0,
+            traj_t1: t1,
+            read_t0: lo,
+            read_t1: hi,
+        });
+    }
+    Ok(())
+}
+
+/// An estimate before and after, with its sigma (`None`: not determined).
+#[derive(Clone, Debug, Serialize)]
+pub struct Estimate<T: Serialize> {
+    /// The start value.
+    pub before: T,
+    /// Its sigma at the start (the prior).
+    pub sigma_before: Option<T>,
+    /// The refined value.
+    pub after: T,
+    /// Its sigma after (posterior, one sigma).
+    pub sigma_after: Option<T>,
+}
+
+/// One port's lever arm (translation of `T_DA`, device frame, m).
+#[derive(Clone, Debug, Serialize)]
+pub struct LeverArm {
+    /// Antenna port.
+    pub port: u32,
+    /// The translation.
+    pub translation_m: Estimate<[f64; 3]>,
+}
+
+/// One channel's offset, reader units.
+#[derive(Clone, Debug, Serialize)]
+pub struct ChannelOffset {
+    /// Antenna port.
+    pub port: u32,
+    /// Carrier, Hz.
+    pub frequency_hz: f64,
+    /// The offset, rad (reader units, circular mean of the table at zero).
+    pub offset_rad: Estimate<f64>,
+}
+
+/// One tag of the adjustment.
+#[derive(Clone, Debug, Serialize)]
+pub struct TagReport {
+    /// EPC.
+    pub epc: String,
+    /// Phase reads used.
+    pub n_reads: usize,
+    /// Position, world frame, m.
+    pub position_m: Estimate<[f64; 3]>,
+    /// Phase coherence (0..1, 1: every read explained), before and after.
+    pub coherence: [f64; 2],
+    /// RMS wrapped residual, scaled rad, before and after.
+    pub residual_rms_rad: [f64; 2],
+}
+
+/// What an unobservable rig direction mostly is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnobservedKind {
+    /// Mostly one port's lever arm.
+    LeverArm,
+    /// Mostly the clock offset.
+    Clock,
+}
+
+/// A rig direction the scan did not determine, held at its start value.
+#[derive(Clone, Debug, Serialize)]
+pub struct Unobserved {
+    /// What it mostly is.
+    pub kind: UnobservedKind,
+    /// The direction's lever-arm part per port (device frame, unit vector
+    /// over all parts with the clock in metres).
+    pub lever: Vec<(u32, [f64; 3])>,
+    /// The direction's clock part, s per metre of the direction.
+    pub clock_s_per_m: f64,
+    /// The sigma the data alone gives along it, m.
+    pub data_sigma_m: f64,
+}
+
+/// Typed notes of a refinement; the writer renders them.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Note {
+    /// A block not asked for (`--solve`): held at the input.
+    NotSolved {
+        /// The block.
+        block: Block,
+    },
+    /// A rig direction the scan does not determine.
+    Unobservable(Unobserved),
+    /// Tags left out of the adjustment (their start was not coherent, or
+    /// flagged); localized by sar with the refined rig.
+    TagsLeftOut {
+        /// How many.
+        count: usize,
+    },
+    /// The iterations stopped before converging.
+    NotConverged {
+        /// Iterations run.
+        iterations: usize,
+    },
+}
+
+/// The trajectory correction, sampled at the knots.
+#[derive(Clone, Debug, Serialize)]
+pub struct Correction {
+    /// Knot times, trajectory clock, s.
+    pub time_s: Vec<f64>,
+    /// Correction added to the device position at each knot, world, m.
+    pub offset_m: Vec<[f64; 3]>,
+    /// RMS of the correction's magnitude, m.
+    pub rms_m: f64,
+    /// Largest magnitude, m.
+    pub max_m: f64,
+}
+
+/// Everything `refine.json` holds.
+#[derive(Clone, Debug, Serialize)]
+pub struct RefineReport {
+    /// Blocks solved.
+    pub solved: Vec<Block>,
+    /// Lever arm per port.
+    pub lever_arms: Vec<LeverArm>,
+    /// The clock offset `time_offset_s`, s.
+    pub time_offset_s: Estimate<f64>,
+    /// Per-channel offsets.
+    pub phase_offsets: Vec<ChannelOffset>,
+    /// The trajectory correction (empty when not solved).
+    pub trajectory_correction: Correction,
+    /// Tags in the adjustment.
+    pub tags: Vec<TagReport>,
+    /// Median coherence of the adjusted tags, before and after.
+    pub median_coherence: [f64; 2],
+    /// Robust phase noise sigma of the start's residuals, scaled rad.
+    pub phase_sigma_rad: f64,
+    /// Cost before and after.
+    pub cost: [f64; 2],
+    /// Iterations run.
+    pub iterations: usize,
+    /// Phase reads in the adjustment.
+    pub n_reads: usize,
+    /// Unknowns of the reduced system.
+    pub n_globals: usize,
+    /// Notes (unobservable directions, blocks not solved).
+    pub notes: Vec<Note>,
+}
+
+/// The outcome of [`refine`].
+#[derive(Clone, Debug)]
+pub struct Refined {
+    /// The refined device (lever arms, clock, channel offsets).
+    pub device: Device,
+    /// The corrected trajectory (same stamps).
+    pub trajectory: Trajectory,
+    /// One row per tag, tag-id order: adjusted tags (method `refine`) and
+    /// the others localized by sar with the refined inputs.
+    pub tags: Vec<TagEstimate>,
+    /// The report.
+    pub report: RefineReport,
+}
+
+/// Run the adjustment from a start ([`sar_start`]); module doc.
+pub fn refine(
+    log: &ReadLog,
+    trajectory: &Trajectory,
+    device: &Device,
+    start: &Start,
+    cfg: &RefineConfig,
+) -> Result<Refined, RefineError> {
+    check_inputs(log, trajectory, device)?;
+    let sign = device
+        .reader
+        .phase_sign
+        .factor()
+        .ok_or(RefineError::PhaseSignAuto)?;
+    let period = device.reader.phase_period_rad;
+    if !(period.is_finite() && period > 0.0) {
+        return Err(RefineError::Setup(format!(
+            "phase period {period} rad is not positive"
+        )));
+    }
+    let scale = TAU / period;
+    let (span0, span1) = trajectory
+        .span_s()
+        .ok_or_else(|| RefineError::Setup("the trajectory is empty".into()))?;
+    let margin = 0.15;
+    let port_index: BTreeMap<u32, usize> = device
+        .antennas
+        .iter()
+        .enumerate()
+        .map(|(i, a)| (a.port, i))
+        .collect();
+    // Reads with phase of the candidate tags, inside the trajectory.
+    let candidates: Vec<usize> = start
+        .tags
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.position.is_some() && !r.is_flagged())
+        .map(|(i, _)| i)
+        .collect();
+    let cand_of: BTreeMap<usize, usize> =
+        candidates.iter().enumerate().map(|(k, &t)| (t, k)).collect();
+    let mut raw: Vec<(usize, (u32, i64), Obs)> = Vec::new();
+    for r in &log.reads {
+        let Some(&t) = cand_of.get(&(r.tag.0 as usize)) else {
+            continue;
+        };
+        let (Some(ph), None) = (r.phase_rad, r.antenna_in_world) else {
+            continue;
+        };
+        let Some(&port) = port_index.get(&r.antenna) else {
+            continue;
+        };
+        let tt = r.time_s + device.reader.time_offset_s;
+        if !(ph.is_finite() && tt >= span0 + margin && tt <= span1 - margin) {
+            continue;
+        }
+        let f = r.frequency_hz.unwrap_or(device.reader.frequency_hz);
+        if !(f.is_finite() && f > 0.0) {
+            continue;
+        }
+        let ant = &device.antennas[port];
+        let device_from_antenna = match (r.pan_rad, r.tilt_rad) {
+            (None, None) => ant.device_from_antenna,
+            (p, q) => ant.device_from_antenna_at(p.unwrap_or(0.0), q.unwrap_or(0.0)),
+        };
+        raw.push((
+            t,
+            (r.antenna, (f / 1e3).round() as i64),
+            Obs {
+                tag: t,
+                ch: 0,
+                port,
+                time_s: r.time_s,
+                phase: (ph * scale).rem_euclid(TAU),
+                device_from_antenna,
+            },
+        ));
+    }
+    let mut ch_index: BTreeMap<(u32, i64), usize> = raw.iter().map(|(_, c, _)| (*c, 0)).collect();
+    for (i, v) in ch_index.values_mut().enumerate() {
+        *v = i;
+    }
+    let ch_keys: Vec<(u32, i64)> = ch_index.keys().copied().collect();
+    let k: Vec<f64> = ch_keys
+        .iter()
+        .map(|(_, khz)| scale * 4.0 * PI / wavelength_m(*khz as f64 * 1e3))
+        .collect();
+    let mut obs_all: Vec<Obs> = raw
+        .into_iter()
+        .map(|(_, c, mut o)| {
+            o.ch = ch_index[&c];
+            o
+        })
+        .collect();
+    // Start offsets: the table where it has the channel, else fitted below.
+    let mut c0: Vec<Option<f64>> = ch_keys
+        .iter()
+        .map(|(port, khz)| {
+            start
+                .offsets
+                .iter()
+                .find(|o| o.port == *port && o.khz() == *khz)
+                .map(|o| o.offset_rad * scale)
+        })
+        .collect();
+    let n_ports = device.antennas.len();
+    let tag_pos0: Vec<Vector3<f64>> = candidates
+        .iter()
+        .map(|&t| start.tags[t].position.unwrap_or_else(Vector3::zeros))
+        .collect();
+    let zero_problem = Problem {
+        obs: Vec::new(),
+        by_tag: Vec::new(),
+        trajectory,
+        time_offset_s: device.reader.time_offset_s,
+        sign,
+        k: k.clone(),
+        n_ports,
+        knot_t0: 0.0,
+        knot_dt: 1.0,
+        n_knots: 0,
+        sigma2: 1.0,
+    };
+    let state0 = State {
+        lever: vec![Vector3::zeros(); n_ports],
+        clock_s: 0.0,
+        offsets: vec![0.0; k.len()],
+        knots: Vec::new(),
+        tags: tag_pos0.clone(),
+        consts: vec![0.0; candidates.len()],
+    };
+    // Per read, the phase left after the range: `φ' − s k d`.
+    let left: Vec<f64> = obs_all
+        .iter()
+        .map(|o| {
+            let (p, _, _, _) = zero_problem.antenna(&state0, o);
+            o.phase - sign * k[o.ch] * (tag_pos0[o.tag] - p).norm()
+        })
+        .collect();
+    // Tag constants and missing channel offsets by coordinate ascent.
+    let n_cand = candidates.len();
+    let mut consts = vec![0.0; n_cand];
+    let known: Vec<bool> = c0.iter().map(Option::is_some).collect();
+    for _ in 0..20 {
+        let mut acc = vec![(0.0f64, 0.0f64); n_cand];
+        for (o, l) in obs_all.iter().zip(&left) {
+            if let Some(c) = c0[o.ch] {
+                acc[o.tag].0 += (l - c).cos();
+                acc[o.tag].1 += (l - c).sin();
+            }
+        }
+        for (a, (re, im)) in consts.iter_mut().zip(&acc) {
+            if re.hypot(*im) > 0.0 {
+                *a = im.atan2(*re);
+            }
+        }
+        let mut acc = vec![(0.0f64, 0.0f64); k.len()];
+        for (o, l) in obs_all.iter().zip(&left) {
+            acc[o.ch].0 += (l - consts[o.tag]).cos();
+            acc[o.ch].1 += (l - consts[o.tag]).sin();
+        }
+        for (f, (re, im)) in acc.iter().enumerate() {
+            if !known[f] || c0.iter().all(Option::is_none) {
+                c0[f] = Some(im.atan2(*re));
+            }
+        }
+    }
+    let c0: Vec<f64> = c0.iter().map(|c| c.unwrap_or(0.0)).collect();
+    // Coherence per tag at the start; keep the coherent ones.
+    let coherence_of = |res: &[(usize, f64)], n: usize| -> Vec<(f64, f64, usize)> {
+        let mut acc = vec![(0.0f64, 0.0f64, 0.0f64, 0usize); n];
+        for &(t, r) in res {
+            acc[t].0 += r.cos();
+            acc[t].1 += r.sin();
+            acc[t].2 += r * r;
+            acc[t].3 += 1;
+        }
+        acc.iter()
+            .map(|(re, im, ss, m)| {
+                let m1 = (*m).max(1) as f64;
+                (re.hypot(*im) / m1, (ss / m1).sqrt(), *m)
+            })
+            .collect()
+    };
+    let res0: Vec<(usize, f64)> = obs_all
+        .iter()
+        .zip(&left)
+        .map(|(o, l)| (o.tag, wrap(l - c0[o.ch] - consts[o.tag])))
+        .collect();
+    let coh0 = coherence_of(&res0, n_cand);
+    let keep: Vec<bool> = coh0
+        .iter()
+        .map(|(c, _, m)| *c >= cfg.min_coherence && *m >= cfg.min_reads)
+        .collect();
+    let kept: Vec<usize> = (0..n_cand).filter(|&t| keep[t]).collect();
+    if kept.len() < cfg.min_tags.max(1) {
+        return Err(RefineError::TooFewTags {
+            usable: kept.len(),
+            needed: cfg.min_tags.max(1),
+        });
+    }
+    let new_index: BTreeMap<usize, usize> =
+        kept.iter().enumerate().map(|(i, &t)| (t, i)).collect();
+    let mut res_kept = Vec::new();
+    obs_all.retain_mut(|o| match new_index.get(&o.tag) {
+        Some(&i) => {
+            o.tag = i;
+            true
+        }
+        None => false,
+    });
+    for (t, r) in &res0 {
+        if keep[*t] {
+            res_kept.push(r * r);
+        }
+    }
+    res_kept.sort_by(f64::total_cmp);
+    // Robust variance: the median of r² over its value for a Gaussian.
+    let sigma2 = (res_kept[res_kept.len() / 2] / 0.4549).clamp(1e-4, 4.0);
+    let n_tags = kept.len();
+    let mut by_tag = vec![Vec::new(); n_tags];
+    for (i, o) in obs_all.iter().enumerate() {
+        by_tag[o.tag].push(i);
+    }
+    // Knots over the reads' span (trajectory clock).
+    let solve_traj = cfg.solves(Block::Trajectory);
+    let (rt0, rt1) = obs_all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
+        let t = o.time_s + device.reader.time_offset_s;
+        (a.min(t), b.max(t))
+    });
+    let dt_knot = cfg.knot_spacing_s.max(1e-3);
+    let knot_t0 = rt0 - margin;
+    let n_knots = if solve_traj {
+        ((rt1 + margin - knot_t0) / dt_knot).ceil() as usize + 1
+    } else {
+        0
+    };
+    let p = Problem {
+        obs: obs_all,
+        by_tag,
+        trajectory,
+        time_offset_s: device.reader.time_offset_s,
+        sign,
+        k,
+        n_ports,
+        knot_t0,
+        knot_dt: dt_knot,
+        n_knots,
+        sigma2,
+    };
+    let mut s = State {
+        lever: vec![Vector3::zeros(); n_ports],
+        clock_s: 0.0,
+        offsets: c0.clone(),
+        knots: vec![Vector3::zeros(); n_knots],
+        tags: kept.iter().map(|&t| tag_pos0[t]).collect(),
+        consts: kept.iter().map(|&t| consts[t]).collect(),
+    };
+    // Priors.
+    let ng = p.n_globals();
+    let pin = 1e12;
+    let mut diag = vec![0.0; ng];
+    let mut mean = vec![0.0; ng];
+    let (w_lever, w_clock) = (
+        if cfg.solves(Block::LeverArm) {
+            cfg.lever_sigma_m.powi(-2)
+        } else {
+            pin
+        },
+        if cfg.solves(Block::Clock) {
+            cfg.clock_sigma_s.powi(-2)
+        } else {
+            pin
+        },
+    );
+    for j in 0..n_ports {
+        for a in 0..3 {
+            diag[p.i_lever(j) + a] = w_lever;
+        }
+    }
+    diag[p.i_clock()] = w_clock;
+    for f in 0..p.k.len() {
+        diag[p.i_offset(f)] = if cfg.solves(Block::Offsets) {
+            (cfg.offset_sigma_rad * scale).powi(-2)
+        } else {
+            pin
+        };
+        mean[p.i_offset(f)] = c0[f];
+    }
+    if n_knots > 0 {
+        for a in 0..3 {
+            diag[p.i_knot(0) + a] = cfg.start_sigma_m.max(1e-6).powi(-2);
+        }
+    }
+    let random_walk = if n_knots > 1 {
+        (cfg.drift_m_per_sqrt_s.max(1e-9).powi(2) * dt_knot).recip()
+    } else {
+        0.0
+    };
+    let tag_mean = s.tags.clone();
+    let tag_weight = if cfg.solves(Block::Tags) { 0.0 } else { pin };
+    let mut pri = Priors {
+        diag,
+        mean,
+        random_walk,
+        pins: Vec::new(),
+        tag_weight,
+        tag_mean,
+    };
+    // Observability of the rig: data information with the other globals
+    // marginalized (their priors kept), clock in metres.
+    let mut notes = Vec::new();
+    for b in Block::ALL {
+        if !cfg.solves(b) {
+            notes.push(Note::NotSolved { block: b });
+        }
+    }
+    let rig: Vec<usize> = (0..n_ports)
+        .filter(|_| cfg.solves(Block::LeverArm))
+        .flat_map(|j| (0..3).map(move |a| 3 * j + a))
+        .chain(cfg.solves(Block::Clock).then_some(3 * n_ports))
+        .collect();
+    let speed_rms = {
+        let ss: f64 = p
+            .obs
+            .iter()
+            .map(|o| p.antenna(&s, o).1.norm_squared())
+            .sum::<f64>();
+        (ss / p.obs.len().max(1) as f64).sqrt().max(1e-3)
+    };
+    if !rig.is_empty() {
+        let mut data_pri = pri.clone();
+        for &i in &rig {
+            data_pri.diag[i] = 0.0;
+        }
+        let red = reduce(&p, &s, &data_pri, 0.0);
+        let others: Vec<usize> = (0..ng).filter(|i| !rig.contains(i)).collect();
+        let pick = |rows: &[usize], cols: &[usize]| {
+            DMatrix::from_fn(rows.len(), cols.len(), |a, b| red.s[(rows[a], cols[b])])
+        };
+        let srr = pick(&rig, &rig);
+        let m = if others.is_empty() {
+            srr
+        } else {
+            let sro = pick(&rig, &others);
+            let soo = pick(&others, &others);
+            match soo.cholesky() {
+                Some(ch) => &srr - &sro * ch.solve(&sro.transpose()),
+                None => return Err(RefineError::Singular),
+            }
+        };
+        // Clock scaled to metres: g_clock = x / speed.
+        let scal: Vec<f64> = rig
+            .iter()
+            .map(|&i| if i == p.i_clock() { 1.0 / speed_rms } else { 1.0 })
+            .collect();
+        let ms = DMatrix::from_fn(rig.len(), rig.len(), |a, b| m[(a, b)] * scal[a] * scal[b]);
+        let eig = nalgebra::SymmetricEigen::new(ms);
+        for (e, lam) in eig.eigenvalues.iter().enumerate() {
+            let sigma = 1.0 / lam.max(1e-30).sqrt();
+            if sigma <= cfg.unobservable_m {
+                continue;
+            }
+            let v = eig.eigenvectors.column(e);
+            let mut full = DVector::zeros(ng);
+            for (a, &i) in rig.iter().enumerate() {
+                full[i] = v[a] * scal[a];
+            }
+            let norm = full.norm().max(1e-30);
+            full /= norm;
+            let start_g = p.globals(&s);
+            pri.pins.push((1e12, full.clone(), full.dot(&start_g)));
+            let clock_part = rig
+                .iter()
+                .position(|&i| i == p.i_clock())
+                .map_or(0.0, |a| v[a]);
+            let lever: Vec<(u32, [f64; 3])> = (0..n_ports)
+                .filter(|_| cfg.solves(Block::LeverArm))
+                .map(|j| {
+                    let pos = |a: usize| rig.iter().position(|&i| i == 3 * j + a);
+                    let c = |a| pos(a).map_or(0.0, |q| v[q]);
+                    (device.antennas[j].port, [c(0), c(1), c(2)])
+                })
+                .collect();
+            notes.push(Note::Unobservable(Unobserved {
+                kind: if clock_part.abs() > std::f64::consts::FRAC_1_SQRT_2 {
+                    UnobservedKind::Clock
+                } else {
+                    UnobservedKind::LeverArm
+                },
+                lever,
+                clock_s_per_m: clock_part / speed_rms,
+                data_sigma_m: sigma,
+            }));
+        }
+    }
+    // Levenberg-Marquardt.
+    let cost0 = p.cost(&s, &pri);
+    let mut cost = cost0;
+    let mut lambda = 1e-4;
+    let mut iterations = 0;
+    let mut converged = false;
+    while iterations < cfg.max_iterations {
+        iterations += 1;
+        let red = reduce(&p, &s, &pri, lambda);
+        let Some((dg, dt)) = red.step(lambda) else {
+            lambda *= 10.0;
+            continue;
+        };
+        let next = p.apply(&s, &dg, &dt);
+        let c = p.cost(&next, &pri);
+        if c.is_finite() && c < cost {
+            let rel = (cost - c) / cost.max(1e-300);
+            s = next;
+            cost = c;
+            lambda = (lambda / 4.0).max(1e-9);
+            if rel < 1e-9 {
+                converged = true;
+                break;
+            }
+        } else {
+            lambda *= 8.0;
+            if lambda > 1e8 {
+                converged = true;
+                break;
+            }
+        }
+    }
+    if !converged {
+        notes.push(Note::NotConverged { iterations });
+    }
+    let red = reduce(&p, &s, &pri, 0.0);
+    let (cov, tag_sigma) = red.covariances().ok_or(RefineError::Singular)?;
+    let sd = |i: usize| cov[(i, i)].max(0.0).sqrt();
+    // Outputs: the device.
+    let mut dev = device.clone();
+    let mut lever_arms = Vec::new();
+    for (j, ant) in dev.antennas.iter_mut().enumerate() {
+        let before = ant.device_from_antenna.translation.vector;
+        let after = before + s.lever[j];
+        ant.device_from_antenna.translation.vector = after;
+        let i = p.i_lever(j);
+        let solved = cfg.solves(Block::LeverArm);
+        lever_arms.push(LeverArm {
+            port: ant.port,
+            translation_m: Estimate {
+                before: before.into(),
+                sigma_before: solved.then_some([cfg.lever_sigma_m; 3]),
+                after: after.into(),
+                sigma_after: solved.then(|| [sd(i), sd(i + 1), sd(i + 2)]),
+            },
+        });
+    }
+    dev.reader.time_offset_s = device.reader.time_offset_s + s.clock_s;
+    let clock_solved = cfg.solves(Block::Clock);
+    let time_offset_s = Estimate {
+        before: device.reader.time_offset_s,
+        sigma_before: clock_solved.then_some(cfg.clock_sigma_s),
+        after: dev.reader.time_offset_s,
+        sigma_after: clock_solved.then(|| sd(p.i_clock())),
+    };
+    // Offsets in reader units, circular mean at zero.
+    let gauge = |c: &[f64]| {
+        let (re, im) = c
+            .iter()
+            .fold((0.0, 0.0), |(a, b), v| (a + v.cos(), b + v.sin()));
+        if re.hypot(im) > 0.0 { im.atan2(re) } else { 0.0 }
+    };
+    let (g0, g1) = (gauge(&c0), gauge(&s.offsets));
+    let mut table = Vec::new();
+    let mut phase_offsets = Vec::new();
+    for (f, (port, khz)) in ch_keys.iter().enumerate() {
+        let before = (wrap(c0[f] - g0) / scale).rem_euclid(period);
+        let after = (wrap(s.offsets[f] - g1) / scale).rem_euclid(period);
+        let sigma_before = start
+            .offsets
+            .iter()
+            .find(|o| o.port == *port && o.khz() == *khz)
+            .and_then(|o| o.sigma_rad);
+        let sigma_after = cfg
+            .solves(Block::Offsets)
+            .then(|| sd(p.i_offset(f)) / scale);
+        table.push(PhaseOffset {
+            port: *port,
+            frequency_hz: *khz as f64 * 1e3,
+            offset_rad: after,
+            sigma_rad: sigma_after.or(sigma_before),
+        });
+        phase_offsets.push(ChannelOffset {
+            port: *port,
+            frequency_hz: *khz as f64 * 1e3,
+            offset_rad: Estimate {
+                before,
+                sigma_before,
+                after,
+                sigma_after,
+            },
+        });
+    }
+    dev.reader.phase_offsets = table;
+    // The trajectory.
+    let poses: Vec<_> = trajectory
+        .times_s()
+        .iter()
+        .zip(trajectory.poses())
+        .map(|(&t, pose)| {
+            let mut q = *pose;
+            q.translation.vector += p.correction(&s, t);
+            q
+        })
+        .collect();
+    let traj = Trajectory::new(trajectory.times_s().to_vec(), poses)
+        .map_err(|e| RefineError::Setup(e.to_string()))?;
+    let knot_times: Vec<f64> = (0..n_knots).map(|k| knot_t0 + k as f64 * dt_knot).collect();
+    let mags: Vec<f64> = s.knots.iter().map(|q| q.norm()).collect();
+    let trajectory_correction = Correction {
+        time_s: knot_times,
+        offset_m: s.knots.iter().map(|q| (*q).into()).collect(),
+        rms_m: (mags.iter().map(|m| m * m).sum::<f64>() / mags.len().max(1) as f64).sqrt(),
+        max_m: mags.iter().copied().fold(0.0, f64::max),
+    };
+    // Tags: residuals after, rows.
+    let res1: Vec<(usize, f64)> = p.obs.iter().map(|o| (o.tag, p.residual(&s, o))).collect();
+    let coh1 = coherence_of(&res1, n_tags);
+    let mut tag_reports = Vec::new();
+    let mut rows = start.tags.clone();
+    let mut in_ba = vec![false; rows.len()];
+    for (i, &c) in kept.iter().enumerate() {
+        let id = candidates[c];
+        in_ba[id] = true;
+        let row0 = &start.tags[id];
+        let sig = tag_sigma[i];
+        tag_reports.push(TagReport {
+            epc: row0.epc.to_string(),
+            n_reads: coh1[i].2,
+            position_m: Estimate {
+                before: tag_pos0[c].into(),
+                sigma_before: row0.sigma.map(Into::into),
+                after: s.tags[i].into(),
+                sigma_after: Some(sig.into()),
+            },
+            coherence: [coh0[c].0, coh1[i].0],
+            residual_rms_rad: [coh0[c].1, coh1[i].1],
+        });
+        rows[id] = TagEstimate {
+            epc: row0.epc.clone(),
+            position: Some(s.tags[i]),
+            sigma: Some(sig),
+            n_reads: coh1[i].2,
+            method: "refine".into(),
+            flags: Vec::new(),
+        };
+    }
+    let left_out = in_ba.iter().filter(|b| !**b).count();
+    if left_out > 0 {
+        notes.push(Note::TagsLeftOut { count: left_out });
+        let alignment = align_reads(log, Some(&traj), &dev, &AlignOptions::default());
+        let out: std::collections::HashSet<&tagtwin_core::Epc> = log
+            .epcs
+            .iter()
+            .zip(&in_ba)
+            .filter(|(_, b)| !**b)
+            .map(|(e, _)| e)
+            .collect();
+        let scan =
+            ScanEvidence::new(log, Some(&traj), &dev, &alignment).with_tags(|e| out.contains(e));
+        let loc = PhaseSar::new(SarConfig {
+            region: cfg.region,
+            phase_offsets: Some(dev.reader.phase_offsets.clone()),
+            ..cfg.sar.clone()
+        });
+        let redo = localize_all(&scan, &loc, &|| {});
+        let selected = scan.selected();
+        for (row, &id) in redo.into_iter().zip(selected.iter()) {
+            if let Some(r) = rows.get_mut(id) {
+                *r = row;
+            }
+        }
+    }
+    let median = |v: Vec<f64>| {
+        let mut v = v;
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let report = RefineReport {
+        solved: Block::ALL.into_iter().filter(|b| cfg.solves(*b)).collect(),
+        lever_arms,
+        time_offset_s,
+        phase_offsets,
+        trajectory_correction,
+        median_coherence: [
+            median(kept.iter().map(|&c| coh0[c].0).collect()),
+            median(coh1.iter().map(|c| c.0).collect()),
+        ],
+        tags: tag_reports,
+        phase_sigma_rad: sigma2.sqrt(),
+        cost: [cost0, cost],
+        iterations,
+        n_reads: p.obs.len(),
+        n_globals: ng,
+        notes,
+    };
+    Ok(Refined {
+        device: dev,
+        trajectory: traj,
+        tags: rows,
+        report,
+    })
+}

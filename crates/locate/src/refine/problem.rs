@@ -1,0 +1,475 @@
+//! The least-squares problem of [`super::refine`]: the reads, the state,
+//! the residual and its Jacobian, and one damped Gauss-Newton step with the
+//! tags eliminated by the Schur complement.
+//!
+//! # Layout
+//!
+//! The global unknowns `g` are, in order: the lever-arm correction of each
+//! port (3 per port, device frame, m), the clock correction (s), the
+//! per-channel offsets (scaled rad), and the trajectory correction knots (3
+//! per knot, world frame, m). Each tag has 4 unknowns of its own: its
+//! position (world, m) and its phase constant (scaled rad). A read touches
+//! its tag's 4 and at most 11 globals (its port's lever arm, the clock, its
+//! channel, the two knots around it), so the normal equations are a block
+//! arrow: a 4×4 block per tag, a dense global block, and per tag a 4×m
+//! coupling over the m globals its reads touch. Each tag is eliminated
+//! (`S = H_gg − Σ_t H_gt H_tt⁻¹ H_tg`) in parallel over the tags; the
+//! reduced system is dense and solved by Cholesky.
+
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix4, Point3, Vector3, Vector4};
+use rayon::prelude::*;
+use tagtwin_core::Trajectory;
+
+/// Wrap into `[−π, π)`.
+pub(crate) fn wrap(a: f64) -> f64 {
+    (a + PI).rem_euclid(TAU) - PI
+}
+
+/// One read with phase, as the problem uses it.
+#[derive(Clone, Debug)]
+pub(crate) struct Obs {
+    /// Index of the tag among the problem's tags.
+    pub tag: usize,
+    /// Index of the channel.
+    pub ch: usize,
+    /// Index of the port among the device's antennas.
+    pub port: usize,
+    /// Read time on the reader clock, s (before any offset).
+    pub time_s: f64,
+    /// Phase scaled to a 2π period, rad.
+    pub phase: f64,
+    /// The antenna in the device frame at the read (pan/tilt applied),
+    /// before the lever-arm correction.
+    pub device_from_antenna: Isometry3<f64>,
+}
+
+/// The unknowns.
+#[derive(Clone, Debug)]
+pub(crate) struct State {
+    /// Lever-arm correction per port, device frame, m.
+    pub lever: Vec<Vector3<f64>>,
+    /// Clock correction, s (added to the device's `time_offset_s`).
+    pub clock_s: f64,
+    /// Offset per channel, scaled rad.
+    pub offsets: Vec<f64>,
+    /// Trajectory correction knots, world frame, m.
+    pub knots: Vec<Vector3<f64>>,
+    /// Tag positions, world frame, m.
+    pub tags: Vec<Vector3<f64>>,
+    /// Tag phase constants, scaled rad.
+    pub consts: Vec<f64>,
+}
+
+/// Fixed data of the problem: reads, trajectory, channels, knot times.
+pub(crate) struct Problem<'a> {
+    pub obs: Vec<Obs>,
+    /// Per tag, the indices of its reads in `obs`.
+    pub by_tag: Vec<Vec<usize>>,
+    pub trajectory: &'a Trajectory,
+    /// The device's clock offset the correction is added to, s.
+    pub time_offset_s: f64,
+    /// Phase sign factor.
+    pub sign: f64,
+    /// Scaled wavenumber per channel, rad/m.
+    pub k: Vec<f64>,
+    pub n_ports: usize,
+    /// Time of the first knot, s (trajectory clock) and the spacing.
+    pub knot_t0: f64,
+    pub knot_dt: f64,
+    pub n_knots: usize,
+    /// Phase noise variance used to weigh the data against the priors.
+    pub sigma2: f64,
+}
+
+/// A Gaussian prior on the globals: `½ (g − m)ᵀ W (g − m)` plus the random
+/// walk between knots, which couples neighbours.
+#[derive(Clone, Debug)]
+pub(crate) struct Priors {
+    /// Diagonal weights per global, 1/σ².
+    pub diag: Vec<f64>,
+    /// Prior means per global (in the increment parametrization: the value
+    /// of the global the prior pulls to).
+    pub mean: Vec<f64>,
+    /// Weight 1/σ² of the step between consecutive knots (per axis).
+    pub random_walk: f64,
+    /// Extra rank-one pins `(w, v, m)`: `½ w (vᵀg − m)²` (unobservable
+    /// directions fixed at their start value).
+    pub pins: Vec<(f64, DVector<f64>, f64)>,
+    /// Weight 1/σ² holding each tag position (pins it when tags are not
+    /// solved; tiny otherwise).
+    pub tag_weight: f64,
+    /// Start tag positions the tag prior pulls to.
+    pub tag_mean: Vec<Vector3<f64>>,
+}
+
+impl<'a> Problem<'a> {
+    /// Number of globals.
+    pub fn n_globals(&self) -> usize {
+        3 * self.n_ports + 1 + self.k.len() + 3 * self.n_knots
+    }
+    pub fn i_lever(&self, port: usize) -> usize {
+        3 * port
+    }
+    pub fn i_clock(&self) -> usize {
+        3 * self.n_ports
+    }
+    pub fn i_offset(&self, ch: usize) -> usize {
+        3 * self.n_ports + 1 + ch
+    }
+    pub fn i_knot(&self, k: usize) -> usize {
+        3 * self.n_ports + 1 + self.k.len() + 3 * k
+    }
+
+    /// Knot interval and weight of the later knot at trajectory time `t`.
+    pub fn knot_at(&self, t: f64) -> (usize, f64) {
+        if self.n_knots < 2 {
+            return (0, 0.0);
+        }
+        let u = ((t - self.knot_t0) / self.knot_dt).clamp(0.0, (self.n_knots - 1) as f64);
+        let k = (u.floor() as usize).min(self.n_knots - 2);
+        (k, u - k as f64)
+    }
+
+    /// The trajectory correction at trajectory time `t`.
+    pub fn correction(&self, s: &State, t: f64) -> Vector3<f64> {
+        if self.n_knots == 0 {
+            return Vector3::zeros();
+        }
+        if self.n_knots == 1 {
+            return s.knots[0];
+        }
+        let (k, w) = self.knot_at(t);
+        s.knots[k] * (1.0 - w) + s.knots[k + 1] * w
+    }
+
+    /// The device pose at trajectory time `t`, clamped to the span.
+    fn pose(&self, t: f64) -> Isometry3<f64> {
+        let (t0, t1) = self.trajectory.span_s().unwrap_or((t, t));
+        let t = t.clamp(t0, t1);
+        self.trajectory
+            .interpolate(t)
+            .unwrap_or_else(|| self.trajectory.poses()[0])
+    }
+
+    /// Antenna phase centre of read `o` in the world, with its derivative
+    /// with respect to time and the device rotation.
+    pub fn antenna(
+        &self,
+        s: &State,
+        o: &Obs,
+    ) -> (Vector3<f64>, Vector3<f64>, nalgebra::Rotation3<f64>, f64) {
+        let t = o.time_s + self.time_offset_s + s.clock_s;
+        let local = Point3::from(o.device_from_antenna.translation.vector + s.lever[o.port]);
+        let at = |t: f64| (self.pose(t) * local).coords + self.correction(s, t);
+        let pose = self.pose(t);
+        let p = (pose * local).coords + self.correction(s, t);
+        let h = 0.005;
+        let v = (at(t + h) - at(t - h)) / (2.0 * h);
+        (p, v, pose.rotation.to_rotation_matrix(), t)
+    }
+
+    /// Wrapped residual of read `o`: `φ' − s k |x − p| − c − a`.
+    pub fn residual(&self, s: &State, o: &Obs) -> f64 {
+        let (p, _, _, _) = self.antenna(s, o);
+        let d = (s.tags[o.tag] - p).norm();
+        wrap(o.phase - self.sign * self.k[o.ch] * d - s.offsets[o.ch] - s.consts[o.tag])
+    }
+
+    /// The robust data cost `Σ (1 − cos r) / σ²` plus the priors.
+    pub fn cost(&self, s: &State, pri: &Priors) -> f64 {
+        let data: f64 = self
+            .obs
+            .par_iter()
+            .map(|o| 1.0 - self.residual(s, o).cos())
+            .sum::<f64>()
+            / self.sigma2;
+        data + prior_cost(self, s, pri)
+    }
+
+    /// The globals of a state as one vector.
+    pub fn globals(&self, s: &State) -> DVector<f64> {
+        let mut g = DVector::zeros(self.n_globals());
+        for (j, l) in s.lever.iter().enumerate() {
+            g.fixed_rows_mut::<3>(self.i_lever(j)).copy_from(l);
+        }
+        g[self.i_clock()] = s.clock_s;
+        for (f, c) in s.offsets.iter().enumerate() {
+            g[self.i_offset(f)] = *c;
+        }
+        for (k, q) in s.knots.iter().enumerate() {
+            g.fixed_rows_mut::<3>(self.i_knot(k)).copy_from(q);
+        }
+        g
+    }
+
+    /// A state with its globals moved by `dg` and its tags by `dt`.
+    pub fn apply(&self, s: &State, dg: &DVector<f64>, dt: &[Vector4<f64>]) -> State {
+        let mut n = s.clone();
+        for j in 0..self.n_ports {
+            n.lever[j] += dg.fixed_rows::<3>(self.i_lever(j));
+        }
+        n.clock_s += dg[self.i_clock()];
+        for f in 0..self.k.len() {
+            n.offsets[f] += dg[self.i_offset(f)];
+        }
+        for k in 0..self.n_knots {
+            n.knots[k] += dg.fixed_rows::<3>(self.i_knot(k));
+        }
+        for (t, d) in dt.iter().enumerate() {
+            n.tags[t] += d.fixed_rows::<3>(0);
+            n.consts[t] += d[3];
+        }
+        n
+    }
+
+    /// Per read: the residual, the tag Jacobian (position, constant) and the
+    /// global Jacobian as `(index, value)` pairs.
+    fn linearize(&self, s: &State, o: &Obs) -> (f64, Vector4<f64>, [(usize, f64); 11]) {
+        let (p, v, rot, t) = self.antenna(s, o);
+        let diff = s.tags[o.tag] - p;
+        let d = diff.norm().max(1e-9);
+        let u = diff / d;
+        let sk = self.sign * self.k[o.ch];
+        let r = wrap(o.phase - sk * d - s.offsets[o.ch] - s.consts[o.tag]);
+        // dr/dx = −s k u; dr/dp = +s k u.
+        let jx = -sk * u;
+        let jt = Vector4::new(jx.x, jx.y, jx.z, -1.0);
+        let dp = sk * u;
+        let mut jg = [(0usize, 0.0f64); 11];
+        let jl = rot.transpose() * dp; // dp/dδ = R
+        let il = self.i_lever(o.port);
+        for a in 0..3 {
+            jg[a] = (il + a, jl[a]);
+        }
+        jg[3] = (self.i_clock(), dp.dot(&v));
+        jg[4] = (self.i_offset(o.ch), -1.0);
+        if self.n_knots > 0 {
+            let (k, w) = if self.n_knots == 1 {
+                (0, 0.0)
+            } else {
+                self.knot_at(t)
+            };
+            let i0 = self.i_knot(k);
+            let i1 = if self.n_knots == 1 {
+                i0
+            } else {
+                self.i_knot(k + 1)
+            };
+            for a in 0..3 {
+                jg[5 + a] = (i0 + a, dp[a] * (1.0 - w));
+                jg[8 + a] = (i1 + a, dp[a] * w);
+            }
+        } else {
+            for e in &mut jg[5..] {
+                *e = (il, 0.0);
+            }
+        }
+        (r, jt, jg)
+    }
+}
+
+/// The prior part of the cost.
+fn prior_cost(p: &Problem<'_>, s: &State, pri: &Priors) -> f64 {
+    let g = p.globals(s);
+    let mut c = 0.0;
+    for i in 0..g.len() {
+        c += 0.5 * pri.diag[i] * (g[i] - pri.mean[i]).powi(2);
+    }
+    for k in 1..p.n_knots {
+        c += 0.5 * pri.random_walk * (s.knots[k] - s.knots[k - 1]).norm_squared();
+    }
+    for (w, v, m) in &pri.pins {
+        c += 0.5 * w * (v.dot(&g) - m).powi(2);
+    }
+    for (x, m) in s.tags.iter().zip(&pri.tag_mean) {
+        c += 0.5 * pri.tag_weight * (x - m).norm_squared();
+    }
+    c
+}
+
+/// One tag's eliminated block.
+struct TagBlock {
+    /// The globals the tag's reads touch, ascending.
+    cols: Vec<usize>,
+    /// `H_tt` (with its prior and damping) and its inverse.
+    htt_inv: Matrix4<f64>,
+    /// `H_tg` over `cols`, 4×m.
+    htg: DMatrix<f64>,
+    /// `−∂cost/∂tag`.
+    bt: Vector4<f64>,
+}
+
+/// The linearized system at a state, tags eliminated.
+pub(crate) struct Reduced {
+    /// Reduced Hessian (data and priors) with no damping.
+    pub s: DMatrix<f64>,
+    /// Reduced right-hand side (`−gradient`).
+    pub b: DVector<f64>,
+    /// The tag blocks for back substitution (with the damping they were
+    /// built with).
+    blocks: Vec<TagBlock>,
+}
+
+/// Build the reduced system at `s`: per tag in parallel, the tag's normal
+/// equations and its Schur complement on the globals it touches; summed in
+/// tag order (deterministic). `lambda` damps the tag blocks (the globals
+/// are damped by the caller on `s`).
+pub(crate) fn reduce(p: &Problem<'_>, s: &State, pri: &Priors, lambda: f64) -> Reduced {
+    let n = p.n_globals();
+    let parts: Vec<(TagBlock, DMatrix<f64>, DVector<f64>)> = p
+        .by_tag
+        .par_iter()
+        .enumerate()
+        .map(|(t, reads)| {
+            let lin: Vec<(f64, Vector4<f64>, [(usize, f64); 11])> =
+                reads.iter().map(|&i| p.linearize(s, &p.obs[i])).collect();
+            let mut cols: Vec<usize> = lin
+                .iter()
+                .flat_map(|(_, _, jg)| jg.iter().map(|e| e.0))
+                .collect();
+            cols.sort_unstable();
+            cols.dedup();
+            let m = cols.len();
+            let local = |g: usize| cols.binary_search(&g).unwrap_or(0);
+            let mut htt = Matrix4::zeros();
+            let mut bt = Vector4::zeros();
+            let mut htg = DMatrix::zeros(4, m);
+            let mut hgg = DMatrix::zeros(m, m);
+            let mut bg = DVector::zeros(m);
+            for (r, jt, jg) in &lin {
+                // von Mises IRLS weight sin(r)/r, over the noise variance.
+                let w = if r.abs() < 1e-6 { 1.0 } else { r.sin() / r }.max(0.0) / p.sigma2;
+                htt += w * jt * jt.transpose();
+                bt -= w * r * jt;
+                let lj: Vec<(usize, f64)> = jg.iter().map(|(g, v)| (local(*g), *v)).collect();
+                for &(a, va) in &lj {
+                    if va == 0.0 {
+                        continue;
+                    }
+                    bg[a] -= w * r * va;
+                    for q in 0..4 {
+                        htg[(q, a)] += w * jt[q] * va;
+                    }
+                    for &(b, vb) in &lj {
+                        hgg[(a, b)] += w * va * vb;
+                    }
+                }
+            }
+            // Tag prior (position only) and damping.
+            for q in 0..3 {
+                htt[(q, q)] += pri.tag_weight;
+            }
+            let dx = s.tags[t] - pri.tag_mean[t];
+            for q in 0..3 {
+                bt[q] -= pri.tag_weight * dx[q];
+            }
+            for q in 0..4 {
+                htt[(q, q)] += lambda * (1.0 + htt[(q, q)]) + 1e-12;
+            }
+            let htt_inv = htt.try_inverse().unwrap_or_else(Matrix4::zeros);
+            // Schur: S_t = H_gg − H_gt H_tt⁻¹ H_tg; b_t' = b_g − H_gt H_tt⁻¹ b_t.
+            let k = htg.transpose() * htt_inv; // m×4
+            let s_t = hgg - &k * &htg;
+            let b_t = bg - &k * bt;
+            (
+                TagBlock {
+                    cols,
+                    htt_inv,
+                    htg,
+                    bt,
+                },
+                s_t,
+                b_t,
+            )
+        })
+        .collect();
+    let mut sm = DMatrix::zeros(n, n);
+    let mut b = DVector::zeros(n);
+    let mut blocks = Vec::with_capacity(parts.len());
+    for (blk, s_t, b_t) in parts {
+        for (a, &ga) in blk.cols.iter().enumerate() {
+            b[ga] += b_t[a];
+            for (c, &gc) in blk.cols.iter().enumerate() {
+                sm[(ga, gc)] += s_t[(a, c)];
+            }
+        }
+        blocks.push(blk);
+    }
+    add_priors(p, s, pri, &mut sm, &mut b);
+    Reduced { s: sm, b, blocks }
+}
+
+/// Add the priors' Hessian and gradient to the reduced system.
+fn add_priors(p: &Problem<'_>, s: &State, pri: &Priors, h: &mut DMatrix<f64>, b: &mut DVector<f64>) {
+    let g = p.globals(s);
+    for i in 0..g.len() {
+        h[(i, i)] += pri.diag[i];
+        b[i] -= pri.diag[i] * (g[i] - pri.mean[i]);
+    }
+    for k in 1..p.n_knots {
+        let (i0, i1) = (p.i_knot(k - 1), p.i_knot(k));
+        let d = s.knots[k] - s.knots[k - 1];
+        for a in 0..3 {
+            let w = pri.random_walk;
+            h[(i0 + a, i0 + a)] += w;
+            h[(i1 + a, i1 + a)] += w;
+            h[(i0 + a, i1 + a)] -= w;
+            h[(i1 + a, i0 + a)] -= w;
+            b[i1 + a] -= w * d[a];
+            b[i0 + a] += w * d[a];
+        }
+    }
+    for (w, v, m) in &pri.pins {
+        let r = v.dot(&g) - m;
+        *h += *w * v * v.transpose();
+        *b -= *w * r * v;
+    }
+}
+
+impl Reduced {
+    /// Solve the damped reduced system and back-substitute the tags:
+    /// `(S + λ diag(S)) Δg = b`, `Δt = H_tt⁻¹ (b_t − H_tg Δg)`. `None` when
+    /// the damped system is not positive definite.
+    pub fn step(&self, lambda: f64) -> Option<(DVector<f64>, Vec<Vector4<f64>>)> {
+        let mut a = self.s.clone();
+        for i in 0..a.nrows() {
+            a[(i, i)] += lambda * (a[(i, i)] + 1e-9) + 1e-12;
+        }
+        let dg = a.cholesky()?.solve(&self.b);
+        let dt = self
+            .blocks
+            .iter()
+            .map(|blk| {
+                let sub = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&g| dg[g]));
+                blk.htt_inv * (blk.bt - &blk.htg * sub)
+            })
+            .collect();
+        Some((dg, dt))
+    }
+
+    /// Covariance of the globals (`S⁻¹`) and of each tag's position
+    /// (`H_tt⁻¹ + H_tt⁻¹ H_tg S⁻¹ H_gt H_tt⁻¹`, position block), or `None`
+    /// when `S` is singular.
+    pub fn covariances(&self) -> Option<(DMatrix<f64>, Vec<Vector3<f64>>)> {
+        let cov = self.s.clone().cholesky()?.inverse();
+        let tags = self
+            .blocks
+            .iter()
+            .map(|blk| {
+                let m = blk.cols.len();
+                let mut sub = DMatrix::zeros(m, m);
+                for (a, &ga) in blk.cols.iter().enumerate() {
+                    for (c, &gc) in blk.cols.iter().enumerate() {
+                        sub[(a, c)] = cov[(ga, gc)];
+                    }
+                }
+                let k = blk.htt_inv * &blk.htg; // 4×m
+                let full = blk.htt_inv + &k * sub * k.transpose();
+                Vector3::new(full[(0, 0)], full[(1, 1)], full[(2, 2)]).map(|v| v.max(0.0).sqrt())
+            })
+            .collect();
+        Some((cov, tags))
+    }
+}

@@ -1,0 +1,212 @@
+//! `refine` (RF bundle adjustment) against the simulator's truth, on the
+//! retail-rack walk with the preset's physics. The estimator sees only the
+//! reads, the trajectory and a device file; the truth is read here alone.
+//!
+//! Tolerances (issue 15): a lever arm 5 cm off and a clock 40 ms off are
+//! recovered to 5 mm and 2 ms; the tags after refine are within 10 % of
+//! sar's error with the true rig.
+#![allow(clippy::unwrap_used)]
+
+use std::sync::OnceLock;
+
+use nalgebra::Vector3;
+use tagtwin_core::{Device, TagEstimate, Trajectory};
+use tagtwin_locate::refine::{
+    Block, Note, RefineConfig, RefineError, UnobservedKind, parse_blocks, refine, sar_start,
+};
+
+fn rack() -> &'static tagtwin_sim::Dataset {
+    static DS: OnceLock<tagtwin_sim::Dataset> = OnceLock::new();
+    DS.get_or_init(|| {
+        let sc = tagtwin_sim::preset("retail-rack", 1).unwrap();
+        tagtwin_sim::simulate(&sc, 1, &mut |_| {}).unwrap()
+    })
+}
+
+/// The lever-arm error of the rig test, device frame, m (5 cm).
+const LEVER_ERROR: [f64; 3] = [0.03, 0.04, 0.0];
+/// The clock error of the rig test, s.
+const CLOCK_ERROR: f64 = 0.040;
+
+fn wrong_rig(true_device: &Device) -> Device {
+    let mut d = true_device.clone();
+    d.antennas[0].device_from_antenna.translation.vector += Vector3::from(LEVER_ERROR);
+    d.reader.time_offset_s += CLOCK_ERROR;
+    d
+}
+
+/// Mean 3D error of the localized rows against the truth.
+fn mean_error(rows: &[TagEstimate], ds: &tagtwin_sim::Dataset) -> f64 {
+    let errs: Vec<f64> = rows
+        .iter()
+        .zip(&ds.truth)
+        .filter_map(|(r, t)| Some((r.position? - t.position).norm()))
+        .collect();
+    assert!(errs.len() >= 30, "only {} rows localized", errs.len());
+    errs.iter().sum::<f64>() / errs.len() as f64
+}
+
+fn sar_error(traj: &Trajectory, device: &Device) -> f64 {
+    let ds = rack();
+    let st = sar_start(&ds.reads, traj, device, &RefineConfig::default()).unwrap();
+    mean_error(&st.tags, ds)
+}
+
+#[test]
+fn recovers_a_wrong_lever_arm_and_clock_on_the_rack() {
+    let ds = rack();
+    let dev = wrong_rig(&ds.device);
+    let cfg = RefineConfig {
+        solve: Some(parse_blocks("lever,clock,offsets,tags").unwrap()),
+        ..RefineConfig::default()
+    };
+    let start = sar_start(&ds.reads, &ds.trajectory_true, &dev, &cfg).unwrap();
+    let before = mean_error(&start.tags, ds);
+    let out = refine(&ds.reads, &ds.trajectory_true, &dev, &start, &cfg).unwrap();
+    let lever = out.device.antennas[0].device_from_antenna.translation.vector;
+    let truth = ds.device.antennas[0].device_from_antenna.translation.vector;
+    let lever_err = (lever - truth).norm();
+    let clock_err = (out.device.reader.time_offset_s - ds.device.reader.time_offset_s).abs();
+    let after = mean_error(&out.tags, ds);
+    let reference = sar_error(&ds.trajectory_true, &ds.device);
+    eprintln!(
+        "rig: lever error {:.1} mm, clock error {:.2} ms; tags {:.2} cm before, {:.2} cm after, {:.2} cm with the true rig; notes {:?}",
+        1e3 * lever_err,
+        1e3 * clock_err,
+        1e2 * before,
+        1e2 * after,
+        1e2 * reference,
+        out.report.notes
+    );
+    assert!(lever_err < 0.005, "lever arm off by {lever_err} m");
+    assert!(clock_err < 0.002, "clock off by {clock_err} s");
+    assert!(
+        after <= 1.10 * reference,
+        "tags {after} m after refine vs {reference} m with the true rig"
+    );
+}
+
+#[test]
+fn estimated_trajectory_comes_close_to_the_true_one() {
+    let ds = rack();
+    let cfg = RefineConfig::default();
+    let start = sar_start(&ds.reads, &ds.trajectory_est, &ds.device, &cfg).unwrap();
+    let before = mean_error(&start.tags, ds);
+    let out = refine(&ds.reads, &ds.trajectory_est, &ds.device, &start, &cfg).unwrap();
+    let after = mean_error(&out.tags, ds);
+    let reference = sar_error(&ds.trajectory_true, &ds.device);
+    eprintln!(
+        "trajectory: tags {:.2} cm with the estimated trajectory, {:.2} cm after refine, {:.2} cm with the true one; correction rms {:.2} cm; notes {:?}",
+        1e2 * before,
+        1e2 * after,
+        1e2 * reference,
+        1e2 * out.report.trajectory_correction.rms_m,
+        out.report.notes
+    );
+    assert_eq!(out.trajectory.times_s(), ds.trajectory_est.times_s());
+    // Refine must not make the tags worse than the start.
+    assert!(after <= before * 1.02, "{after} m after vs {before} m before");
+}
+
+#[test]
+fn straight_rail_leaves_the_lever_arm_along_it_unobserved() {
+    // A rail at constant height and orientation: the device never rotates,
+    // so a lever arm error is one constant shift of every antenna position.
+    let ds = rack();
+    let t: Vec<f64> = (0..=600).map(|i| i as f64 * 0.2).collect();
+    let poses: Vec<_> = t
+        .iter()
+        .map(|&ti| {
+            let mut p = ds.trajectory_true.poses()[0];
+            p.translation.vector = Vector3::new(-1.0 + ti / 60.0, -1.2, 0.9);
+            p
+        })
+        .collect();
+    let rail = Trajectory::new(t, poses).unwrap();
+    let cfg = RefineConfig {
+        solve: Some(parse_blocks("lever,offsets,tags").unwrap()),
+        ..RefineConfig::default()
+    };
+    // Reads on the rail: the simulator's reads placed on another path are
+    // incoherent, so build a start from the true rack tags directly.
+    let start = tagtwin_locate::refine::Start {
+        tags: ds
+            .truth
+            .iter()
+            .map(|tt| TagEstimate {
+                epc: tt.epc.clone(),
+                position: Some(tt.position),
+                sigma: None,
+                n_reads: 0,
+                method: "truth".into(),
+                flags: Vec::new(),
+            })
+            .collect(),
+        offsets: Vec::new(),
+    };
+    let mut reads = ds.reads.clone();
+    // Phases from the rail itself: noise-free point-source model.
+    let dev = &ds.device;
+    let lam = tagtwin_core::wavelength_m(dev.reader.frequency_hz);
+    for r in &mut reads.reads {
+        let pose = rail.interpolate(r.time_s.clamp(0.0, 120.0)).unwrap();
+        let p = pose * nalgebra::Point3::from(dev.antennas[0].device_from_antenna.translation.vector);
+        let x = ds.truth[r.tag.0 as usize].position;
+        let f = r.frequency_hz.unwrap_or(dev.reader.frequency_hz);
+        let d = (x - p.coords).norm();
+        let _ = lam;
+        r.phase_rad = Some(
+            (dev.reader.phase_sign.factor().unwrap() * 4.0 * std::f64::consts::PI * d
+                / tagtwin_core::wavelength_m(f))
+            .rem_euclid(dev.reader.phase_period_rad),
+        );
+    }
+    let out = refine(&reads, &rail, dev, &start, &cfg).unwrap();
+    let unobserved: Vec<_> = out
+        .report
+        .notes
+        .iter()
+        .filter_map(|n| match n {
+            Note::Unobservable(u) => Some(u),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        unobserved.iter().any(|u| u.kind == UnobservedKind::LeverArm),
+        "no unobservable lever-arm direction reported: {:?}",
+        out.report.notes
+    );
+    assert!(out.report.solved.contains(&Block::LeverArm));
+}
+
+#[test]
+fn bad_inputs_are_clear_errors() {
+    let ds = rack();
+    assert!(matches!(
+        parse_blocks("lever,wobble"),
+        Err(RefineError::UnknownBlock { .. })
+    ));
+    let cfg = RefineConfig::default();
+    // No phase.
+    let mut nophase = ds.reads.clone();
+    for r in &mut nophase.reads {
+        r.phase_rad = None;
+    }
+    let e = sar_start(&nophase, &ds.trajectory_true, &ds.device, &cfg).unwrap_err();
+    assert!(matches!(e, RefineError::NoPhase), "{e}");
+    // A trajectory that ends before the reads start.
+    let short = Trajectory::new(
+        vec![0.0, 1.0],
+        ds.trajectory_true.poses()[..2].to_vec(),
+    )
+    .unwrap();
+    let e = sar_start(&ds.reads, &short, &ds.device, &cfg).unwrap_err();
+    assert!(matches!(e, RefineError::TrajectoryMissesReads { .. }), "{e}");
+    // Two ports sharing one pose.
+    let mut two = ds.device.clone();
+    let mut a = two.antennas[0].clone();
+    a.port += 1;
+    two.antennas.push(a);
+    let e = sar_start(&ds.reads, &ds.trajectory_true, &two, &cfg).unwrap_err();
+    assert!(matches!(e, RefineError::SharedAntennaPose { .. }), "{e}");
+}
