@@ -203,8 +203,8 @@ pub enum RefineError {
         needed: usize,
     },
     /// The reduced system could not be solved.
-    #[error("the adjustment's normal equations are singular")]
-    Singular,
+    #[error("the adjustment's normal equations are singular ({0})")]
+    Singular(&'static str),
     /// No trajectory or device antenna to place reads with.
     #[error("{0}")]
     Setup(String),
@@ -240,6 +240,12 @@ pub struct RefineConfig {
     pub min_tags: usize,
     /// Gauss-Newton iterations at most.
     pub max_iterations: usize,
+    /// Prior sigma of each tag coordinate around its sar start, m (keeps a
+    /// tag seen from a straight line solvable).
+    pub tag_sigma_m: f64,
+    /// Rounds of [`run`]: each one localizes again by sar with the rig,
+    /// offsets and trajectory of the round before, then adjusts.
+    pub rounds: usize,
     /// Search region of the sar start (`--region`).
     pub region: Option<Region>,
     /// The sar localizer's settings (start and the tags left out).
@@ -257,12 +263,14 @@ impl Default for RefineConfig {
             start_sigma_m: 0.01,
             lever_sigma_m: 0.1,
             clock_sigma_s: 0.2,
-            offset_sigma_rad: 10.0,
+            offset_sigma_rad: 3.0,
             unobservable_m: 0.01,
             min_coherence: 0.3,
             min_reads: 10,
             min_tags: 3,
             max_iterations: 40,
+            tag_sigma_m: 1.0,
+            rounds: 2,
             region: None,
             sar: SarConfig::default(),
             offsets: OffsetConfig::default(),
@@ -525,7 +533,87 @@ pub struct Refined {
     pub report: RefineReport,
 }
 
-/// Run the adjustment from a start ([`sar_start`]); module doc.
+/// The whole refinement: [`sar_start`] and [`refine`], then
+/// [`RefineConfig::rounds`] − 1 more rounds, each localizing again by sar
+/// with the previous round's rig, offsets and trajectory (more tags start
+/// coherent) and adjusting from there. The report's "before" values are
+/// the inputs' and the first start's.
+pub fn run(
+    log: &ReadLog,
+    trajectory: &Trajectory,
+    device: &Device,
+    cfg: &RefineConfig,
+) -> Result<Refined, RefineError> {
+    let start = sar_start(log, trajectory, device, cfg)?;
+    let mut out = refine(log, trajectory, device, &start, cfg)?;
+    for _ in 1..cfg.rounds.max(1) {
+        let st = sar_start(log, &out.trajectory, &out.device, cfg)?;
+        let next = refine(log, &out.trajectory, &out.device, &st, cfg)?;
+        out = merge(out, next, trajectory);
+    }
+    Ok(out)
+}
+
+/// The report of a later round with the first round's "before" values and
+/// the correction measured from the input trajectory.
+fn merge(first: Refined, mut next: Refined, input: &Trajectory) -> Refined {
+    let (a, b) = (&first.report, &mut next.report);
+    for (l, l0) in b.lever_arms.iter_mut().zip(&a.lever_arms) {
+        l.translation_m.before = l0.translation_m.before;
+        l.translation_m.sigma_before = l0.translation_m.sigma_before;
+    }
+    b.time_offset_s.before = a.time_offset_s.before;
+    b.time_offset_s.sigma_before = a.time_offset_s.sigma_before;
+    for c in &mut b.phase_offsets {
+        if let Some(c0) = a
+            .phase_offsets
+            .iter()
+            .find(|c0| c0.port == c.port && c0.frequency_hz == c.frequency_hz)
+        {
+            c.offset_rad.before = c0.offset_rad.before;
+            c.offset_rad.sigma_before = c0.offset_rad.sigma_before;
+        }
+    }
+    for t in &mut b.tags {
+        if let Some(t0) = a.tags.iter().find(|t0| t0.epc == t.epc) {
+            t.position_m.before = t0.position_m.before;
+            t.position_m.sigma_before = t0.position_m.sigma_before;
+            t.coherence[0] = t0.coherence[0];
+            t.residual_rms_rad[0] = t0.residual_rms_rad[0];
+        }
+    }
+    b.median_coherence[0] = a.median_coherence[0];
+    b.cost[0] = a.cost[0];
+    b.iterations += a.iterations;
+    // The correction from the input trajectory, at the last round's knots.
+    let c = &mut b.trajectory_correction;
+    c.offset_m = c
+        .time_s
+        .iter()
+        .map(|&t| match (input.interpolate(t), next.trajectory.interpolate(t)) {
+            (Some(p0), Some(p1)) => (p1.translation.vector - p0.translation.vector).into(),
+            _ => [0.0; 3],
+        })
+        .collect();
+    let mags: Vec<f64> = c
+        .offset_m
+        .iter()
+        .map(|q| Vector3::from(*q).norm())
+        .collect();
+    c.rms_m = (mags.iter().map(|m| m * m).sum::<f64>() / mags.len().max(1) as f64).sqrt();
+    c.max_m = mags.iter().copied().fold(0.0, f64::max);
+    // Notes: the first round's unobservable directions still hold.
+    for n in &a.notes {
+        if matches!(n, Note::Unobservable(_))
+            && !b.notes.iter().any(|m| matches!(m, Note::Unobservable(_)))
+        {
+            b.notes.push(n.clone());
+        }
+    }
+    next
+}
+
+/// Run one adjustment from a start ([`sar_start`]); module doc.
 pub fn refine(
     log: &ReadLog,
     trajectory: &Trajectory,
@@ -743,7 +831,7 @@ pub fn refine(
     }
     res_kept.sort_by(f64::total_cmp);
     // Robust variance: the median of r² over its value for a Gaussian.
-    let sigma2 = (res_kept[res_kept.len() / 2] / 0.4549).clamp(1e-4, 4.0);
+    let sigma2 = (res_kept[res_kept.len() / 2] / 0.4549).clamp(1e-2, 4.0);
     let n_tags = kept.len();
     let mut by_tag = vec![Vec::new(); n_tags];
     for (i, o) in obs_all.iter().enumerate() {
@@ -825,7 +913,11 @@ pub fn refine(
         0.0
     };
     let tag_mean = s.tags.clone();
-    let tag_weight = if cfg.solves(Block::Tags) { 0.0 } else { pin };
+    let tag_weight = if cfg.solves(Block::Tags) {
+        cfg.tag_sigma_m.max(1e-6).powi(-2)
+    } else {
+        pin
+    };
     let mut pri = Priors {
         diag,
         mean,
@@ -870,10 +962,14 @@ pub fn refine(
             srr
         } else {
             let sro = pick(&rig, &others);
-            let soo = pick(&others, &others);
+            let mut soo = pick(&others, &others);
+            let ridge = 1e-12 * soo.diagonal().amax();
+            for i in 0..soo.nrows() {
+                soo[(i, i)] += ridge;
+            }
             match soo.cholesky() {
                 Some(ch) => &srr - &sro * ch.solve(&sro.transpose()),
-                None => return Err(RefineError::Singular),
+                None => return Err(RefineError::Singular("observability")),
             }
         };
         // Clock scaled to metres: g_clock = x / speed.
@@ -957,7 +1053,9 @@ pub fn refine(
         notes.push(Note::NotConverged { iterations });
     }
     let red = reduce(&p, &s, &pri, 0.0);
-    let (cov, tag_sigma) = red.covariances().ok_or(RefineError::Singular)?;
+    let (cov, tag_sigma) = red
+        .covariances()
+        .ok_or(RefineError::Singular("covariance"))?;
     let sd = |i: usize| cov[(i, i)].max(0.0).sqrt();
     // Outputs: the device.
     let mut dev = device.clone();
