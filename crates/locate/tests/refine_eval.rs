@@ -104,7 +104,10 @@ fn rig_case(ds: &tagtwin_sim::Dataset, lever_tol: f64, clock_tol: f64, tags_rati
     let start = sar_start(&ds.reads, &ds.trajectory_true, &dev, &cfg).unwrap();
     let before = mean_error(&start.tags, ds);
     let out = run(&ds.reads, &ds.trajectory_true, &dev, &cfg).unwrap();
-    let lever = out.device.antennas[0].device_from_antenna.translation.vector;
+    let lever = out.device.antennas[0]
+        .device_from_antenna
+        .translation
+        .vector;
     let truth = ds.device.antennas[0].device_from_antenna.translation.vector;
     let lever_err = (lever - truth).norm();
     let clock_err = (out.device.reader.time_offset_s - ds.device.reader.time_offset_s).abs();
@@ -153,7 +156,10 @@ fn estimated_trajectory_comes_close_to_the_true_one() {
     );
     assert_eq!(out.trajectory.times_s(), ds.trajectory_est.times_s());
     // Refine must not make the tags worse than the start.
-    assert!(after <= before * 1.02, "{after} m after vs {before} m before");
+    assert!(
+        after <= before * 1.02,
+        "{after} m after vs {before} m before"
+    );
 }
 
 #[test]
@@ -198,7 +204,8 @@ fn straight_rail_leaves_the_lever_arm_along_it_unobserved() {
     let lam = tagtwin_core::wavelength_m(dev.reader.frequency_hz);
     for r in &mut reads.reads {
         let pose = rail.interpolate(r.time_s.clamp(0.0, 120.0)).unwrap();
-        let p = pose * nalgebra::Point3::from(dev.antennas[0].device_from_antenna.translation.vector);
+        let p =
+            pose * nalgebra::Point3::from(dev.antennas[0].device_from_antenna.translation.vector);
         let x = ds.truth[r.tag.0 as usize].position;
         let f = r.frequency_hz.unwrap_or(dev.reader.frequency_hz);
         let d = (x - p.coords).norm();
@@ -220,7 +227,9 @@ fn straight_rail_leaves_the_lever_arm_along_it_unobserved() {
         })
         .collect();
     assert!(
-        unobserved.iter().any(|u| u.kind == UnobservedKind::LeverArm),
+        unobserved
+            .iter()
+            .any(|u| u.kind == UnobservedKind::LeverArm),
         "no unobservable lever-arm direction reported: {:?}",
         out.report.notes
     );
@@ -243,13 +252,12 @@ fn bad_inputs_are_clear_errors() {
     let e = sar_start(&nophase, &ds.trajectory_true, &ds.device, &cfg).unwrap_err();
     assert!(matches!(e, RefineError::NoPhase), "{e}");
     // A trajectory that ends before the reads start.
-    let short = Trajectory::new(
-        vec![0.0, 1.0],
-        ds.trajectory_true.poses()[..2].to_vec(),
-    )
-    .unwrap();
+    let short = Trajectory::new(vec![0.0, 1.0], ds.trajectory_true.poses()[..2].to_vec()).unwrap();
     let e = sar_start(&ds.reads, &short, &ds.device, &cfg).unwrap_err();
-    assert!(matches!(e, RefineError::TrajectoryMissesReads { .. }), "{e}");
+    assert!(
+        matches!(e, RefineError::TrajectoryMissesReads { .. }),
+        "{e}"
+    );
     // Two ports sharing one pose.
     let mut two = ds.device.clone();
     let mut a = two.antennas[0].clone();

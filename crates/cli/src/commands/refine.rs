@@ -8,12 +8,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use tagtwin_locate::refine::{
-    Block, Note, RefineConfig, Refined, UnobservedKind, parse_blocks, refine, sar_start,
-};
+use tagtwin_locate::refine::{Block, Note, RefineConfig, Refined, UnobservedKind, parse_blocks};
 use tagtwin_locate::steps::Region;
-
-use crate::outln;
 
 /// Flags of `tagtwin refine`.
 #[derive(Debug, Parser)]
@@ -53,7 +49,10 @@ pub fn run(a: Args) -> Result<()> {
     // Flags first: a typo fails before any reading.
     let solve = a.solve.as_deref().map(parse_blocks).transpose()?;
     if !(a.knot_spacing_s.is_finite() && a.knot_spacing_s > 0.0) {
-        anyhow::bail!("--knot-spacing-s must be positive, got {}", a.knot_spacing_s);
+        anyhow::bail!(
+            "--knot-spacing-s must be positive, got {}",
+            a.knot_spacing_s
+        );
     }
     if !(a.drift_m_per_sqrt_s.is_finite() && a.drift_m_per_sqrt_s > 0.0) {
         anyhow::bail!(
@@ -81,12 +80,10 @@ pub fn run(a: Args) -> Result<()> {
         region: a.region.map(Region::from_array),
         ..RefineConfig::default()
     };
-    let start = sar_start(&log, &trajectory, &device, &cfg)
+    let t_load = t0.elapsed().as_secs_f64();
+    let out = tagtwin_locate::refine::run(&log, &trajectory, &device, &cfg)
         .with_context(|| format!("refine {}", a.reads.display()))?;
-    let t_start = t0.elapsed().as_secs_f64();
-    let out = refine(&log, &trajectory, &device, &start, &cfg)
-        .with_context(|| format!("refine {}", a.reads.display()))?;
-    let t_refine = t0.elapsed().as_secs_f64() - t_start;
+    let t_refine = t0.elapsed().as_secs_f64() - t_load;
     publish(&a, &out)?;
     let r = &out.report;
     for l in &r.lever_arms {
@@ -122,9 +119,10 @@ pub fn run(a: Args) -> Result<()> {
         outln!("  note: {}", note_text(n));
     }
     outln!(
-        "sar start {:.2} s, refine {:.2} s; wrote {}",
-        t_start,
+        "read the inputs in {:.2} s, refined in {:.2} s ({} rounds of sar start and adjustment); wrote {}",
+        t_load,
         t_refine,
+        cfg.rounds,
         a.out.display()
     );
     Ok(())

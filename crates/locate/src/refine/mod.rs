@@ -162,7 +162,9 @@ pub enum RefineError {
     )]
     NoPhase,
     /// The phase sign is `auto`.
-    #[error("phase_sign is \"auto\" in the device file: give the sign (localize --method sar with phase_sign = \"auto\" reports which one fits)")]
+    #[error(
+        "phase_sign is \"auto\" in the device file: give the sign (localize --method sar with phase_sign = \"auto\" reports which one fits)"
+    )]
     PhaseSignAuto,
     /// The trajectory covers too few of the reads.
     #[error(
@@ -268,7 +270,7 @@ impl Default for RefineConfig {
             min_coherence: 0.3,
             min_reads: 10,
             min_tags: 3,
-            max_iterations: 40,
+            max_iterations: 25,
             tag_sigma_m: 1.0,
             rounds: 2,
             region: None,
@@ -327,7 +329,11 @@ pub fn sar_start(
 }
 
 /// The input checks of [`sar_start`] and [`refine`].
-fn check_inputs(log: &ReadLog, trajectory: &Trajectory, device: &Device) -> Result<(), RefineError> {
+fn check_inputs(
+    log: &ReadLog,
+    trajectory: &Trajectory,
+    device: &Device,
+) -> Result<(), RefineError> {
     if device.reader.phase_sign.factor().is_none() {
         return Err(RefineError::PhaseSignAuto);
     }
@@ -590,10 +596,12 @@ fn merge(first: Refined, mut next: Refined, input: &Trajectory) -> Refined {
     c.offset_m = c
         .time_s
         .iter()
-        .map(|&t| match (input.interpolate(t), next.trajectory.interpolate(t)) {
-            (Some(p0), Some(p1)) => (p1.translation.vector - p0.translation.vector).into(),
-            _ => [0.0; 3],
-        })
+        .map(
+            |&t| match (input.interpolate(t), next.trajectory.interpolate(t)) {
+                (Some(p0), Some(p1)) => (p1.translation.vector - p0.translation.vector).into(),
+                _ => [0.0; 3],
+            },
+        )
         .collect();
     let mags: Vec<f64> = c
         .offset_m
@@ -652,8 +660,11 @@ pub fn refine(
         .filter(|(_, r)| r.position.is_some() && !r.is_flagged())
         .map(|(i, _)| i)
         .collect();
-    let cand_of: BTreeMap<usize, usize> =
-        candidates.iter().enumerate().map(|(k, &t)| (t, k)).collect();
+    let cand_of: BTreeMap<usize, usize> = candidates
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| (t, k))
+        .collect();
     let mut raw: Vec<(usize, (u32, i64), Obs)> = Vec::new();
     for r in &log.reads {
         let Some(&t) = cand_of.get(&(r.tag.0 as usize)) else {
@@ -814,8 +825,7 @@ pub fn refine(
             needed: cfg.min_tags.max(1),
         });
     }
-    let new_index: BTreeMap<usize, usize> =
-        kept.iter().enumerate().map(|(i, &t)| (t, i)).collect();
+    let new_index: BTreeMap<usize, usize> = kept.iter().enumerate().map(|(i, &t)| (t, i)).collect();
     let mut res_kept = Vec::new();
     obs_all.retain_mut(|o| match new_index.get(&o.tag) {
         Some(&i) => {
@@ -839,10 +849,12 @@ pub fn refine(
     }
     // Knots over the reads' span (trajectory clock).
     let solve_traj = cfg.solves(Block::Trajectory);
-    let (rt0, rt1) = obs_all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
-        let t = o.time_s + device.reader.time_offset_s;
-        (a.min(t), b.max(t))
-    });
+    let (rt0, rt1) = obs_all
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
+            let t = o.time_s + device.reader.time_offset_s;
+            (a.min(t), b.max(t))
+        });
     let dt_knot = cfg.knot_spacing_s.max(1e-3);
     let knot_t0 = rt0 - margin;
     let n_knots = if solve_traj {
@@ -975,7 +987,13 @@ pub fn refine(
         // Clock scaled to metres: g_clock = x / speed.
         let scal: Vec<f64> = rig
             .iter()
-            .map(|&i| if i == p.i_clock() { 1.0 / speed_rms } else { 1.0 })
+            .map(|&i| {
+                if i == p.i_clock() {
+                    1.0 / speed_rms
+                } else {
+                    1.0
+                }
+            })
             .collect();
         let ms = DMatrix::from_fn(rig.len(), rig.len(), |a, b| m[(a, b)] * scal[a] * scal[b]);
         let eig = nalgebra::SymmetricEigen::new(ms);
@@ -1037,7 +1055,7 @@ pub fn refine(
             s = next;
             cost = c;
             lambda = (lambda / 4.0).max(1e-9);
-            if rel < 1e-9 {
+            if rel < 1e-7 {
                 converged = true;
                 break;
             }
@@ -1089,7 +1107,11 @@ pub fn refine(
         let (re, im) = c
             .iter()
             .fold((0.0, 0.0), |(a, b), v| (a + v.cos(), b + v.sin()));
-        if re.hypot(im) > 0.0 { im.atan2(re) } else { 0.0 }
+        if re.hypot(im) > 0.0 {
+            im.atan2(re)
+        } else {
+            0.0
+        }
     };
     let (g0, g1) = (gauge(&c0), gauge(&s.offsets));
     let mut table = Vec::new();

@@ -402,7 +402,13 @@ pub(crate) fn reduce(p: &Problem<'_>, s: &State, pri: &Priors, lambda: f64) -> R
 }
 
 /// Add the priors' Hessian and gradient to the reduced system.
-fn add_priors(p: &Problem<'_>, s: &State, pri: &Priors, h: &mut DMatrix<f64>, b: &mut DVector<f64>) {
+fn add_priors(
+    p: &Problem<'_>,
+    s: &State,
+    pri: &Priors,
+    h: &mut DMatrix<f64>,
+    b: &mut DVector<f64>,
+) {
     let g = p.globals(s);
     for i in 0..g.len() {
         h[(i, i)] += pri.diag[i];
