@@ -513,7 +513,8 @@ pub struct RefineReport {
     pub median_coherence: [f64; 2],
     /// Robust phase noise sigma of the start's residuals, scaled rad.
     pub phase_sigma_rad: f64,
-    /// Cost before and after.
+    /// Cost of the last round's adjustment before and after (rounds have
+    /// their own tags, so costs of different rounds do not compare).
     pub cost: [f64; 2],
     /// Iterations run.
     pub iterations: usize,
@@ -589,7 +590,6 @@ fn merge(first: Refined, mut next: Refined, input: &Trajectory) -> Refined {
         }
     }
     b.median_coherence[0] = a.median_coherence[0];
-    b.cost[0] = a.cost[0];
     b.iterations += a.iterations;
     // The correction from the input trajectory, at the last round's knots.
     let c = &mut b.trajectory_correction;

@@ -226,7 +226,7 @@ impl<'a> Problem<'a> {
 
     /// Per read: the residual, the tag Jacobian (position, constant) and the
     /// global Jacobian as `(index, value)` pairs.
-    fn linearize(&self, s: &State, o: &Obs) -> (f64, Vector4<f64>, [(usize, f64); 11]) {
+    fn linearize(&self, s: &State, o: &Obs) -> Linear {
         let (p, v, rot, t) = self.antenna(s, o);
         let diff = s.tags[o.tag] - p;
         let d = diff.norm().max(1e-9);
@@ -269,6 +269,9 @@ impl<'a> Problem<'a> {
         (r, jt, jg)
     }
 }
+
+/// One read linearized: residual, tag Jacobian, global Jacobian entries.
+type Linear = (f64, Vector4<f64>, [(usize, f64); 11]);
 
 /// The prior part of the cost.
 fn prior_cost(p: &Problem<'_>, s: &State, pri: &Priors) -> f64 {
@@ -323,8 +326,7 @@ pub(crate) fn reduce(p: &Problem<'_>, s: &State, pri: &Priors, lambda: f64) -> R
         .par_iter()
         .enumerate()
         .map(|(t, reads)| {
-            let lin: Vec<(f64, Vector4<f64>, [(usize, f64); 11])> =
-                reads.iter().map(|&i| p.linearize(s, &p.obs[i])).collect();
+            let lin: Vec<Linear> = reads.iter().map(|&i| p.linearize(s, &p.obs[i])).collect();
             let mut cols: Vec<usize> = lin
                 .iter()
                 .flat_map(|(_, _, jg)| jg.iter().map(|e| e.0))
