@@ -270,7 +270,7 @@ impl Default for RefineConfig {
             min_coherence: 0.3,
             min_reads: 10,
             min_tags: 3,
-            max_iterations: 25,
+            max_iterations: 40,
             tag_sigma_m: 1.0,
             rounds: 2,
             region: None,
