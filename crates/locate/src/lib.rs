@@ -21,6 +21,11 @@
 //!   carry phase and sar's fit is coherent, significant, unambiguous and
 //!   agrees with the RSSI centroid; the centroid (or pf) for the rest.
 //!
+//! Self-calibration: [`refine::run`] (`tagtwin refine`) is an RF bundle
+//! adjustment over every coherent tag's phase: the lever arms, the clock
+//! offset, the channel offsets, a smooth trajectory correction and the
+//! tags, started from sar.
+//!
 //! ```
 //! use tagtwin_locate::{centroid::RssiCentroid, Localizer};
 //! let m = RssiCentroid::default();
