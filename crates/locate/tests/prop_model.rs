@@ -77,7 +77,7 @@ fn check(input: &[u8]) -> Result<(), TestCaseError> {
                 prop_assert!(
                     l.rssi_mean
                         .iter()
-                        .all(|v| v.is_nan() || (-120.0..=0.0).contains(v)),
+                        .all(|v| v.is_nan() || (-200.0..=50.0).contains(v)),
                     "{:?}",
                     l.rssi_mean
                 );

@@ -320,10 +320,13 @@ impl PowerLevelModel {
         if let Some(j) = self
             .rssi_mean
             .iter()
-            .position(|v| !v.is_nan() && !(-120.0..=0.0).contains(v))
+            // Smoothed and extrapolated from the reads (up to the
+            // antenna), so it may pass a measured RSSI's -120..0 dBm by
+            // tens of dB; calibrate's own fits do (+3 dBm near the antenna).
+            .position(|v| !v.is_nan() && !(-200.0..=50.0).contains(v))
         {
             return Err(at(format!(
-                "rssi_mean[{j}] = {} is outside -120..0 dBm (null where no read is near)",
+                "rssi_mean[{j}] = {} is outside -200..50 dBm (null where no read is near)",
                 self.rssi_mean[j]
             )));
         }
