@@ -509,7 +509,7 @@ fn bayes(
             let centroid = RssiCentroid::default();
             (0..scan.n_tags())
                 .into_par_iter()
-                .map(|i| centroid_box(&centroid.localize(&scan.tag(i), scan)))
+                .map(|i| centroid_box_k(&centroid.localize(&scan.tag(i), scan), BAYES_PRIOR_K))
                 .collect()
         }
         SarPrior::None => Vec::new(),
@@ -606,8 +606,19 @@ fn disagreement(a: &TagEstimate, b: &TagEstimate) -> Option<(f64, f64)> {
 /// The box around the RSSI centroid's 95 % ellipsoid (per axis, the
 /// centre ± `sqrt(χ²₃(0.95))` sigma), `None` without a position and sigma.
 fn centroid_box(r: &TagEstimate) -> Option<Region> {
+    centroid_box_k(r, crate::CHI2_3_95.sqrt())
+}
+
+/// Half size of the Bayesian filters' centroid box, in the centroid's
+/// sigmas: the 99.9 % ellipsoid's (`sqrt(χ²₃(0.999))`). Wider than sar's
+/// 95 % box: the filters' posterior is a spread, not a peak, and a
+/// tighter box cuts it (the demo's calibrated grid on retail-rack lost
+/// 0.12 m and its 2-sigma coverage with the 95 % box).
+const BAYES_PRIOR_K: f64 = 4.033;
+
+/// The box of ± `k` sigma around the RSSI centroid.
+fn centroid_box_k(r: &TagEstimate, k: f64) -> Option<Region> {
     let (p, s) = (r.position?, r.sigma?);
-    let k = crate::CHI2_3_95.sqrt();
     s.iter().all(|v| v.is_finite() && *v > 0.0).then(|| Region {
         min: p - s * k,
         max: p + s * k,
