@@ -168,16 +168,18 @@ fn killed_twin_leaves_wholly_old_or_wholly_new() {
     assert_eq!(snapshot(&out), new);
 }
 
-/// The same for `simulate`: retail-rack with seed 1 in the folder, a run
+/// The same for `simulate`: shelf-markers with seed 1 in the folder, a run
 /// with seed 2 killed at spread points of its run (simulating, writing
-/// reads.csv, the trajectories, cloud.ply, scene.json, the swap).
+/// reads.csv, the trajectories, cloud.ply, scene.json, the marker files,
+/// the swap). shelf-markers writes every file retail-rack does and more,
+/// in a tenth of the time.
 #[test]
 fn killed_simulate_leaves_wholly_old_or_wholly_new() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let sim = |seed: &'static str| {
         move |o: &Path| -> Vec<String> {
-            ["simulate", "retail-rack", "--seed", seed, "--out", s(o)]
+            ["simulate", "shelf-markers", "--seed", seed, "--out", s(o)]
                 .iter()
                 .map(|a| a.to_string())
                 .collect()
@@ -185,7 +187,7 @@ fn killed_simulate_leaves_wholly_old_or_wholly_new() {
     };
     let work = d.join("work");
     fs::create_dir(&work).unwrap();
-    let out = work.join("rr");
+    let out = work.join("sm");
     let (_, new, saw_old, saw_new) = kill_at_spread_points(&sim("1"), &sim("2"), d, &out);
     assert!(saw_old > 0 && saw_new > 0, "old {saw_old}, new {saw_new}");
     ok(sim("2")(&out));
@@ -193,7 +195,7 @@ fn killed_simulate_leaves_wholly_old_or_wholly_new() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(left, ["rr"]);
+    assert_eq!(left, ["sm"]);
     assert_eq!(snapshot(&out), new);
 }
 

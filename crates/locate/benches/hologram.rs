@@ -22,7 +22,7 @@
 //!   start and the sigma, well under a millisecond.
 //!
 //! The setup prints the reads, channels and both answers once (they are
-//! the same: `tests/sar_search.rs` checks that on 152 tags).
+//! the same: `tests/sar_search.rs` checks that on the 76 tags of seed 1 of retail-rack and shelf-markers).
 //!
 //! Measured on the 2-core development machine while it was shared (load
 //! 4-8, so wall times are inflated about twofold), ms per tag, criterion's

@@ -123,6 +123,7 @@ mod readset;
 mod refine;
 mod scene;
 mod sigma;
+mod significance;
 mod start;
 mod unwrap;
 
@@ -132,6 +133,7 @@ use readset::ReadSet;
 pub use refine::PhaseLoss;
 use refine::{Fit, refine};
 use sigma::fit_sigma;
+use significance::{ambiguity, chance_corrected, false_alarm, null_weight};
 use start::{Aperture, linear_candidates, refine_runs};
 use unwrap::unwrap_runs;
 
@@ -667,147 +669,6 @@ struct Solution {
     candidates: Vec<(f64, Vector3<f64>)>,
 }
 
-/// The least probability that a peak of false-alarm probability (p-value)
-/// `p` was made by noise, with even prior odds: the lower bound
-/// `B = −e p ln p` (for `p < 1/e`) on the Bayes factor of the null
-/// (Sellke, Bayarri and Berger 2001, "Calibration of p values for testing
-/// precise null hypotheses"), as `B / (1 + B)`; 1 from `p = 1/e` on, where
-/// the peak carries no evidence. A p-value is not that probability: under
-/// noise alone it is uniform, so `p = 0.05` still leaves at least 29 %.
-fn null_weight(p: f64) -> f64 {
-    if p.is_nan() || p <= 0.0 {
-        return 0.0;
-    }
-    if p >= (-1.0f64).exp() {
-        return 1.0;
-    }
-    let b = -std::f64::consts::E * p * p.ln();
-    b / (1.0 + b)
-}
-
-/// The hologram coherence `h` with what chance gives (`h0`, see
-/// [`ReadSet::chance_coherence`]) taken out: `(h − h0) / (1 − h0)`, 0 when
-/// chance explains everything (every channel read once and its own offset).
-fn chance_corrected(h: f64, h0: f64) -> f64 {
-    if h0 < 1.0 - 1e-9 {
-        ((h - h0) / (1.0 - h0)).clamp(0.0, 1.0)
-    } else {
-        0.0
-    }
-}
-
-/// The probability that phases carrying no information give a hologram
-/// peak as high as the one at `x` somewhere in `region`.
-///
-/// Per offset group `g` of `n_g ≥ 2` entries, `T_g = |Σ w e^{jθ}|² / Σ w²`
-/// at `x` is exponential with mean 1 when the phases are uniform
-/// (Rayleigh), so `T = Σ T_g` is Gamma(`G`, 1) over the `G` groups; the
-/// search looked at about `M = Π (extent / (λ/4))` independent cells of the
-/// free axes (the hologram decorrelates over a quarter wavelength), so the
-/// false-alarm probability is `min(1, M · P(Gamma(G, 1) > T))` (a union
-/// bound: the look-elsewhere effect of a global search).
-fn false_alarm(
-    set: &ReadSet,
-    s: f64,
-    x: &Vector3<f64>,
-    region: &Region,
-    free: [bool; 3],
-    lambda_min: f64,
-) -> f64 {
-    let mut t = 0.0;
-    let mut groups = 0usize;
-    for (_, chans) in set.groups() {
-        let (mut re, mut im, mut w2, mut n) = (0.0f64, 0.0f64, 0.0, 0usize);
-        for f in chans {
-            let sk = s * set.k[f];
-            for i in set.ranges[f].clone() {
-                let (sn, cs) = (set.phase[i] - sk * (x - set.pos[i]).norm()).sin_cos();
-                re += set.w[i] * cs;
-                im += set.w[i] * sn;
-                w2 += set.w[i] * set.w[i];
-                n += 1;
-            }
-        }
-        if n >= 2 && w2 > 0.0 {
-            t += (re * re + im * im) / w2;
-            groups += 1;
-        }
-    }
-    if groups == 0 {
-        return 1.0;
-    }
-    let size = region.size();
-    let cell = lambda_min / 4.0;
-    let ln_m: f64 = (0..3)
-        .filter(|a| free[*a])
-        .map(|a| (size[a] / cell).max(1.0).ln())
-        .sum();
-    (ln_m + ln_gamma_sf(groups, t)).min(0.0).exp()
-}
-
-/// `ln P(X > t)` for `X` ~ Gamma(`k`, 1), `k` a positive integer:
-/// `P = e^{−t} Σ_{i<k} t^i / i!` (log-sum-exp over the terms).
-fn ln_gamma_sf(k: usize, t: f64) -> f64 {
-    if t <= 0.0 {
-        return 0.0;
-    }
-    let lt = t.ln();
-    let mut terms = Vec::with_capacity(k);
-    let mut ln_fact = 0.0;
-    for i in 0..k {
-        if i > 0 {
-            ln_fact += (i as f64).ln();
-        }
-        terms.push(i as f64 * lt - ln_fact);
-    }
-    let m = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let sum: f64 = terms.iter().map(|v| (v - m).exp()).sum();
-    (-t + m + sum.ln()).min(0.0)
-}
-
-/// Comparable peaks of one solution.
-struct Ambiguity {
-    peaks: usize,
-    spread_m: f64,
-    /// Per axis, half the largest offset to a comparable peak: the sigma
-    /// that puts them inside the 95 % ellipsoid.
-    half_spread: Vector3<f64>,
-}
-
-/// The refined candidates whose hologram is within the noise of the kept
-/// one's (three standard errors of a mean resultant of `n` reads,
-/// `sqrt((1 − H²) / 2n)`, `n` the reads beyond the offsets; at least 0.02)
-/// and farther than a quarter of the cell: `None` when the kept peak
-/// stands alone. Candidates behind the antennas do not count when the kept
-/// one is in front.
-fn ambiguity(sol: &Solution, set: &ReadSet, min_front: f64) -> Option<Ambiguity> {
-    let best = sol.fit.position;
-    let h = sol.coherence;
-    let n = set.len().saturating_sub(set.n_groups).max(1) as f64;
-    let margin = (3.0 * ((1.0 - h * h).max(0.0) / (2.0 * n)).sqrt()).max(0.02);
-    let front = set.frontness(&best) >= min_front;
-    let mut peaks = 1;
-    let mut spread_m: f64 = 0.0;
-    let mut half = Vector3::zeros();
-    for (hc, p) in &sol.candidates {
-        let d = p - best;
-        if *hc < h - margin || d.norm() < 0.02 {
-            continue;
-        }
-        if front && set.frontness(p) < min_front {
-            continue;
-        }
-        peaks += 1;
-        spread_m = spread_m.max(d.norm());
-        half = half.sup(&(d.abs() / 2.0));
-    }
-    (peaks > 1).then_some(Ambiguity {
-        peaks,
-        spread_m,
-        half_spread: half,
-    })
-}
-
 impl PhaseSar {
     /// Unwrap, closed-form start, refine; the global hologram search when
     /// the phase does not unwrap or the result is not coherent.
@@ -975,43 +836,6 @@ mod tests {
     use std::f64::consts::{PI, TAU};
 
     use super::*;
-
-    #[test]
-    fn gamma_survival_matches_closed_forms() {
-        for t in [0.1, 1.0, 5.0, 40.0] {
-            assert!((ln_gamma_sf(1, t) + t).abs() < 1e-12);
-            assert!((ln_gamma_sf(2, t) - (-t + (1.0 + t).ln())).abs() < 1e-12);
-            assert!((ln_gamma_sf(3, t) - (-t + (1.0 + t + t * t / 2.0).ln())).abs() < 1e-12);
-        }
-        assert_eq!(ln_gamma_sf(4, 0.0), 0.0);
-        // Many groups: the mean of Gamma(k, 1) is k, survival about half.
-        let p = ln_gamma_sf(200, 200.0).exp();
-        assert!((p - 0.5).abs() < 0.03, "{p}");
-    }
-
-    #[test]
-    fn chance_correction_is_zero_when_chance_explains_all() {
-        assert_eq!(chance_corrected(1.0, 1.0), 0.0);
-        assert!((chance_corrected(0.6, 0.2) - 0.5).abs() < 1e-12);
-        assert_eq!(chance_corrected(0.1, 0.2), 0.0);
-    }
-
-    #[test]
-    fn null_weight_follows_the_p_value_calibration() {
-        // -e p ln p at p = 0.05: 0.4072, so 0.2894.
-        assert!((null_weight(0.05) - 0.2894).abs() < 1e-3);
-        assert!((null_weight(0.01) - 0.1113).abs() < 1e-3);
-        assert_eq!(null_weight(0.5), 1.0);
-        assert_eq!(null_weight(0.0), 0.0);
-        // Increasing in p up to 1/e, where it meets 1/2 ... and then 1.
-        let mut last = 0.0;
-        for i in 1..36 {
-            let w = null_weight(f64::from(i) * 0.01);
-            assert!(w > last, "{i}");
-            last = w;
-        }
-        assert!(last <= 0.5 + 1e-9);
-    }
 
     #[test]
     fn wrap_lands_in_half_open_interval() {
