@@ -222,3 +222,58 @@ fn import_ros_errors_name_what_is_there() {
     r.stderr_has(&["no TF path from 'map' to 'base'", "no TF links"]);
     assert!(!out.exists());
 }
+
+#[test]
+fn a_cut_bag_warns_with_its_offset_and_strict_refuses_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let full = tmp.path().join("full.bag");
+    let conns = vec![Ros1Connection {
+        topic: "/slam/pose".into(),
+        type_name: "geometry_msgs/PoseStamped".into(),
+        definition: POSE_DEF.into(),
+    }];
+    let msgs: Vec<(usize, u64, Vec<u8>)> = (0..400)
+        .map(|i| {
+            let mut b = Vec::new();
+            let ns = header(&mut b, i, 1.0 + i as f64 * 0.1, "map");
+            for x in [i as f64, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0] {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
+            (0, ns, b)
+        })
+        .collect();
+    let mut f = std::fs::File::create(&full).unwrap();
+    write_ros1_bag(&mut f, &conns, &msgs, Ros1Compression::Lz4, 4096).unwrap();
+    let bytes = std::fs::read(&full).unwrap();
+    let n = bytes.len() * 6 / 10;
+    let bag = tmp.path().join("cut.bag");
+    std::fs::write(&bag, &bytes[..n]).unwrap();
+    fn import<'a>(bag: &'a Path, out: &'a Path, strict: bool) -> Vec<&'a OsStr> {
+        let mut a = vec![
+            OsStr::new("import"),
+            OsStr::new("ros"),
+            bag.as_os_str(),
+            OsStr::new("--pose-topic"),
+            OsStr::new("/slam/pose"),
+            OsStr::new("--out"),
+            out.as_os_str(),
+        ];
+        if strict {
+            a.push(OsStr::new("--strict"));
+        }
+        a
+    }
+    let at = format!("byte {n}");
+    let out = tmp.path().join("kept");
+    let r = ok(import(&bag, &out, false));
+    r.stderr_has(&["warning:", "cut short", &at]);
+    let kept = tagtwin_io::read_tum_file(out.join("trajectory.tum")).unwrap();
+    assert!(kept.len() > 100 && kept.len() < 400, "{} poses", kept.len());
+    for (i, p) in kept.poses().iter().enumerate() {
+        assert_eq!(p.translation.vector.x, i as f64);
+    }
+    let out = tmp.path().join("strict");
+    let r = fails(import(&bag, &out, true));
+    r.stderr_has(&["cut short at", &at, "Nothing was written (--strict)"]);
+    assert!(!out.exists());
+}

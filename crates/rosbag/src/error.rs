@@ -35,6 +35,19 @@ pub enum BagError {
         /// What is wrong.
         message: String,
     },
+    /// The log is cut short and the import was asked to refuse that
+    /// ([`crate::import::OnCut::Fail`], the CLI's `--strict`).
+    #[error(
+        "{file}: cut short at byte {offset}: {what}. Nothing was written (--strict); without --strict the messages before the cut are imported with a warning"
+    )]
+    Truncated {
+        /// The path.
+        file: String,
+        /// Where the data stops.
+        offset: u64,
+        /// What was cut.
+        what: String,
+    },
     /// A chunk's compression this build cannot decode.
     #[error(
         "{file}: byte {offset}: chunk compressed with '{compression}', which this build cannot decode (it reads: {supported}). Fix: {fix}"

@@ -1,6 +1,8 @@
 //! Camera images and CameraInfo into the files `track --frames` reads:
 //! 8-bit images as PNG (mono8 as greyscale; rgb8, bgr8, rgba8, bgra8 as
-//! RGB), compressed images written as they came (`.jpg` / `.png`), and the
+//! RGB), mono16 as 8-bit greyscale (the high byte of each pixel, in the
+//! message's byte order; 16UC1 is a depth image and is counted, not
+//! written), compressed images written as they came (`.jpg` / `.png`), and the
 //! first CameraInfo as camera.toml (`plumb_bob` / `rational_polynomial`
 //! coefficients `k1 k2 p1 p2 k3`).
 
@@ -36,20 +38,25 @@ pub fn write_frame(
             height,
             width,
             encoding,
+            is_bigendian,
             step,
             data,
             ..
         } => {
             let (w, h, step) = (*width as usize, *height as usize, *step as usize);
-            let ch = match encoding.as_str() {
-                "mono8" | "8UC1" => 1,
-                "rgb8" | "bgr8" | "8UC3" => 3,
-                "rgba8" | "bgra8" | "8UC4" => 4,
+            // (channels, bytes per channel)
+            let (ch, depth) = match encoding.as_str() {
+                "mono8" | "8UC1" => (1, 1),
+                "mono16" => (1, 2),
+                "rgb8" | "bgr8" | "8UC3" => (3, 1),
+                "rgba8" | "bgra8" | "8UC4" => (4, 1),
                 other => return Ok(Err(other.to_string())),
             };
-            if step < w * ch || data.len() < step * h {
+            let row_bytes = w.checked_mul(ch * depth);
+            let total = step.checked_mul(h);
+            if row_bytes.is_none_or(|r| step < r) || total.is_none_or(|t| data.len() < t) {
                 return Ok(Err(format!(
-                    "{encoding} (data shorter than {h} rows of {step} bytes)"
+                    "{encoding} (data shorter than {h} rows of {step} bytes, or rows shorter than {w} pixels)"
                 )));
             }
             let name = format!("{index:06}.png");
@@ -57,7 +64,13 @@ pub fn write_frame(
             if ch == 1 {
                 let mut px = Vec::with_capacity(w * h);
                 for r in 0..h {
-                    px.extend_from_slice(&data[r * step..r * step + w]);
+                    let row = &data[r * step..r * step + w * depth];
+                    if depth == 1 {
+                        px.extend_from_slice(row);
+                    } else {
+                        let hi = usize::from(!*is_bigendian);
+                        px.extend(row.chunks_exact(2).map(|p| p[hi]));
+                    }
                 }
                 let img = GrayImage {
                     width: *width,

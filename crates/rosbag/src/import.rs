@@ -31,6 +31,19 @@ pub struct ImportOptions {
     pub image_topic: Option<String>,
     /// CameraInfo into `camera.toml`.
     pub camera_info_topic: Option<String>,
+    /// What a log cut short gives.
+    pub on_cut: OnCut,
+}
+
+/// What an import does with a log cut short (or a chunk that ends early).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OnCut {
+    /// Import what came before the cut and report the cut in
+    /// [`Imported::cut`] (the CLI's warning).
+    #[default]
+    Keep,
+    /// Fail with [`BagError::Truncated`]: nothing is written.
+    Fail,
 }
 
 /// Poses with their stamps, sorted, one per stamp.
@@ -69,8 +82,50 @@ pub struct Imported {
     pub frames_skipped: BTreeMap<String, usize>,
     /// The camera, from the first CameraInfo.
     pub camera: Option<Camera>,
+    /// The camera's pose on the device, when `--tf`'s child frame reaches
+    /// the CameraInfo's frame through static TF links (else camera.toml's
+    /// `T_DC` is the identity).
+    pub camera_pose: Option<CameraPose>,
     /// The files written, relative to the output folder.
     pub files: Vec<String>,
+}
+
+/// `T_DC` from the TF tree: the device frame to the camera frame.
+#[derive(Clone, Debug)]
+pub struct CameraPose {
+    /// `device_from_camera`.
+    pub device_from_camera: tagtwin_core::trajectory::Pose,
+    /// The links composed, e.g. `base_link -> camera_optical (static)`.
+    pub chain: String,
+}
+
+/// `T_device_camera` when every link from `device` to `camera_frame` is
+/// static (a moving camera mount has no single camera.toml pose).
+fn camera_on_device(tf: &TfTree, device: &str, camera_frame: &str) -> Option<CameraPose> {
+    let camera_frame = camera_frame.strip_prefix('/').unwrap_or(camera_frame);
+    if camera_frame.is_empty() || camera_frame == device {
+        return None;
+    }
+    let path = tf.path(device, camera_frame)?;
+    if path.iter().any(|(k, _)| tf.links[k].is_dynamic()) {
+        return None;
+    }
+    let device_from_camera = tf.compose(&path, 0)?;
+    let chain = path
+        .iter()
+        .map(|((a, b), fwd)| {
+            if *fwd {
+                format!("{a} -> {b} (static)")
+            } else {
+                format!("{b} <- {a} (static, inverted)")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    Some(CameraPose {
+        device_from_camera,
+        chain,
+    })
 }
 
 /// The listing of topics with their types, for errors and `inspect`.
@@ -253,6 +308,13 @@ pub fn collect(
         Ok(())
     };
     let end = bag.scan(&mut on)?;
+    if let (OnCut::Fail, Some(cut)) = (opts.on_cut, &end.cut) {
+        return Err(BagError::Truncated {
+            file: file.clone(),
+            offset: cut.offset,
+            what: cut.what.clone(),
+        });
+    }
     let has = |t: &str| end.connections.iter().any(|c| c.topic == t);
     for t in [
         &opts.pose_topic,
@@ -333,7 +395,14 @@ pub fn collect(
         out.frames_skipped = skipped;
     }
     if let Some(ci) = camera {
-        out.camera = Some(crate::images::camera_from_info(&file, &ci)?);
+        let mut cam = crate::images::camera_from_info(&file, &ci)?;
+        if let Some((_, device)) = &opts.tf {
+            out.camera_pose = camera_on_device(&tf, device, &ci.header.frame_id);
+            if let Some(p) = &out.camera_pose {
+                cam.device_from_camera = p.device_from_camera;
+            }
+        }
+        out.camera = Some(cam);
     }
     Ok(out)
 }

@@ -24,9 +24,18 @@ pub fn stamp_text(t: StampNs) -> String {
     format!("{sign}{}.{:09}", a / 1_000_000_000, a % 1_000_000_000)
 }
 
-/// A stamp in seconds (f64; about 0.2 us resolution at today's epoch).
+/// A stamp in seconds: the f64 nearest to `t / 1e9`, the value parsing
+/// [`stamp_text`] gives (so a stamp written as `sec.nnnnnnnnn` into a TUM
+/// file and one written as `time_s` into reads.csv read back equal). About
+/// 0.2 us resolution at today's epoch.
 pub fn stamp_s(t: StampNs) -> f64 {
-    (t.div_euclid(1_000_000_000)) as f64 + (t.rem_euclid(1_000_000_000)) as f64 * 1e-9
+    const EXACT: i64 = 1 << 53;
+    if (-EXACT..=EXACT).contains(&t) {
+        // t is exact as f64, and one IEEE division rounds correctly.
+        t as f64 / 1e9
+    } else {
+        stamp_text(t).parse().unwrap_or(t as f64 / 1e9)
+    }
 }
 
 /// `std_msgs/Header` without its ROS 1 `seq`.
@@ -300,4 +309,28 @@ pub fn decode_camera_info(data: &[u8], encoding: Encoding) -> Result<CameraInfo,
         d,
         k,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stamp_s_is_the_nearest_double_to_the_stamp_text() {
+        for t in [
+            0,
+            1,
+            33_333_333,
+            12_345_678_901,
+            -1_500_000_001,
+            (1 << 53) - 1,
+            1 << 53,
+            (1 << 53) + 7,
+            1_700_000_000_123_456_789,
+            1_502_792_570_283_404_827,
+        ] {
+            let want: f64 = stamp_text(t).parse().expect("a decimal");
+            assert_eq!(stamp_s(t), want, "{t}");
+        }
+    }
 }

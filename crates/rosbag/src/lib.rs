@@ -29,6 +29,8 @@ pub mod import;
 pub mod inspect;
 pub mod known;
 pub mod mcap_file;
+#[cfg(feature = "mcap")]
+pub mod mcap_write;
 pub mod msgdef;
 pub mod reads;
 pub mod ros1;
@@ -40,7 +42,7 @@ pub mod write;
 
 pub use bag::{Bag, Connection, Container, Cut, ScanEnd};
 pub use error::BagError;
-pub use import::{ImportOptions, Imported, Poses, collect, import};
+pub use import::{CameraPose, ImportOptions, Imported, OnCut, Poses, collect, import};
 pub use inspect::{Inspection, inspect};
 pub use reads::ReadsMap;
 pub use wire::Encoding;

@@ -20,8 +20,22 @@ pub fn scan(
     end: &mut ScanEnd,
     on_message: &mut OnMessage<'_>,
 ) -> Result<(), BagError> {
+    let shown = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|e| BagError::io(&shown, "open", e))?;
+    scan_reader(file, &shown, end, on_message)
+}
+
+/// Scan an MCAP stream front to back (`name` for messages), appending its
+/// channels to `end.connections`: the file's bytes in 64 KiB reads, one
+/// chunk held at a time.
+#[cfg(feature = "mcap")]
+pub fn scan_reader(
+    mut file: impl std::io::Read,
+    name: &str,
+    end: &mut ScanEnd,
+    on_message: &mut OnMessage<'_>,
+) -> Result<(), BagError> {
     use std::collections::HashMap;
-    use std::io::Read;
 
     use mcap::records::Record;
     use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
@@ -29,8 +43,7 @@ pub fn scan(
     use crate::bag::{Connection, Cut};
     use crate::wire::Encoding;
 
-    let shown = path.display().to_string();
-    let mut file = std::fs::File::open(path).map_err(|e| BagError::io(&shown, "open", e))?;
+    let shown = name.to_string();
     let mut reader = LinearReader::new();
     let mut fed: u64 = 0;
     let mut at_eof = false;

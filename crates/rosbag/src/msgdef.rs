@@ -380,9 +380,13 @@ impl Value {
             Value::Time(t) => Some(crate::known::stamp_s(*t)),
             Value::Msg(_) => {
                 // builtin_interfaces/Time as a message
-                let s = self.get("sec")?.as_f64()?;
-                let n = self.get("nanosec")?.as_f64()?;
-                Some(s + n * 1e-9)
+                match (self.get("sec")?, self.get("nanosec")?) {
+                    (Value::Int(s), Value::Int(n)) => s
+                        .checked_mul(1_000_000_000)
+                        .and_then(|ns| ns.checked_add(*n))
+                        .map(crate::known::stamp_s),
+                    (s, n) => Some(s.as_f64()? + n.as_f64()? * 1e-9),
+                }
             }
             _ => None,
         }

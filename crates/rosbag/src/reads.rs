@@ -19,6 +19,7 @@ pub const COLUMNS: &[&str] = &[
     "phase_rad",
     "frequency_hz",
     "tx_power_dbm",
+    "round",
 ];
 
 /// `column=field` pairs.
@@ -198,6 +199,8 @@ impl ReadsDecoder {
                     "phase_rad" => read.phase_rad = Some(x),
                     "frequency_hz" => read.frequency_hz = Some(x),
                     "tx_power_dbm" => read.tx_power_dbm = Some(x),
+                    "round" if x >= 0.0 => read.round = Some(x as u64),
+                    "round" => return Err(bad(format!("round field '{rel}' is negative: {x}"))),
                     _ => {}
                 }
             }

@@ -27,14 +27,40 @@ fn metadata_compression(folder: &Path) -> Option<String> {
     })
 }
 
-/// Scan a rosbag2 sqlite3 folder (or one `.db3` file).
+/// Where a sqlite3 file is cut short: its header's page size (bytes 16-17,
+/// big-endian; 1 means 65536) times its page count (bytes 28-31, valid when
+/// the change counter at 24 equals the version-valid-for number at 92; see
+/// sqlite.org/fileformat2.html, section 1.3) against the file's length.
+/// `(file length, expected length)` when the file is shorter.
+pub fn sqlite_truncation(path: &Path) -> Option<(u64, u64)> {
+    use std::io::Read;
+    let mut head = [0u8; 100];
+    let mut f = std::fs::File::open(path).ok()?;
+    f.read_exact(&mut head).ok()?;
+    let len = f.metadata().ok()?.len();
+    let be32 = |i: usize| u32::from_be_bytes([head[i], head[i + 1], head[i + 2], head[i + 3]]);
+    let page = match u16::from_be_bytes([head[16], head[17]]) {
+        1 => 65536u64,
+        p => p as u64,
+    };
+    let pages = be32(28) as u64;
+    if pages == 0 || be32(24) != be32(92) {
+        return None;
+    }
+    let expected = page * pages;
+    (len < expected).then_some((len, expected))
+}
+
+/// Scan a rosbag2 sqlite3 folder (or one `.db3` file). A `.db3` shorter
+/// than its header says is read in row order up to the first page that is
+/// not there: the messages before it are delivered and the scan ends with
+/// [`ScanEnd::cut`] at the file's length.
 #[cfg(feature = "sqlite")]
 pub fn scan(
     path: &Path,
     files: &[PathBuf],
     on_message: &mut OnMessage<'_>,
 ) -> Result<ScanEnd, BagError> {
-    use rusqlite::{Connection as Db, OpenFlags};
     if path.is_dir()
         && let Some(c) = metadata_compression(path)
     {
@@ -49,6 +75,37 @@ pub fn scan(
     let mut end = ScanEnd::default();
     let mut by_topic: HashMap<String, usize> = HashMap::new();
     for f in files {
+        let truncated = sqlite_truncation(f);
+        let res = scan_db3(f, truncated.is_some(), &mut end, &mut by_topic, on_message);
+        match (res, truncated) {
+            (Ok(()), _) => {}
+            (Err(BagError::Corrupt { message, .. }), Some((len, expected))) => {
+                end.cut = Some(crate::bag::Cut {
+                    offset: len,
+                    what: format!(
+                        "{}: the sqlite file ends at byte {len} but its header gives {expected} bytes; rows were read up to the first missing page ({message})",
+                        f.display()
+                    ),
+                });
+                break;
+            }
+            (Err(e), _) => return Err(e),
+        }
+    }
+    Ok(end)
+}
+
+/// One `.db3` file of a scan (row order when `truncated`, else time order).
+#[cfg(feature = "sqlite")]
+fn scan_db3(
+    f: &Path,
+    truncated: bool,
+    end: &mut ScanEnd,
+    by_topic: &mut HashMap<String, usize>,
+    on_message: &mut OnMessage<'_>,
+) -> Result<(), BagError> {
+    use rusqlite::{Connection as Db, OpenFlags};
+    {
         let shown = f.display().to_string();
         let sql = |e: rusqlite::Error| BagError::Corrupt {
             file: shown.clone(),
@@ -124,9 +181,12 @@ pub fn scan(
                 local.insert(id, ci);
             }
         }
-        let mut st = db
-            .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
-            .map_err(sql)?;
+        let order = if truncated {
+            "SELECT topic_id, timestamp, data FROM messages ORDER BY id"
+        } else {
+            "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"
+        };
+        let mut st = db.prepare(order).map_err(sql)?;
         let mut rows = st.query([]).map_err(sql)?;
         while let Some(row) = rows.next().map_err(sql)? {
             let tid: i64 = row.get(0).map_err(sql)?;
@@ -147,7 +207,7 @@ pub fn scan(
             on_message(ci, conn, t.max(0) as u64, data)?;
         }
     }
-    Ok(end)
+    Ok(())
 }
 
 /// Without the `sqlite` feature: say so.

@@ -53,6 +53,11 @@ pub struct Args {
     /// ros: sensor_msgs CameraInfo into camera.toml.
     #[arg(long)]
     pub camera_info_topic: Option<String>,
+    /// ros: a log cut short (or a chunk that ends early) is an error and
+    /// nothing is written, instead of importing what came before the cut
+    /// with a warning.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 fn parse_tf(s: &str) -> Result<(String, String), String> {
@@ -147,6 +152,11 @@ fn run_ros(a: Args) -> Result<()> {
         reads_map: a.reads_map,
         image_topic: a.image_topic,
         camera_info_topic: a.camera_info_topic,
+        on_cut: if a.strict {
+            tagtwin_rosbag::OnCut::Fail
+        } else {
+            tagtwin_rosbag::OnCut::Keep
+        },
     };
     if opts.pose_topic.is_none()
         && opts.tf.is_none()
@@ -201,9 +211,15 @@ fn run_ros(a: Args) -> Result<()> {
         }
     }
     if imp.camera.is_some() {
-        outln!(
-            "  camera.toml: from the first CameraInfo (T_DC set to identity: set the camera's pose on the device)"
-        );
+        match &imp.camera_pose {
+            Some(p) => outln!(
+                "  camera.toml: from the first CameraInfo, T_DC from TF {}",
+                p.chain
+            ),
+            None => outln!(
+                "  camera.toml: from the first CameraInfo (T_DC set to identity: no static TF path from the --tf child to the camera's frame; set the camera's pose on the device)"
+            ),
+        }
     }
     if let Some(c) = &imp.cut {
         eprintln!(
