@@ -113,7 +113,9 @@ pub fn scan_reader(
                         let (type_name, definition) = match schemas.get(&ch.schema_id) {
                             Some((name, enc, text)) => (
                                 name.clone(),
-                                matches!(enc.as_str(), "ros2msg" | "ros1msg").then(|| text.clone()),
+                                (matches!(enc.as_str(), "ros2msg" | "ros1msg")
+                                    && !text.trim().is_empty())
+                                .then(|| text.clone()),
                             ),
                             None => (String::new(), None),
                         };

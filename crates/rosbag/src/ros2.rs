@@ -114,6 +114,13 @@ fn scan_db3(
         };
         end.bytes += std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
         let db = Db::open_with_flags(f, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(sql)?;
+        if truncated {
+            // SQLite refuses a file shorter than its header's page count
+            // unless the schema is "writable" (nothing is written: the
+            // connection is read-only); the pages there are then readable.
+            db.execute_batch("PRAGMA writable_schema = ON")
+                .map_err(sql)?;
+        }
         let mut defs: HashMap<String, String> = HashMap::new();
         let has_defs: bool = db
             .query_row(

@@ -261,3 +261,44 @@ fn a_compressed_sqlite_bag_is_named_with_what_to_do() {
         "{m}"
     );
 }
+
+#[test]
+fn a_type_that_cannot_serve_is_named_with_the_supported_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("p.mcap");
+    write_pose_mcap(&p, McapCompression::Zstd, McapSummary::Full);
+    let bag = Bag::open(&p).unwrap();
+    let run = |o: ImportOptions| tagtwin_rosbag::collect(&bag, &o, None).unwrap_err();
+    let e = run(ImportOptions {
+        image_topic: Some("/pose".into()),
+        ..Default::default()
+    });
+    let m = e.to_string();
+    assert!(
+        matches!(e, BagError::UnsupportedType { .. })
+            && m.contains("geometry_msgs/msg/PoseStamped")
+            && m.contains("--image-topic")
+            && m.contains("sensor_msgs/Image, sensor_msgs/CompressedImage"),
+        "{m}"
+    );
+    let e = run(ImportOptions {
+        camera_info_topic: Some("/pose".into()),
+        ..Default::default()
+    });
+    let m = e.to_string();
+    assert!(
+        m.contains("--camera-info-topic") && m.contains("sensor_msgs/CameraInfo"),
+        "{m}"
+    );
+    // Reads from a topic whose log carries no definition: say so.
+    let e = run(ImportOptions {
+        reads_topic: Some("/pose".into()),
+        reads_map: Some("epc=frame".parse().unwrap()),
+        ..Default::default()
+    });
+    let m = e.to_string();
+    assert!(
+        matches!(e, BagError::Definition { .. }) && m.contains("carries no definition"),
+        "{m}"
+    );
+}
