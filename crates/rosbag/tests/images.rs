@@ -93,7 +93,10 @@ const JPEG: &[u8] = &[0xff, 0xd8, 0xff, 0xe0, 1, 2, 3, 0xff, 0xd9];
 
 /// Topics: `/img/<i>` per raw kind, then `/png`, `/jpeg`; three frames each
 /// at 1, 2, 3 s (+ i ns).
-fn messages(enc: Encoding) -> (Vec<(String, String)>, Vec<(usize, u64, Vec<u8>)>) {
+/// `(topic, type)` of each connection, and `(connection, log time, data)`.
+type Log = (Vec<(String, String)>, Vec<(usize, u64, Vec<u8>)>);
+
+fn messages(enc: Encoding) -> Log {
     let mut topics = Vec::new();
     let mut msgs = Vec::new();
     let kinds = raw_kinds();
