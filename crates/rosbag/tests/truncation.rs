@@ -302,3 +302,91 @@ fn a_type_that_cannot_serve_is_named_with_the_supported_ones() {
         "{m}"
     );
 }
+
+/// Damage anywhere gives a result or an error, never a panic: 150 copies
+/// of an MCAP (zstd and none), a ROS 1 bag (lz4 and none) and a `.db3`,
+/// each with 1-8 bytes overwritten at positions from a fixed xorshift,
+/// imported for poses and for reads.
+#[test]
+fn damaged_logs_never_panic() {
+    use tagtwin_rosbag::ros1_write::{Ros1Compression, Ros1Connection, write_ros1_bag};
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for (name, c) in [
+        ("z.mcap", McapCompression::Zstd),
+        ("n.mcap", McapCompression::None),
+    ] {
+        let p = dir.path().join(name);
+        write_pose_mcap(&p, c, McapSummary::Full);
+        files.push(p);
+    }
+    for (name, c) in [
+        ("l.bag", Ros1Compression::Lz4),
+        ("n.bag", Ros1Compression::None),
+    ] {
+        let p = dir.path().join(name);
+        let conns = [Ros1Connection {
+            topic: "/pose".into(),
+            type_name: "geometry_msgs/PoseStamped".into(),
+            definition: "Header header\ngeometry_msgs/Pose pose\n".into(),
+        }];
+        let msgs: Vec<(usize, u64, Vec<u8>)> = (0..N)
+            .map(|i| {
+                (
+                    0,
+                    stamp(i) as u64,
+                    pose_stamped(Encoding::Ros1, stamp(i), "map", pose_of(i)),
+                )
+            })
+            .collect();
+        let mut f = std::fs::File::create(&p).unwrap();
+        write_ros1_bag(&mut f, &conns, &msgs, c, 8 * 1024).unwrap();
+        files.push(p);
+    }
+    let db = dir.path().join("d.db3");
+    write_db3(&db);
+    files.push(db);
+    // Poses (the hand decoder), and reads through the bag's definition
+    // (the ROS 1 bag's; the MCAP and db3 carry none and fail early).
+    let opts = [
+        pose_opts(OnCut::Keep),
+        ImportOptions {
+            reads_topic: Some("/pose".into()),
+            reads_map: Some(
+                "epc=header.frame_id,rssi_dbm=pose.position.x"
+                    .parse()
+                    .unwrap(),
+            ),
+            ..Default::default()
+        },
+    ];
+    let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    let (mut ok, mut err) = (0, 0);
+    for src in &files {
+        let bytes = std::fs::read(src).unwrap();
+        let p = dir.path().join(format!(
+            "bad-{}",
+            src.file_name().unwrap().to_string_lossy()
+        ));
+        for _ in 0..30 {
+            let mut b = bytes.clone();
+            for _ in 0..1 + next() % 8 {
+                let i = (next() % b.len() as u64) as usize;
+                b[i] = next() as u8;
+            }
+            std::fs::write(&p, &b).unwrap();
+            for o in &opts {
+                let r = Bag::open(&p).and_then(|bag| tagtwin_rosbag::collect(&bag, o, None));
+                if r.is_ok() { ok += 1 } else { err += 1 }
+            }
+        }
+    }
+    assert_eq!(ok + err, 300);
+    eprintln!("{ok} imported, {err} refused");
+}
