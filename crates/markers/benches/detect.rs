@@ -8,7 +8,9 @@
 //! the planar pose of the ten markers, and the joint pose of the frame
 //! from all ten ([`solve_joint`]).
 //!
-//! Per stage of the detector on one frame (`frame_stages/`): PNG decode,
+//! Per stage of the detector on one frame (`frame_stages/`): PNG decode
+//! (and JPEG decode of the same frame when the scan has the JPEG copy
+//! `frames_jpg/` that `tools/opencv/compare.sh` makes),
 //! integral image + adaptive threshold, contours, quad fit, sub-pixel
 //! corners, decoding, the whole detection, the planar pose of every
 //! marker and the joint pose of the frame's mapped markers. The frame is
@@ -196,6 +198,18 @@ fn frame_stages(c: &mut Criterion) {
         g.bench_function("png_decode", |b| {
             b.iter(|| tagtwin_io::read_gray_image_file(black_box(p)))
         });
+        // The same frame as JPEG, where tools/opencv/compare.sh made the
+        // scan's JPEG copy (frames_jpg/, beside frames/).
+        let jpg = p
+            .parent()
+            .and_then(|f| f.parent())
+            .zip(p.file_stem())
+            .map(|(scan, stem)| scan.join("frames_jpg").join(stem).with_extension("jpg"));
+        if let Some(j) = jpg.filter(|j| j.is_file()) {
+            g.bench_function("jpeg_decode", |b| {
+                b.iter(|| tagtwin_io::read_gray_image_file(black_box(&j)))
+            });
+        }
     }
     g.bench_function("threshold", |b| {
         b.iter(|| stages::threshold_masks(black_box(&img), &config))

@@ -205,37 +205,60 @@ fn detect_in(
     if w < 3 || h < 3 {
         return Vec::new();
     }
-    let integral = integral_image(img);
-    let max_side = w.max(h) as f64;
-    let min_perimeter = config.min_perimeter_rate * max_side;
-    let max_perimeter = config.max_perimeter_rate * max_side;
-    let mut found: Vec<Detection> = Vec::new();
-    for &win in &config.threshold_windows {
-        let dark = threshold(img, &integral, win.max(3) | 1, config.threshold_offset);
-        for contour in outer_contours(&dark, w, h, min_perimeter / 4.0) {
-            let perimeter = contour.len() as f64;
-            if perimeter < min_perimeter || perimeter > max_perimeter {
-                continue;
-            }
-            let Some(quad) = quad_from_contour(&contour, config) else {
-                continue;
-            };
-            // Skip quads already decoded from another threshold.
-            if found.iter().any(|d| same_quad(&d.corners, &quad)) {
-                continue;
-            }
-            let ideal = quad.map(|p| lens.ideal_of(p));
-            let Some(corners) = refine_corners(img, lens, ideal, dict.marker_size() + 2, config)
-            else {
-                continue;
-            };
-            if let Some(mut det) = decode_quad(img, lens, dict, corners, config) {
-                det.corners = det.corners.map(|p| lens.image_of(p));
-                found.push(det);
+    SCRATCH.with(|cell| {
+        let mut scratch = cell.borrow_mut();
+        let Scratch {
+            integral,
+            mask,
+            runs,
+        } = &mut *scratch;
+        integral_image_into(img, integral);
+        let max_side = w.max(h) as f64;
+        let min_perimeter = config.min_perimeter_rate * max_side;
+        let max_perimeter = config.max_perimeter_rate * max_side;
+        let mut found: Vec<Detection> = Vec::new();
+        for &win in &config.threshold_windows {
+            threshold_into(img, integral, win.max(3) | 1, config.threshold_offset, mask);
+            for contour in outer_contours_with(mask, w, h, min_perimeter / 4.0, runs) {
+                let perimeter = contour.len() as f64;
+                if perimeter < min_perimeter || perimeter > max_perimeter {
+                    continue;
+                }
+                let Some(quad) = quad_from_contour(&contour, config) else {
+                    continue;
+                };
+                // Skip quads already decoded from another threshold.
+                if found.iter().any(|d| same_quad(&d.corners, &quad)) {
+                    continue;
+                }
+                let ideal = quad.map(|p| lens.ideal_of(p));
+                let Some(corners) =
+                    refine_corners(img, lens, ideal, dict.marker_size() + 2, config)
+                else {
+                    continue;
+                };
+                if let Some(mut det) = decode_quad(img, lens, dict, corners, config) {
+                    det.corners = det.corners.map(|p| lens.image_of(p));
+                    found.push(det);
+                }
             }
         }
-    }
-    found
+        found
+    })
+}
+
+/// Per-thread buffers of the detector, kept from one image to the next
+/// (the integral image, a mask and the run labelling: about 3 MB at
+/// 960x540, which a fresh allocation would page in and zero every time).
+#[derive(Default)]
+struct Scratch {
+    integral: Vec<u32>,
+    mask: Vec<u8>,
+    runs: RunScratch,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
 }
 
 fn same_quad(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> bool {
@@ -255,38 +278,106 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 fn integral_image(img: &GrayImage) -> Vec<u32> {
+    let mut s = Vec::new();
+    integral_image_into(img, &mut s);
+    s
+}
+
+/// The integral image (`(w + 1) x (h + 1)`, first row and column zero)
+/// written into `s`.
+fn integral_image_into(img: &GrayImage, s: &mut Vec<u32>) {
     let (w, h) = (img.width as usize, img.height as usize);
-    let mut s = vec![0u32; (w + 1) * (h + 1)];
+    s.clear();
+    s.resize((w + 1) * (h + 1), 0);
     for y in 0..h {
+        let src = &img.data[y * w..(y + 1) * w];
+        let (above, below) = s.split_at_mut((y + 1) * (w + 1));
+        let prev = &above[y * (w + 1)..];
+        let cur = &mut below[..w + 1];
         let mut row = 0u32;
         for x in 0..w {
-            row += u32::from(img.data[y * w + x]);
-            s[(y + 1) * (w + 1) + x + 1] = s[y * (w + 1) + x + 1] + row;
+            row += u32::from(src[x]);
+            cur[x + 1] = prev[x + 1] + row;
         }
     }
-    s
 }
 
 /// Dark pixels: below the local `win x win` mean (clipped at the borders)
 /// minus `offset`.
-fn threshold(img: &GrayImage, integral: &[u32], win: u32, offset: f64) -> Vec<bool> {
+///
+/// One pass over rows with no allocation but the mask. For an integer
+/// `offset` (the default 7) the test `p < sum / n - offset` is done
+/// exactly in integers as `(p + offset) n < sum` (a window mean that is
+/// not an integer is at least `1 / n` from one, far beyond the rounding
+/// of the division, so both forms agree on every pixel); the window's
+/// interior columns, where `n` is constant, run without clipping.
+fn threshold(img: &GrayImage, integral: &[u32], win: u32, offset: f64) -> Vec<u8> {
+    let mut out = Vec::new();
+    threshold_into(img, integral, win, offset, &mut out);
+    out
+}
+
+/// [`threshold`] written into `out` (every pixel set).
+fn threshold_into(img: &GrayImage, integral: &[u32], win: u32, offset: f64, out: &mut Vec<u8>) {
     let (w, h) = (img.width as usize, img.height as usize);
     let r = (win / 2) as usize;
-    let mut out = vec![false; w * h];
+    let stride = w + 1;
+    out.clear();
+    out.resize(w * h, 0);
+    let int_offset =
+        (offset.fract() == 0.0 && (0.0..=255.0).contains(&offset)).then_some(offset as u32);
     for y in 0..h {
         let y0 = y.saturating_sub(r);
         let y1 = (y + r + 1).min(h);
-        for x in 0..w {
+        let top = &integral[y0 * stride..(y0 + 1) * stride];
+        let bot = &integral[y1 * stride..(y1 + 1) * stride];
+        let src = &img.data[y * w..(y + 1) * w];
+        let dst = &mut out[y * w..(y + 1) * w];
+        let rows = (y1 - y0) as u32;
+        let sum_at = |x0: usize, x1: usize| bot[x1] + top[x0] - top[x1] - bot[x0];
+        let mut clipped = |x: usize| {
             let x0 = x.saturating_sub(r);
             let x1 = (x + r + 1).min(w);
-            let sum = integral[y1 * (w + 1) + x1] + integral[y0 * (w + 1) + x0]
-                - integral[y0 * (w + 1) + x1]
-                - integral[y1 * (w + 1) + x0];
-            let n = ((y1 - y0) * (x1 - x0)) as f64;
-            out[y * w + x] = f64::from(img.data[y * w + x]) < f64::from(sum) / n - offset;
+            let sum = sum_at(x0, x1);
+            let n = rows * (x1 - x0) as u32;
+            dst[x] = u8::from(match int_offset {
+                Some(o) => (u32::from(src[x]) + o) * n < sum,
+                None => f64::from(src[x]) < f64::from(sum) / f64::from(n) - offset,
+            });
+        };
+        if w <= 2 * r + 1 {
+            for x in 0..w {
+                clipped(x);
+            }
+            continue;
+        }
+        for x in (0..r).chain(w - r..w) {
+            clipped(x);
+        }
+        // Interior: x0 = x - r, x1 = x + r + 1, n = rows * win.
+        let n = rows * (2 * r as u32 + 1);
+        let span = 2 * r + 1;
+        let inner = w - 2 * r;
+        let (tl, tr) = (&top[..inner], &top[span..span + inner]);
+        let (bl, br) = (&bot[..inner], &bot[span..span + inner]);
+        let px = &src[r..r + inner];
+        let d = &mut dst[r..r + inner];
+        match int_offset {
+            Some(o) => {
+                for i in 0..inner {
+                    let sum = br[i] + tl[i] - tr[i] - bl[i];
+                    d[i] = u8::from((u32::from(px[i]) + o) * n < sum);
+                }
+            }
+            None => {
+                let nf = f64::from(n);
+                for i in 0..inner {
+                    let sum = br[i] + tl[i] - tr[i] - bl[i];
+                    d[i] = u8::from(f64::from(px[i]) < f64::from(sum) / nf - offset);
+                }
+            }
         }
     }
-    out
 }
 
 /// 8-neighbour offsets, clockwise as seen in the image (y down), from east.
@@ -301,59 +392,168 @@ const DIRS: [(isize, isize); 8] = [
     (1, -1),
 ];
 
+/// A horizontal run of dark pixels, `x0..=x1` on row `y`.
+#[derive(Clone, Copy)]
+struct Run {
+    y: u32,
+    x0: u32,
+    x1: u32,
+}
+
+/// The root of run `i` (path halving). Roots are the smallest run index of
+/// their set, so the first run in raster order.
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let p = parent[i as usize];
+        parent[i as usize] = parent[p as usize];
+        i = p;
+    }
+    i
+}
+
 /// Outer boundaries (pixel centres, clockwise in the image) of the dark
 /// 8-connected components whose bounding box has a side of at least
-/// `min_extent` pixels.
-fn outer_contours(dark: &[bool], w: usize, h: usize, min_extent: f64) -> Vec<Vec<[i32; 2]>> {
-    let mut label = vec![0u32; w * h];
-    let mut next = 0u32;
-    let mut stack = Vec::new();
-    let mut contours = Vec::new();
-    for start in 0..w * h {
-        if !dark[start] || label[start] != 0 {
-            continue;
-        }
-        next += 1;
-        label[start] = next;
-        stack.push(start);
-        let (mut xmin, mut xmax, mut ymin, mut ymax) = (w, 0, h, 0);
-        while let Some(i) = stack.pop() {
-            let (x, y) = (i % w, i / w);
-            xmin = xmin.min(x);
-            xmax = xmax.max(x);
-            ymin = ymin.min(y);
-            ymax = ymax.max(y);
-            for (dx, dy) in DIRS {
-                let (nx, ny) = (x as isize + dx, y as isize + dy);
-                if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                    continue;
-                }
-                let j = ny as usize * w + nx as usize;
-                if dark[j] && label[j] == 0 {
-                    label[j] = next;
-                    stack.push(j);
+/// `min_extent` pixels, in the raster order of their first pixels.
+///
+/// The components are labelled by their runs (one pass over the rows,
+/// union-find of runs that touch diagonally or directly), not pixel by
+/// pixel; only the components kept are traced, on the mask itself (a dark
+/// 8-neighbour of a component's pixel is the same component).
+fn outer_contours(dark: &[u8], w: usize, h: usize, min_extent: f64) -> Vec<Vec<[i32; 2]>> {
+    outer_contours_with(dark, w, h, min_extent, &mut RunScratch::default())
+}
+
+/// The buffers of [`outer_contours_with`].
+#[derive(Default)]
+struct RunScratch {
+    runs: Vec<Run>,
+    parent: Vec<u32>,
+    bbox: Vec<[u32; 4]>,
+    edges: Vec<u32>,
+}
+
+/// [`outer_contours`] with its run buffers in `scratch`.
+fn outer_contours_with(
+    dark: &[u8],
+    w: usize,
+    h: usize,
+    min_extent: f64,
+    scratch: &mut RunScratch,
+) -> Vec<Vec<[i32; 2]>> {
+    let RunScratch {
+        runs,
+        parent,
+        bbox,
+        edges,
+    } = scratch;
+    runs.clear();
+    parent.clear();
+    let mut prev = 0..0;
+    edges.clear();
+    edges.resize(w + 1, 0);
+    for y in 0..h {
+        let row = &dark[y * w..(y + 1) * w];
+        let first = runs.len();
+        // Where the row changes between bright and dark, without a branch
+        // per pixel (a noisy mask has many short runs): starts and ends
+        // alternate, the row bright on both sides.
+        let mut n = 0;
+        let mut before = 0u8;
+        // Eight pixels at a time where they all equal the one before
+        // (bright or dark stretches), one at a time elsewhere.
+        let mut x = 0;
+        for chunk in row.chunks_exact(8) {
+            let word = u64::from_le_bytes(chunk.try_into().unwrap_or([0; 8]));
+            if word != u64::from(before) * 0x0101_0101_0101_0101 {
+                for (k, &v) in chunk.iter().enumerate() {
+                    edges[n] = (x + k) as u32;
+                    n += usize::from(v != before);
+                    before = v;
                 }
             }
+            x += 8;
         }
+        for &v in &row[x..] {
+            edges[n] = x as u32;
+            n += usize::from(v != before);
+            before = v;
+            x += 1;
+        }
+        if before != 0 {
+            edges[n] = w as u32;
+            n += 1;
+        }
+        for pair in edges[..n].chunks_exact(2) {
+            runs.push(Run {
+                y: y as u32,
+                x0: pair[0],
+                x1: pair[1] - 1,
+            });
+        }
+        parent.extend(first as u32..runs.len() as u32);
+        // Runs of the row above that overlap one of ours, widened by one
+        // pixel each way (8-connectivity); both lists are sorted by x.
+        let mut j = prev.start;
+        for i in first..runs.len() {
+            let c = runs[i];
+            while j < prev.end && runs[j].x1 + 1 < c.x0 {
+                j += 1;
+            }
+            // The root of run i, kept through its unions (a root is the
+            // smallest index of its set).
+            let mut root = i as u32;
+            let mut k = j;
+            while k < prev.end && runs[k].x0 <= c.x1 + 1 {
+                let a = find(parent, k as u32);
+                if a < root {
+                    parent[root as usize] = a;
+                    root = a;
+                } else if a > root {
+                    parent[a as usize] = root;
+                }
+                k += 1;
+            }
+        }
+        prev = first..runs.len();
+    }
+    // Bounding box per root.
+    bbox.clear();
+    bbox.resize(runs.len(), [u32::MAX, u32::MAX, 0, 0]);
+    for i in 0..runs.len() {
+        let root = find(parent, i as u32) as usize;
+        let (r, b) = (runs[i], &mut bbox[root]);
+        b[0] = b[0].min(r.x0);
+        b[1] = b[1].min(r.y);
+        b[2] = b[2].max(r.x1);
+        b[3] = b[3].max(r.y);
+    }
+    let mut contours = Vec::new();
+    for (i, r) in runs.iter().enumerate() {
+        if parent[i] != i as u32 {
+            continue;
+        }
+        let [xmin, ymin, xmax, ymax] = bbox[i].map(|v| v as usize);
         let extent = (xmax - xmin).max(ymax - ymin) as f64;
         // Components touching the image border cannot be whole markers.
         if extent < min_extent || xmin == 0 || ymin == 0 || xmax == w - 1 || ymax == h - 1 {
             continue;
         }
-        contours.push(trace(&label, w, h, start, next));
+        contours.push(trace(dark, w, r.y as usize * w + r.x0 as usize));
     }
     contours
 }
 
-/// Moore-neighbour tracing of the outer boundary of component `lab` from
-/// its first pixel in raster order.
-fn trace(label: &[u32], w: usize, h: usize, start: usize, lab: u32) -> Vec<[i32; 2]> {
+/// Moore-neighbour tracing of the outer boundary of the dark component
+/// whose first pixel in raster order is `start` (a component that does
+/// not touch the image border, so every neighbour looked at is inside).
+fn trace(dark: &[u8], w: usize, start: usize) -> Vec<[i32; 2]> {
+    let h = dark.len() / w;
     let inside = |x: isize, y: isize| {
         x >= 0
             && y >= 0
             && x < w as isize
             && y < h as isize
-            && label[y as usize * w + x as usize] == lab
+            && dark[y as usize * w + x as usize] != 0
     };
     let (sx, sy) = ((start % w) as isize, (start / w) as isize);
     let mut out = vec![[sx as i32, sy as i32]];
@@ -406,8 +606,11 @@ fn quad_from_contour(contour: &[[i32; 2]], config: &DetectConfig) -> Option<[[f6
     let eps = config.polygon_accuracy_rate * n as f64;
     // Split the closed contour at the first point and the point farthest
     // from it, then simplify both halves.
+    // Squared distances of integer pixels are exact, and order the points
+    // as their distances do.
+    let d2 = |p: [f64; 2]| (p[0] - pts[0][0]).powi(2) + (p[1] - pts[0][1]).powi(2);
     let far = (0..n)
-        .max_by(|&a, &b| dist(pts[0], pts[a]).total_cmp(&dist(pts[0], pts[b])))
+        .max_by(|&a, &b| d2(pts[a]).total_cmp(&d2(pts[b])))
         .unwrap_or(0);
     if far == 0 {
         return None;
@@ -456,8 +659,9 @@ fn dp_indices(pts: &[[f64; 2]], idx: &[usize], eps: f64, keep: &mut [bool]) {
     }
     let (a, b) = (pts[idx[0]], pts[idx[idx.len() - 1]]);
     let (mut best, mut best_d) = (0, -1.0);
+    let line = Segment::new(a, b);
     for (k, &i) in idx.iter().enumerate().take(idx.len() - 1).skip(1) {
-        let d = point_line_distance(pts[i], a, b);
+        let d = line.distance(pts[i]);
         if d > best_d {
             best_d = d;
             best = k;
@@ -467,6 +671,34 @@ fn dp_indices(pts: &[[f64; 2]], idx: &[usize], eps: f64, keep: &mut [bool]) {
         keep[idx[best]] = true;
         dp_indices(pts, &idx[..=best], eps, keep);
         dp_indices(pts, &idx[best..], eps, keep);
+    }
+}
+
+/// The line through `a` and `b`, its length computed once for the many
+/// points measured against it ([`point_line_distance`]'s result exactly).
+struct Segment {
+    a: [f64; 2],
+    dx: f64,
+    dy: f64,
+    len: f64,
+}
+
+impl Segment {
+    fn new(a: [f64; 2], b: [f64; 2]) -> Self {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        Segment {
+            a,
+            dx,
+            dy,
+            len: dx.hypot(dy),
+        }
+    }
+
+    fn distance(&self, p: [f64; 2]) -> f64 {
+        if self.len == 0.0 {
+            return dist(p, self.a);
+        }
+        ((p[0] - self.a[0]) * self.dy - (p[1] - self.a[1]) * self.dx).abs() / self.len
     }
 }
 
@@ -771,7 +1003,7 @@ pub mod stages {
 
     /// Integral image and adaptive threshold, one dark mask per window of
     /// `config.threshold_windows`.
-    pub fn threshold_masks(img: &GrayImage, config: &DetectConfig) -> Vec<Vec<bool>> {
+    pub fn threshold_masks(img: &GrayImage, config: &DetectConfig) -> Vec<Vec<u8>> {
         let integral = integral_image(img);
         config
             .threshold_windows
@@ -784,7 +1016,7 @@ pub mod stages {
     /// range.
     pub fn contours(
         img: &GrayImage,
-        masks: &[Vec<bool>],
+        masks: &[Vec<u8>],
         config: &DetectConfig,
     ) -> Vec<Vec<[i32; 2]>> {
         let (w, h) = (img.width as usize, img.height as usize);
@@ -888,5 +1120,185 @@ mod tests {
             ..DetectConfig::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    // The detector's threshold and contours before they were made fast
+    // (issue 18 item 6), kept as the reference the fast ones must equal.
+    /// Dark pixels: below the local `win x win` mean (clipped at the borders)
+    /// minus `offset`.
+    fn ref_threshold(img: &GrayImage, integral: &[u32], win: u32, offset: f64) -> Vec<bool> {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let r = (win / 2) as usize;
+        let mut out = vec![false; w * h];
+        for y in 0..h {
+            let y0 = y.saturating_sub(r);
+            let y1 = (y + r + 1).min(h);
+            for x in 0..w {
+                let x0 = x.saturating_sub(r);
+                let x1 = (x + r + 1).min(w);
+                let sum = integral[y1 * (w + 1) + x1] + integral[y0 * (w + 1) + x0]
+                    - integral[y0 * (w + 1) + x1]
+                    - integral[y1 * (w + 1) + x0];
+                let n = ((y1 - y0) * (x1 - x0)) as f64;
+                out[y * w + x] = f64::from(img.data[y * w + x]) < f64::from(sum) / n - offset;
+            }
+        }
+        out
+    }
+    fn ref_outer_contours(
+        dark: &[bool],
+        w: usize,
+        h: usize,
+        min_extent: f64,
+    ) -> Vec<Vec<[i32; 2]>> {
+        let mut label = vec![0u32; w * h];
+        let mut next = 0u32;
+        let mut stack = Vec::new();
+        let mut contours = Vec::new();
+        for start in 0..w * h {
+            if !dark[start] || label[start] != 0 {
+                continue;
+            }
+            next += 1;
+            label[start] = next;
+            stack.push(start);
+            let (mut xmin, mut xmax, mut ymin, mut ymax) = (w, 0, h, 0);
+            while let Some(i) = stack.pop() {
+                let (x, y) = (i % w, i / w);
+                xmin = xmin.min(x);
+                xmax = xmax.max(x);
+                ymin = ymin.min(y);
+                ymax = ymax.max(y);
+                for (dx, dy) in DIRS {
+                    let (nx, ny) = (x as isize + dx, y as isize + dy);
+                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                        continue;
+                    }
+                    let j = ny as usize * w + nx as usize;
+                    if dark[j] && label[j] == 0 {
+                        label[j] = next;
+                        stack.push(j);
+                    }
+                }
+            }
+            let extent = (xmax - xmin).max(ymax - ymin) as f64;
+            // Components touching the image border cannot be whole markers.
+            if extent < min_extent || xmin == 0 || ymin == 0 || xmax == w - 1 || ymax == h - 1 {
+                continue;
+            }
+            contours.push(ref_trace(&label, w, h, start, next));
+        }
+        contours
+    }
+    fn ref_trace(label: &[u32], w: usize, h: usize, start: usize, lab: u32) -> Vec<[i32; 2]> {
+        let inside = |x: isize, y: isize| {
+            x >= 0
+                && y >= 0
+                && x < w as isize
+                && y < h as isize
+                && label[y as usize * w + x as usize] == lab
+        };
+        let (sx, sy) = ((start % w) as isize, (start / w) as isize);
+        let mut out = vec![[sx as i32, sy as i32]];
+        let (mut x, mut y) = (sx, sy);
+        let mut dir = 0usize; // arrived moving east: west, north-west, north, north-east are outside
+        let mut first_dir = None;
+        let limit = 4 * (w + h) * 4;
+        for _ in 0..limit {
+            let mut moved = None;
+            for k in 0..8 {
+                let d = (dir + 5 + k) % 8;
+                let (dx, dy) = DIRS[d];
+                if inside(x + dx, y + dy) {
+                    moved = Some(d);
+                    break;
+                }
+            }
+            let Some(d) = moved else {
+                break; // a single pixel
+            };
+            if x == sx && y == sy {
+                match first_dir {
+                    None => first_dir = Some(d),
+                    Some(f) if f == d => {
+                        out.pop();
+                        break;
+                    }
+                    Some(_) => {}
+                }
+            }
+            x += DIRS[d].0;
+            y += DIRS[d].1;
+            dir = d;
+            out.push([x as i32, y as i32]);
+        }
+        out
+    }
+
+    /// A textured, noisy, unevenly lit image with markers, the same for
+    /// every run.
+    fn busy_image(w: u32, h: u32) -> GrayImage {
+        let dict = Dictionary::named("DICT_4X4_50").unwrap();
+        let mut img = GrayImage::new(w, h, 0);
+        let mut state = 12345u64;
+        for y in 0..h {
+            for x in 0..w {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let noise = ((state >> 33) % 31) as f64 - 15.0;
+                let (fx, fy) = (f64::from(x), f64::from(y));
+                let v = 120.0 + 50.0 * (fx * 0.09).sin() * (fy * 0.04).cos() + 0.1 * fx + noise;
+                img.set(x, y, v.clamp(0.0, 255.0) as u8);
+            }
+        }
+        for k in 0..6u32 {
+            let m = dict.render_marker(k as usize, 6 + k, 1).unwrap();
+            let (ox, oy) = (20 + 70 * k, 15 + 11 * k);
+            for y in 0..m.height {
+                for x in 0..m.width {
+                    if ox + x < w && oy + y < h {
+                        img.set(ox + x, oy + y, m.get(x, y).unwrap());
+                    }
+                }
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn fast_threshold_and_contours_equal_the_reference() {
+        let mut traced = 0;
+        for (w, h) in [(480, 160), (21, 9), (5, 40)] {
+            let img = busy_image(w, h);
+            let integral = integral_image(&img);
+            for win in [3, 7, 23, 51] {
+                for offset in [7.0, 0.0, 4.5] {
+                    let fast = threshold(&img, &integral, win, offset);
+                    let slow = ref_threshold(&img, &integral, win, offset);
+                    let as_bool: Vec<bool> = fast.iter().map(|&v| v != 0).collect();
+                    assert!(as_bool == slow, "{w}x{h} window {win} offset {offset}");
+                    for min_extent in [0.0, 10.0] {
+                        let (wu, hu) = (w as usize, h as usize);
+                        let contours = outer_contours(&fast, wu, hu, min_extent);
+                        assert_eq!(
+                            contours,
+                            ref_outer_contours(&slow, wu, hu, min_extent),
+                            "{w}x{h} window {win} offset {offset}"
+                        );
+                        traced += contours.len();
+                    }
+                }
+            }
+        }
+        assert!(traced > 1000, "{traced} contours compared");
+        // The markers are still found.
+        let img = busy_image(480, 160);
+        let dict = Dictionary::named("DICT_4X4_50").unwrap();
+        let ids: Vec<usize> = detect(&img, &dict, &DetectConfig::default())
+            .iter()
+            .map(|d| d.id)
+            .collect();
+        assert!(ids.len() >= 5, "{ids:?}");
     }
 }
