@@ -59,7 +59,7 @@ echo "load: $(uptime)"
 
 out=$(mktemp -d /tmp/tagtwin-compare.XXXXXX)
 export RAYON_NUM_THREADS=$threads OMP_NUM_THREADS=$threads OPENBLAS_NUM_THREADS=$threads
-printf '\n| frames | pipeline | wall s | CPU s | peak RSS MB | smoothed ATE RMSE | ATE max | poses |\n|---|---|---|---|---|---|---|---|\n' > "$out/table.md"
+printf '\n| frames | pipeline | wall s | CPU s | peak RSS MB | ATE RMSE | ATE max | poses |\n|---|---|---|---|---|---|---|---|\n' > "$out/table.md"
 for fmt in png jpg; do
   dir="$scan/frames"; [ $fmt = jpg ] && dir="$jpg"
   tt="$out/tagtwin_$fmt.tum"; ot="$out/opencv_$fmt.tum"
@@ -85,16 +85,9 @@ def med(key):
                 return nums[1]
     return "?"
 e = json.load(open(ev))
-ate = e.get("ape") or e.get("ate") or e
-def pick(d, *keys):
-    for k in keys:
-        if isinstance(d, dict) and k in d:
-            return d[k]
-    return float("nan")
-rmse = pick(ate, "rmse", "rmse_m")
-mx = pick(ate, "max", "max_m")
-n = pick(e, "pairs", "matched", "poses")
-print(f"| {fmt.upper().replace('JPG', 'JPEG')} | {who} | {med('wall')} | {med('cpu')} | {med('peak')} | {100 * rmse:.2f} cm | {100 * mx:.1f} cm | {n} |")
+ape = e["ape_translation_m"]
+rmse, mx, n = ape["rmse"], ape["max"], ape["n"]
+print(f"| {fmt.upper().replace('JPG', 'JPEG')} | {who} | {med('wall')} | {med('cpu')} | {med('peak')} | {100 * rmse:.2f} cm | {100 * mx:.1f} cm | {n} of {e['n_reference']} |")
 EOF
   done
 done

@@ -22,6 +22,7 @@ the device:
    between the first and last estimate of each stretch.
 
 Usage: track_opencv.py FRAMES_DIR CAMERA_TOML MARKERS_CSV OUT_TUM
+(OPENCV_THREADS=N sets cv2.setNumThreads; by default OpenCV's own choice.)
 """
 
 import csv
@@ -254,6 +255,8 @@ def main():
     if len(sys.argv) != 5:
         sys.exit(__doc__)
     frames_dir, camera_toml, markers_csv, out = sys.argv[1:]
+    if os.environ.get("OPENCV_THREADS"):
+        cv2.setNumThreads(int(os.environ["OPENCV_THREADS"]))
     k, dist, t_dc, dict_name, markers, frames = read_inputs(frames_dir, camera_toml, markers_csv)
     est = device_estimates(frames_dir, k, dist, t_dc, dict_name, markers, frames)
     rows = smooth(est)
