@@ -2,6 +2,9 @@
 //! markers detected and posed in every image, the trajectory tracked and
 //! measured against the truth (issue 5's 1 cm), and the tags localized
 //! with it; plus what bad frames, maps and cameras get.
+//!
+//! The `shelf-markers` frames are rendered once per run and shared
+//! ([`shelf_scan`]): the rendering is most of this file's time.
 
 #![allow(clippy::unwrap_used)]
 
@@ -10,6 +13,47 @@ mod common;
 use common::*;
 use std::fs;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The tests that use [`shelf_scan`]; the last one to finish removes it.
+const SHELF_USERS: usize = 2;
+
+/// The default `shelf-markers` scan with its frames (seed 1, 10 Hz,
+/// 1280 x 720), rendered by the first test that asks and shared read-only
+/// (a test that changes files works on a copy). The guard removes the
+/// folder when the last user drops it (also when a test fails).
+fn shelf_scan() -> ShelfGuard {
+    static SCAN: OnceLock<PathBuf> = OnceLock::new();
+    let d = SCAN.get_or_init(|| {
+        let d = std::env::temp_dir().join(format!("tagtwin-track-frames-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        let r = ok([
+            "simulate",
+            "shelf-markers",
+            "--frames",
+            "--out",
+            s(&d),
+            "--seed",
+            "1",
+        ]);
+        println!("{}", r.stdout);
+        d
+    });
+    ShelfGuard(d.clone())
+}
+
+/// A use of [`shelf_scan`]'s folder.
+struct ShelfGuard(PathBuf);
+
+impl Drop for ShelfGuard {
+    fn drop(&mut self) {
+        static DONE: AtomicUsize = AtomicUsize::new(0);
+        if DONE.fetch_add(1, Ordering::SeqCst) + 1 == SHELF_USERS {
+            let _ = fs::remove_dir_all(&self.0);
+        }
+    }
+}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -36,31 +80,23 @@ fn track_frames(d: &Path, frames: &Path, out: &Path, extra: &[&str]) -> Vec<Stri
 
 #[test]
 fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
+    let scan = shelf_scan();
+    let d = scan.0.as_path();
     let tmp = tempfile::tempdir().unwrap();
-    let d = tmp.path().join("shelf");
-    let r = ok([
-        "simulate",
-        "shelf-markers",
-        "--frames",
-        "--out",
-        s(&d),
-        "--seed",
-        "1",
-    ]);
-    println!("{}", r.stdout);
+    let o = tmp.path();
     let frames = d.join("frames");
     assert!(frames.join("frames.csv").is_file());
     assert!(frames.join("trajectory_true.tum").is_file());
     let listed = data_lines(&frames.join("frames.csv"));
     assert!(listed > 450, "{listed} frames");
-    assert_no_tmp(&d);
+    assert_no_tmp(d);
 
-    let tracked = d.join("trajectory_tracked.tum");
-    let diag = d.join("diag.csv");
-    let obs = d.join("detected.csv");
-    let plot = d.join("stages.png");
+    let tracked = o.join("trajectory_tracked.tum");
+    let diag = o.join("diag.csv");
+    let obs = o.join("detected.csv");
+    let plot = o.join("stages.png");
     let r = ok(track_frames(
-        &d,
+        d,
         &frames,
         &tracked,
         &[
@@ -100,12 +136,12 @@ fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
     assert_eq!(text.lines().count() - 1, listed);
     // One row per frame pose (the joint pose of the frame's markers).
     assert!(data_lines(&obs) >= listed * 9 / 10);
-    let svg = fs::read_to_string(d.join("stages.svg")).unwrap();
+    let svg = fs::read_to_string(o.join("stages.svg")).unwrap();
     assert!(svg.contains("smoothed") && svg.contains("truth"));
 
     // End to end: sar with the trajectory tracked from the images (not the
     // simulator's trajectory file); the paper reports 0.38 m.
-    let tags = d.join("tags_tracked.csv");
+    let tags = o.join("tags_tracked.csv");
     ok([
         "localize",
         "--reads",
@@ -119,7 +155,7 @@ fn rendered_frames_are_tracked_to_a_centimetre_and_localize_the_tags() {
         "--out",
         s(&tags),
     ]);
-    let err = mean_3d(&d, &tags);
+    let err = mean_3d(d, &tags);
     println!(
         "sar with the trajectory tracked from rendered frames: mean 3D error {err:.3} m (paper: 0.38 m)"
     );
@@ -202,20 +238,26 @@ fn hard_preset_frames_are_tracked_without_mirrored_poses() {
     );
 }
 
-/// A small rendered dataset (2 frames per second, 100 frames) to break,
-/// and tracker settings for frames that sparse (in `d/track.toml`).
-fn small(dir: &Path) -> PathBuf {
+/// A small dataset to break (2 frames per second, 100 frames: every fifth
+/// frame of [`shelf_scan`], copied, as 000000.png ...), and tracker
+/// settings for frames that sparse (in `d/track.toml`).
+fn small(dir: &Path, scan: &Path) -> PathBuf {
     let d = dir.join("small");
-    let cfg = write(dir, "frames.toml", "[frames]\nrate_hz = 2.0\n");
-    ok([
-        "simulate",
-        "shelf-markers",
-        "--frames",
-        "--config",
-        s(&cfg),
-        "--out",
-        s(&d),
-    ]);
+    let frames = d.join("frames");
+    fs::create_dir_all(&frames).unwrap();
+    for name in ["camera.toml", "markers.csv"] {
+        fs::copy(scan.join(name), d.join(name)).unwrap();
+    }
+    let listed = fs::read_to_string(scan.join("frames").join("frames.csv")).unwrap();
+    let mut csv = String::from("time_s,file\n");
+    for (k, row) in listed.lines().skip(1).step_by(5).take(100).enumerate() {
+        let mut cells = row.split(',');
+        let (time, file) = (cells.next().unwrap(), cells.next().unwrap());
+        let name = format!("{k:06}.png");
+        fs::copy(scan.join("frames").join(file), frames.join(&name)).unwrap();
+        csv.push_str(&format!("{time},{name}\n"));
+    }
+    write(&frames, "frames.csv", csv);
     write(
         &d,
         "track.toml",
@@ -226,8 +268,9 @@ fn small(dir: &Path) -> PathBuf {
 
 #[test]
 fn bad_frames_maps_and_cameras_get_clear_errors_or_diagnostics() {
+    let scan = shelf_scan();
     let tmp = tempfile::tempdir().unwrap();
-    let d = small(tmp.path());
+    let d = small(tmp.path(), &scan.0);
     let frames = d.join("frames");
     let out = d.join("out.tum");
     let diag = d.join("diag.csv");
