@@ -4,8 +4,9 @@
 //!    [`DetectConfig::threshold_offset`] below the mean of its
 //!    `w x w` window (integral image), for each window size of
 //!    [`DetectConfig::threshold_windows`].
-//! 2. Dark 8-connected components; the outer boundary of each large enough
-//!    one is traced (Moore neighbourhood) and approximated by a polygon
+//! 2. Dark 8-connected components (labelled by their runs of dark pixels,
+//!    union-find); the outer boundary of each large enough one is traced
+//!    (Moore neighbourhood) and approximated by a polygon
 //!    (Douglas-Peucker, tolerance a fraction of the perimeter). Convex
 //!    quadrilaterals with a long enough perimeter and sides are candidates,
 //!    ordered clockwise as seen in the image.
