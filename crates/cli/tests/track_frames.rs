@@ -20,13 +20,17 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 const SHELF_USERS: usize = 2;
 
 /// The default `shelf-markers` scan with its frames (seed 1, 10 Hz,
-/// 1280 x 720), rendered by the first test that asks and shared read-only
-/// (a test that changes files works on a copy). The guard removes the
-/// folder when the last user drops it (also when a test fails).
+/// 1280 x 720), rendered once per test process by the first test that
+/// asks and shared read-only (a test that changes files works on a copy),
+/// whatever order and threads the harness runs the tests in. It lives in
+/// cargo's `target/tmp`; the guard removes it when the last of the
+/// [`SHELF_USERS`] tests drops it (also when a test fails), so only a run
+/// filtered to one of them leaves it there.
 fn shelf_scan() -> ShelfGuard {
     static SCAN: OnceLock<PathBuf> = OnceLock::new();
     let d = SCAN.get_or_init(|| {
-        let d = std::env::temp_dir().join(format!("tagtwin-track-frames-{}", std::process::id()));
+        let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("track-frames-shelf-{}", std::process::id()));
         let _ = fs::remove_dir_all(&d);
         let r = ok([
             "simulate",
