@@ -520,9 +520,9 @@ fn outer_contours_with(
     // Bounding box per root.
     bbox.clear();
     bbox.resize(runs.len(), [u32::MAX, u32::MAX, 0, 0]);
-    for i in 0..runs.len() {
+    for (i, r) in runs.iter().enumerate() {
         let root = find(parent, i as u32) as usize;
-        let (r, b) = (runs[i], &mut bbox[root]);
+        let b = &mut bbox[root];
         b[0] = b[0].min(r.x0);
         b[1] = b[1].min(r.y);
         b[2] = b[2].max(r.x1);
