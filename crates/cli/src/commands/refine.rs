@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use tagtwin_locate::refine::{Block, Note, RefineConfig, Refined, UnobservedKind, parse_blocks};
+use tagtwin_locate::refine::{
+    Block, Note, RefineConfig, Refined, Stop, UnobservedKind, parse_blocks,
+};
 use tagtwin_locate::steps::Region;
 
 /// Flags of `tagtwin refine`.
@@ -115,6 +117,18 @@ pub fn run(a: Args) -> Result<()> {
         1e3 * r.trajectory_correction.max_m,
         r.iterations
     );
+    for (i, round) in r.rounds.iter().enumerate() {
+        outln!(
+            "  round {}: {} tags, {} iterations ({} steps accepted), stopped: {}; cost {:.1} -> {:.1}",
+            i + 1,
+            round.tags,
+            round.iterations,
+            round.accepted,
+            stop_text(round.stop),
+            round.cost[0],
+            round.cost[1]
+        );
+    }
     for n in &r.notes {
         outln!("  note: {}", note_text(n));
     }
@@ -130,6 +144,15 @@ pub fn run(a: Args) -> Result<()> {
 
 fn xyz(v: &[f64; 3]) -> String {
     format!("({:.4}, {:.4}, {:.4})", v[0], v[1], v[2])
+}
+
+/// Why a round's iterations stopped, in words.
+pub fn stop_text(s: Stop) -> &'static str {
+    match s {
+        Stop::RelativeCost => "converged (relative cost change under the tolerance)",
+        Stop::NoDecrease => "converged (no step lowers the cost)",
+        Stop::MaxIterations => "iteration limit, not converged",
+    }
 }
 
 /// The text of a note (refine.json carries the typed note too).
@@ -160,7 +183,7 @@ pub fn note_text(n: &Note) -> String {
             "{count} tag(s) without a coherent sar start left out of the adjustment; localized by sar with the refined rig"
         ),
         Note::NotConverged { iterations } => {
-            format!("stopped after {iterations} iterations before converging")
+            format!("a round stopped after {iterations} iterations before converging")
         }
     }
 }

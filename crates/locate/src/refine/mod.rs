@@ -24,10 +24,11 @@
 //!
 //! # Solver
 //!
-//! Damped Gauss-Newton (Levenberg-Marquardt) on the robust wrapped cost
+//! Levenberg-Marquardt ([`solve`]: Marquardt damping, gain-ratio update,
+//! relative-cost stopping rule) on the robust wrapped cost
 //! `Σ (1 − cos r_i) / σ²` (von Mises: its optimum is the hologram's, as in
-//! sar's refinement), by iteratively reweighted least squares (weights
-//! `sin r / r`), plus the Gaussian priors. Each tag's 4 unknowns are
+//! sar's refinement) plus the Gaussian priors, with the gradient `sin r`
+//! and the Gauss-Newton curvature `max(cos r, 0)` per read. Each tag's 4 unknowns are
 //! eliminated by the Schur complement, in parallel over the tags; the
 //! reduced system over the rig, the channel offsets and the knots (a few
 //! hundred to a few thousand unknowns) is dense and solved by Cholesky
@@ -63,12 +64,15 @@
 //! assert!(parse_blocks("levr").is_err());
 //! ```
 
+mod observability;
 mod problem;
+mod report;
+mod solve;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::f64::consts::{PI, TAU};
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::Vector3;
 use serde::Serialize;
 use tagtwin_core::{
     AlignOptions, Device, PhaseOffset, ReadLog, TagEstimate, Trajectory, align_reads, wavelength_m,
@@ -77,7 +81,11 @@ use tagtwin_core::{
 use crate::sar::{OffsetConfig, PhaseSar, SarConfig, estimate_phase_offsets};
 use crate::steps::Region;
 use crate::{ScanEvidence, localize_all};
-use problem::{Obs, Priors, Problem, State, reduce, wrap};
+use problem::{Obs, Priors, Problem, State, linearize, wrap};
+pub use report::{
+    ChannelOffset, Correction, Estimate, LeverArm, Note, RefineReport, Refined, Round, Stop,
+    TagReport, Unobserved, UnobservedKind,
+};
 
 /// A group of unknowns the adjustment can solve for (`--solve`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
@@ -240,8 +248,12 @@ pub struct RefineConfig {
     pub min_reads: usize,
     /// Fewest tags for an adjustment at all.
     pub min_tags: usize,
-    /// Gauss-Newton iterations at most.
+    /// Levenberg-Marquardt iterations (trial steps) per round at most.
     pub max_iterations: usize,
+    /// Converged when an accepted step lowers the cost by less than this
+    /// fraction of it (the cost is about half the χ² of the reads, so
+    /// 1e-6 is far under what the data can tell apart).
+    pub relative_tolerance: f64,
     /// Prior sigma of each tag coordinate around its sar start, m (keeps a
     /// tag seen from a straight line solvable).
     pub tag_sigma_m: f64,
@@ -270,12 +282,16 @@ impl Default for RefineConfig {
             min_coherence: 0.3,
             min_reads: 10,
             min_tags: 3,
-            max_iterations: 40,
+            max_iterations: 60,
+            relative_tolerance: 1e-5,
             tag_sigma_m: 1.0,
             rounds: 2,
             region: None,
             sar: SarConfig::default(),
-            offsets: OffsetConfig::default(),
+            offsets: OffsetConfig {
+                rounds: 0,
+                ..OffsetConfig::default()
+            },
         }
     }
 }
@@ -385,166 +401,11 @@ fn check_inputs(
     Ok(())
 }
 
-/// An estimate before and after, with its sigma (`None`: not determined).
-#[derive(Clone, Debug, Serialize)]
-pub struct Estimate<T: Serialize> {
-    /// The start value.
-    pub before: T,
-    /// Its sigma at the start (the prior).
-    pub sigma_before: Option<T>,
-    /// The refined value.
-    pub after: T,
-    /// Its sigma after (posterior, one sigma).
-    pub sigma_after: Option<T>,
-}
-
-/// One port's lever arm (translation of `T_DA`, device frame, m).
-#[derive(Clone, Debug, Serialize)]
-pub struct LeverArm {
-    /// Antenna port.
-    pub port: u32,
-    /// The translation.
-    pub translation_m: Estimate<[f64; 3]>,
-}
-
-/// One channel's offset, reader units.
-#[derive(Clone, Debug, Serialize)]
-pub struct ChannelOffset {
-    /// Antenna port.
-    pub port: u32,
-    /// Carrier, Hz.
-    pub frequency_hz: f64,
-    /// The offset, rad (reader units, circular mean of the table at zero).
-    pub offset_rad: Estimate<f64>,
-}
-
-/// One tag of the adjustment.
-#[derive(Clone, Debug, Serialize)]
-pub struct TagReport {
-    /// EPC.
-    pub epc: String,
-    /// Phase reads used.
-    pub n_reads: usize,
-    /// Position, world frame, m.
-    pub position_m: Estimate<[f64; 3]>,
-    /// Phase coherence (0..1, 1: every read explained), before and after.
-    pub coherence: [f64; 2],
-    /// RMS wrapped residual, scaled rad, before and after.
-    pub residual_rms_rad: [f64; 2],
-}
-
-/// What an unobservable rig direction mostly is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum UnobservedKind {
-    /// Mostly one port's lever arm.
-    LeverArm,
-    /// Mostly the clock offset.
-    Clock,
-}
-
-/// A rig direction the scan did not determine, held at its start value.
-#[derive(Clone, Debug, Serialize)]
-pub struct Unobserved {
-    /// What it mostly is.
-    pub kind: UnobservedKind,
-    /// The direction's lever-arm part per port (device frame, unit vector
-    /// over all parts with the clock in metres).
-    pub lever: Vec<(u32, [f64; 3])>,
-    /// The direction's clock part, s per metre of the direction.
-    pub clock_s_per_m: f64,
-    /// The sigma the data alone gives along it, m.
-    pub data_sigma_m: f64,
-}
-
-/// Typed notes of a refinement; the writer renders them.
-#[derive(Clone, Debug, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Note {
-    /// A block not asked for (`--solve`): held at the input.
-    NotSolved {
-        /// The block.
-        block: Block,
-    },
-    /// A rig direction the scan does not determine.
-    Unobservable(Unobserved),
-    /// Tags left out of the adjustment (their start was not coherent, or
-    /// flagged); localized by sar with the refined rig.
-    TagsLeftOut {
-        /// How many.
-        count: usize,
-    },
-    /// The iterations stopped before converging.
-    NotConverged {
-        /// Iterations run.
-        iterations: usize,
-    },
-}
-
-/// The trajectory correction, sampled at the knots.
-#[derive(Clone, Debug, Serialize)]
-pub struct Correction {
-    /// Knot times, trajectory clock, s.
-    pub time_s: Vec<f64>,
-    /// Correction added to the device position at each knot, world, m.
-    pub offset_m: Vec<[f64; 3]>,
-    /// RMS of the correction's magnitude, m.
-    pub rms_m: f64,
-    /// Largest magnitude, m.
-    pub max_m: f64,
-}
-
-/// Everything `refine.json` holds.
-#[derive(Clone, Debug, Serialize)]
-pub struct RefineReport {
-    /// Blocks solved.
-    pub solved: Vec<Block>,
-    /// Lever arm per port.
-    pub lever_arms: Vec<LeverArm>,
-    /// The clock offset `time_offset_s`, s.
-    pub time_offset_s: Estimate<f64>,
-    /// Per-channel offsets.
-    pub phase_offsets: Vec<ChannelOffset>,
-    /// The trajectory correction (empty when not solved).
-    pub trajectory_correction: Correction,
-    /// Tags in the adjustment.
-    pub tags: Vec<TagReport>,
-    /// Median coherence of the adjusted tags, before and after.
-    pub median_coherence: [f64; 2],
-    /// Robust phase noise sigma of the start's residuals, scaled rad.
-    pub phase_sigma_rad: f64,
-    /// Cost of the last round's adjustment before and after (rounds have
-    /// their own tags, so costs of different rounds do not compare).
-    pub cost: [f64; 2],
-    /// Iterations run.
-    pub iterations: usize,
-    /// Phase reads in the adjustment.
-    pub n_reads: usize,
-    /// Unknowns of the reduced system.
-    pub n_globals: usize,
-    /// Notes (unobservable directions, blocks not solved).
-    pub notes: Vec<Note>,
-}
-
-/// The outcome of [`refine`].
-#[derive(Clone, Debug)]
-pub struct Refined {
-    /// The refined device (lever arms, clock, channel offsets).
-    pub device: Device,
-    /// The corrected trajectory (same stamps).
-    pub trajectory: Trajectory,
-    /// One row per tag, tag-id order: adjusted tags (method `refine`) and
-    /// the others localized by sar with the refined inputs.
-    pub tags: Vec<TagEstimate>,
-    /// The report.
-    pub report: RefineReport,
-}
-
 /// The whole refinement: [`sar_start`] and [`refine`], then
-/// [`RefineConfig::rounds`] − 1 more rounds, each localizing again by sar
-/// with the previous round's rig, offsets and trajectory (more tags start
-/// coherent) and adjusting from there. The report's "before" values are
-/// the inputs' and the first start's.
+/// [`RefineConfig::rounds`] − 1 more rounds, each adjusting again from
+/// the previous round's rows (the tags it left out were localized again by
+/// sar with its rig, offsets and trajectory, so more tags start coherent).
+/// The report's "before" values are the inputs' and the first start's.
 pub fn run(
     log: &ReadLog,
     trajectory: &Trajectory,
@@ -554,7 +415,14 @@ pub fn run(
     let start = sar_start(log, trajectory, device, cfg)?;
     let mut out = refine(log, trajectory, device, &start, cfg)?;
     for _ in 1..cfg.rounds.max(1) {
-        let st = sar_start(log, &out.trajectory, &out.device, cfg)?;
+        // The previous round's rows are this round's start: the adjusted
+        // tags as adjusted, the others already localized by sar with that
+        // round's rig, offsets and trajectory (what a new sar start would
+        // give them), so no tag is localized twice on the same inputs.
+        let st = Start {
+            tags: out.tags.clone(),
+            offsets: out.device.reader.phase_offsets.clone(),
+        };
         let next = refine(log, &out.trajectory, &out.device, &st, cfg)?;
         out = merge(out, next, trajectory);
     }
@@ -591,6 +459,9 @@ fn merge(first: Refined, mut next: Refined, input: &Trajectory) -> Refined {
     }
     b.median_coherence[0] = a.median_coherence[0];
     b.iterations += a.iterations;
+    let mut rounds = a.rounds.clone();
+    rounds.append(&mut b.rounds);
+    b.rounds = rounds;
     // The correction from the input trajectory, at the last round's knots.
     let c = &mut b.trajectory_correction;
     c.offset_m = c
@@ -875,7 +746,7 @@ pub fn refine(
         n_knots,
         sigma2,
     };
-    let mut s = State {
+    let s = State {
         lever: vec![Vector3::zeros(); n_ports],
         clock_s: 0.0,
         offsets: c0.clone(),
@@ -940,137 +811,25 @@ pub fn refine(
     };
     // Observability of the rig: data information with the other globals
     // marginalized (their priors kept), clock in metres.
-    let mut notes = Vec::new();
-    for b in Block::ALL {
-        if !cfg.solves(b) {
-            notes.push(Note::NotSolved { block: b });
-        }
-    }
-    let rig: Vec<usize> = (0..n_ports)
-        .filter(|_| cfg.solves(Block::LeverArm))
-        .flat_map(|j| (0..3).map(move |a| 3 * j + a))
-        .chain(cfg.solves(Block::Clock).then_some(3 * n_ports))
+    let mut notes: Vec<Note> = Block::ALL
+        .into_iter()
+        .filter(|b| !cfg.solves(*b))
+        .map(|block| Note::NotSolved { block })
         .collect();
-    let speed_rms = {
-        let ss: f64 = p
-            .obs
-            .iter()
-            .map(|o| p.antenna(&s, o).1.norm_squared())
-            .sum::<f64>();
-        (ss / p.obs.len().max(1) as f64).sqrt().max(1e-3)
-    };
-    if !rig.is_empty() {
-        let mut data_pri = pri.clone();
-        for &i in &rig {
-            data_pri.diag[i] = 0.0;
-        }
-        let red = reduce(&p, &s, &data_pri, 0.0);
-        let others: Vec<usize> = (0..ng).filter(|i| !rig.contains(i)).collect();
-        let pick = |rows: &[usize], cols: &[usize]| {
-            DMatrix::from_fn(rows.len(), cols.len(), |a, b| red.s[(rows[a], cols[b])])
-        };
-        let srr = pick(&rig, &rig);
-        let m = if others.is_empty() {
-            srr
-        } else {
-            let sro = pick(&rig, &others);
-            let mut soo = pick(&others, &others);
-            let ridge = 1e-12 * soo.diagonal().amax();
-            for i in 0..soo.nrows() {
-                soo[(i, i)] += ridge;
-            }
-            match soo.cholesky() {
-                Some(ch) => &srr - &sro * ch.solve(&sro.transpose()),
-                None => return Err(RefineError::Singular("observability")),
-            }
-        };
-        // Clock scaled to metres: g_clock = x / speed.
-        let scal: Vec<f64> = rig
-            .iter()
-            .map(|&i| {
-                if i == p.i_clock() {
-                    1.0 / speed_rms
-                } else {
-                    1.0
-                }
-            })
-            .collect();
-        let ms = DMatrix::from_fn(rig.len(), rig.len(), |a, b| m[(a, b)] * scal[a] * scal[b]);
-        let eig = nalgebra::SymmetricEigen::new(ms);
-        for (e, lam) in eig.eigenvalues.iter().enumerate() {
-            let sigma = 1.0 / lam.max(1e-30).sqrt();
-            if sigma <= cfg.unobservable_m {
-                continue;
-            }
-            let v = eig.eigenvectors.column(e);
-            let mut full = DVector::zeros(ng);
-            for (a, &i) in rig.iter().enumerate() {
-                full[i] = v[a] * scal[a];
-            }
-            let norm = full.norm().max(1e-30);
-            full /= norm;
-            let start_g = p.globals(&s);
-            pri.pins.push((1e12, full.clone(), full.dot(&start_g)));
-            let clock_part = rig
-                .iter()
-                .position(|&i| i == p.i_clock())
-                .map_or(0.0, |a| v[a]);
-            let lever: Vec<(u32, [f64; 3])> = (0..n_ports)
-                .filter(|_| cfg.solves(Block::LeverArm))
-                .map(|j| {
-                    let pos = |a: usize| rig.iter().position(|&i| i == 3 * j + a);
-                    let c = |a| pos(a).map_or(0.0, |q| v[q]);
-                    (device.antennas[j].port, [c(0), c(1), c(2)])
-                })
-                .collect();
-            notes.push(Note::Unobservable(Unobserved {
-                kind: if clock_part.abs() > std::f64::consts::FRAC_1_SQRT_2 {
-                    UnobservedKind::Clock
-                } else {
-                    UnobservedKind::LeverArm
-                },
-                lever,
-                clock_s_per_m: clock_part / speed_rms,
-                data_sigma_m: sigma,
-            }));
-        }
-    }
+    let (pins, unobserved) = observability::unobservable(&p, &s, &pri, cfg, device)?;
+    pri.pins = pins;
+    notes.extend(unobserved);
     // Levenberg-Marquardt.
-    let cost0 = p.cost(&s, &pri);
-    let mut cost = cost0;
-    let mut lambda = 1e-4;
-    let mut iterations = 0;
-    let mut converged = false;
-    while iterations < cfg.max_iterations {
-        iterations += 1;
-        let red = reduce(&p, &s, &pri, lambda);
-        let Some((dg, dt)) = red.step(lambda) else {
-            lambda *= 10.0;
-            continue;
-        };
-        let next = p.apply(&s, &dg, &dt);
-        let c = p.cost(&next, &pri);
-        if c.is_finite() && c < cost {
-            let rel = (cost - c) / cost.max(1e-300);
-            s = next;
-            cost = c;
-            lambda = (lambda / 4.0).max(1e-9);
-            if rel < 1e-7 {
-                converged = true;
-                break;
-            }
-        } else {
-            lambda *= 8.0;
-            if lambda > 1e8 {
-                converged = true;
-                break;
-            }
-        }
+    let (s, round) = solve::minimize(&p, s, &pri, cfg);
+    if !round.stop.converged() {
+        notes.push(Note::NotConverged {
+            iterations: round.iterations,
+        });
     }
-    if !converged {
-        notes.push(Note::NotConverged { iterations });
-    }
-    let red = reduce(&p, &s, &pri, 0.0);
+    let (cost0, cost, iterations) = (round.cost[0], round.cost[1], round.iterations);
+    let round_report = round;
+    let lin = linearize(&p, &s, &pri);
+    let red = lin.reduce(0.0);
     let (cov, tag_sigma) = red
         .covariances()
         .ok_or(RefineError::Singular("covariance"))?;
@@ -1243,6 +1002,7 @@ pub fn refine(
         phase_sigma_rad: sigma2.sqrt(),
         cost: [cost0, cost],
         iterations,
+        rounds: vec![round_report],
         n_reads: p.obs.len(),
         n_globals: ng,
         notes,

@@ -170,22 +170,35 @@ impl<'a> Problem<'a> {
         (p, v, pose.rotation.to_rotation_matrix(), t)
     }
 
+    /// Antenna phase centre of read `o` in the world (no derivatives).
+    pub fn antenna_position(&self, s: &State, o: &Obs) -> Vector3<f64> {
+        let t = o.time_s + self.time_offset_s + s.clock_s;
+        let local = Point3::from(o.device_from_antenna.translation.vector + s.lever[o.port]);
+        (self.pose(t) * local).coords + self.correction(s, t)
+    }
+
     /// Wrapped residual of read `o`: `φ' − s k |x − p| − c − a`.
     pub fn residual(&self, s: &State, o: &Obs) -> f64 {
-        let (p, _, _, _) = self.antenna(s, o);
+        let p = self.antenna_position(s, o);
         let d = (s.tags[o.tag] - p).norm();
         wrap(o.phase - self.sign * self.k[o.ch] * d - s.offsets[o.ch] - s.consts[o.tag])
     }
 
-    /// The robust data cost `Σ (1 − cos r) / σ²` plus the priors.
+    /// The robust data cost `Σ (1 − cos r) / σ²` plus the priors: per tag
+    /// in parallel, summed in tag order (the same bits on any thread count,
+    /// so the step acceptance is deterministic).
     pub fn cost(&self, s: &State, pri: &Priors) -> f64 {
-        let data: f64 = self
-            .obs
+        let per_tag: Vec<f64> = self
+            .by_tag
             .par_iter()
-            .map(|o| 1.0 - self.residual(s, o).cos())
-            .sum::<f64>()
-            / self.sigma2;
-        data + prior_cost(self, s, pri)
+            .map(|reads| {
+                reads
+                    .iter()
+                    .map(|&i| 1.0 - self.residual(s, &self.obs[i]).cos())
+                    .sum::<f64>()
+            })
+            .collect();
+        per_tag.iter().sum::<f64>() / self.sigma2 + prior_cost(self, s, pri)
     }
 
     /// The globals of a state as one vector.
@@ -292,118 +305,134 @@ fn prior_cost(p: &Problem<'_>, s: &State, pri: &Priors) -> f64 {
     c
 }
 
-/// One tag's eliminated block.
-struct TagBlock {
+/// Tags whose blocks are built in parallel at once before they are summed
+/// into the dense global matrix (in tag order): bounds the memory of the
+/// per-tag `m×m` blocks.
+const TAG_CHUNK: usize = 16;
+
+/// One tag's normal equations at the linearization point (with its
+/// position prior, no damping).
+struct TagLin {
     /// The globals the tag's reads touch, ascending.
     cols: Vec<usize>,
-    /// `H_tt` (with its prior and damping) and its inverse.
-    htt_inv: Matrix4<f64>,
+    /// `H_tt`.
+    htt: Matrix4<f64>,
     /// `H_tg` over `cols`, 4×m.
     htg: DMatrix<f64>,
     /// `−∂cost/∂tag`.
     bt: Vector4<f64>,
 }
 
-/// The linearized system at a state, tags eliminated.
-pub(crate) struct Reduced {
-    /// Reduced Hessian (data and priors) with no damping.
-    pub s: DMatrix<f64>,
-    /// Reduced right-hand side (`−gradient`).
-    pub b: DVector<f64>,
-    /// The tag blocks for back substitution (with the damping they were
-    /// built with).
-    blocks: Vec<TagBlock>,
+/// The Gauss-Newton (IRLS) normal equations at a state: the dense global
+/// block with the priors, and per tag its own block and coupling. Built
+/// once per accepted state; [`Linearized::reduce`] damps and eliminates
+/// the tags for each trial damping without linearizing again.
+pub(crate) struct Linearized {
+    /// `H_gg` (data and priors), undamped.
+    hgg: DMatrix<f64>,
+    /// `−∂cost/∂g`.
+    bg: DVector<f64>,
+    tags: Vec<TagLin>,
 }
 
-/// Build the reduced system at `s`: per tag in parallel, the tag's normal
-/// equations and its Schur complement on the globals it touches; summed in
-/// tag order (deterministic). `lambda` damps the tag blocks (the globals
-/// are damped by the caller on `s`).
-pub(crate) fn reduce(p: &Problem<'_>, s: &State, pri: &Priors, lambda: f64) -> Reduced {
-    let n = p.n_globals();
-    let parts: Vec<(TagBlock, DMatrix<f64>, DVector<f64>)> = p
-        .by_tag
-        .par_iter()
-        .enumerate()
-        .map(|(t, reads)| {
-            let lin: Vec<Linear> = reads.iter().map(|&i| p.linearize(s, &p.obs[i])).collect();
-            let mut cols: Vec<usize> = lin
-                .iter()
-                .flat_map(|(_, _, jg)| jg.iter().map(|e| e.0))
-                .collect();
-            cols.sort_unstable();
-            cols.dedup();
-            let m = cols.len();
-            let local = |g: usize| cols.binary_search(&g).unwrap_or(0);
-            let mut htt = Matrix4::zeros();
-            let mut bt = Vector4::zeros();
-            let mut htg = DMatrix::zeros(4, m);
-            let mut hgg = DMatrix::zeros(m, m);
-            let mut bg = DVector::zeros(m);
-            for (r, jt, jg) in &lin {
-                // von Mises IRLS weight sin(r)/r, over the noise variance.
-                let w = if r.abs() < 1e-6 { 1.0 } else { r.sin() / r }.max(0.0) / p.sigma2;
-                htt += w * jt * jt.transpose();
-                bt -= w * r * jt;
-                let lj: Vec<(usize, f64)> = jg.iter().map(|(g, v)| (local(*g), *v)).collect();
-                for &(a, va) in &lj {
-                    if va == 0.0 {
-                        continue;
-                    }
-                    bg[a] -= w * r * va;
-                    for q in 0..4 {
-                        htg[(q, a)] += w * jt[q] * va;
-                    }
-                    for &(b, vb) in &lj {
-                        hgg[(a, b)] += w * va * vb;
-                    }
-                }
-            }
-            // Tag prior (position only) and damping.
-            for q in 0..3 {
-                htt[(q, q)] += pri.tag_weight;
-            }
-            let dx = s.tags[t] - pri.tag_mean[t];
-            for q in 0..3 {
-                bt[q] -= pri.tag_weight * dx[q];
-            }
-            for q in 0..4 {
-                htt[(q, q)] += lambda * (1.0 + htt[(q, q)]) + 1e-12;
-            }
-            let htt_inv = htt.try_inverse().unwrap_or_else(Matrix4::zeros);
-            // Schur: S_t = H_gg − H_gt H_tt⁻¹ H_tg; b_t' = b_g − H_gt H_tt⁻¹ b_t.
-            let k = htg.transpose() * htt_inv; // m×4
-            let s_t = hgg - &k * &htg;
-            let b_t = bg - &k * bt;
-            (
-                TagBlock {
-                    cols,
-                    htt_inv,
-                    htg,
-                    bt,
-                },
-                s_t,
-                b_t,
-            )
-        })
+/// One tag's block of [`Linearized`] and its `H_gg` and `b_g` parts over
+/// its columns.
+fn tag_normal(
+    p: &Problem<'_>,
+    s: &State,
+    pri: &Priors,
+    t: usize,
+) -> (TagLin, DMatrix<f64>, DVector<f64>) {
+    let reads = &p.by_tag[t];
+    let lin: Vec<Linear> = reads.iter().map(|&i| p.linearize(s, &p.obs[i])).collect();
+    let mut cols: Vec<usize> = lin
+        .iter()
+        .flat_map(|(_, _, jg)| jg.iter().filter(|e| e.1 != 0.0).map(|e| e.0))
         .collect();
-    let mut sm = DMatrix::zeros(n, n);
-    let mut b = DVector::zeros(n);
-    let mut blocks = Vec::with_capacity(parts.len());
-    for (blk, s_t, b_t) in parts {
-        for (a, &ga) in blk.cols.iter().enumerate() {
-            b[ga] += b_t[a];
-            for (c, &gc) in blk.cols.iter().enumerate() {
-                sm[(ga, gc)] += s_t[(a, c)];
+    cols.sort_unstable();
+    cols.dedup();
+    let m = cols.len();
+    let mut htt = Matrix4::zeros();
+    let mut bt = Vector4::zeros();
+    let mut htg = DMatrix::zeros(4, m);
+    let mut hgg = DMatrix::zeros(m, m);
+    let mut bg = DVector::zeros(m);
+    let mut lj: Vec<(usize, f64)> = Vec::with_capacity(11);
+    for (r, jt, jg) in &lin {
+        // The von Mises cost 1 − cos r: gradient sin r, curvature cos r
+        // (Gauss-Newton in r), clamped at zero for reads past a quarter
+        // turn, which then pull by their gradient only; over σ².
+        let gr = r.sin() / p.sigma2;
+        let w = r.cos().max(0.0) / p.sigma2;
+        htt += w * jt * jt.transpose();
+        bt -= gr * jt;
+        lj.clear();
+        lj.extend(
+            jg.iter()
+                .filter(|e| e.1 != 0.0)
+                .map(|(g, v)| (cols.binary_search(g).unwrap_or(0), *v)),
+        );
+        for &(a, va) in &lj {
+            bg[a] -= gr * va;
+            for q in 0..4 {
+                htg[(q, a)] += w * jt[q] * va;
+            }
+            for &(b, vb) in &lj {
+                hgg[(a, b)] += w * va * vb;
             }
         }
-        blocks.push(blk);
     }
-    add_priors(p, s, pri, &mut sm, &mut b);
-    Reduced { s: sm, b, blocks }
+    // Tag prior (position only).
+    let dx = s.tags[t] - pri.tag_mean[t];
+    for q in 0..3 {
+        htt[(q, q)] += pri.tag_weight;
+        bt[q] -= pri.tag_weight * dx[q];
+    }
+    (TagLin { cols, htt, htg, bt }, hgg, bg)
 }
 
-/// Add the priors' Hessian and gradient to the reduced system.
+/// Linearize at `s`: per tag in parallel (chunks of [`TAG_CHUNK`]), summed
+/// into the global block in tag order (deterministic).
+pub(crate) fn linearize(p: &Problem<'_>, s: &State, pri: &Priors) -> Linearized {
+    let n = p.n_globals();
+    let mut hgg = DMatrix::zeros(n, n);
+    let mut bg = DVector::zeros(n);
+    let mut tags = Vec::with_capacity(p.by_tag.len());
+    let ids: Vec<usize> = (0..p.by_tag.len()).collect();
+    for chunk in ids.chunks(TAG_CHUNK) {
+        let parts: Vec<_> = chunk
+            .par_iter()
+            .map(|&t| tag_normal(p, s, pri, t))
+            .collect();
+        for (tl, h, b) in parts {
+            scatter_add(&mut hgg, &mut bg, &tl.cols, &h, &b, 1.0);
+            tags.push(tl);
+        }
+    }
+    add_priors(p, s, pri, &mut hgg, &mut bg);
+    Linearized { hgg, bg, tags }
+}
+
+/// `H[cols, cols] += f h`, `b[cols] += f v`.
+fn scatter_add(
+    hm: &mut DMatrix<f64>,
+    b: &mut DVector<f64>,
+    cols: &[usize],
+    h: &DMatrix<f64>,
+    v: &DVector<f64>,
+    f: f64,
+) {
+    for (c, &gc) in cols.iter().enumerate() {
+        b[gc] += f * v[c];
+        let src = h.column(c);
+        let mut dst = hm.column_mut(gc);
+        for (a, &ga) in cols.iter().enumerate() {
+            dst[ga] += f * src[a];
+        }
+    }
+}
+
+/// Add the priors' Hessian and gradient to the global block.
 fn add_priors(
     p: &Problem<'_>,
     s: &State,
@@ -431,49 +460,120 @@ fn add_priors(
     }
     for (w, v, m) in &pri.pins {
         let r = v.dot(&g) - m;
-        *h += *w * v * v.transpose();
+        h.ger(*w, v, v, 1.0);
         *b -= *w * r * v;
     }
 }
 
-impl Reduced {
-    /// Solve the damped reduced system and back-substitute the tags:
-    /// `(S + λ diag(S)) Δg = b`, `Δt = H_tt⁻¹ (b_t − H_tg Δg)`. `None` when
-    /// the damped system is not positive definite.
-    pub fn step(&self, lambda: f64) -> Option<(DVector<f64>, Vec<Vector4<f64>>)> {
-        let mut a = self.s.clone();
-        for i in 0..a.nrows() {
-            a[(i, i)] += lambda * (a[(i, i)] + 1e-9) + 1e-12;
+/// One tag eliminated at a damping: `H_tt⁻¹` (damped) for the back
+/// substitution.
+struct TagBlock {
+    htt_inv: Matrix4<f64>,
+}
+
+/// The linearized system with the tags eliminated at one damping `λ`
+/// (Marquardt: `D = diag(H)` over every unknown, tags and globals).
+pub(crate) struct Reduced<'l> {
+    lin: &'l Linearized,
+    lambda: f64,
+    /// `S = H_gg + λ D_g − Σ_t H_gt (H_tt + λ D_t)⁻¹ H_tg`.
+    pub s: DMatrix<f64>,
+    /// `b_g − Σ_t H_gt (H_tt + λ D_t)⁻¹ b_t`.
+    pub b: DVector<f64>,
+    blocks: Vec<TagBlock>,
+}
+
+impl Linearized {
+    /// Damp by `lambda` and eliminate every tag (Schur complement), per tag
+    /// in parallel, summed in tag order.
+    pub fn reduce(&self, lambda: f64) -> Reduced<'_> {
+        let n = self.bg.len();
+        let mut sm = self.hgg.clone();
+        for i in 0..n {
+            sm[(i, i)] += lambda * self.hgg[(i, i)] + 1e-12;
         }
-        let dg = a.cholesky()?.solve(&self.b);
+        let mut b = self.bg.clone();
+        let mut blocks = Vec::with_capacity(self.tags.len());
+        for chunk in self.tags.chunks(TAG_CHUNK) {
+            let parts: Vec<_> = chunk
+                .par_iter()
+                .map(|tl| {
+                    let mut htt = tl.htt;
+                    for q in 0..4 {
+                        htt[(q, q)] += lambda * tl.htt[(q, q)] + 1e-12;
+                    }
+                    let htt_inv = htt.try_inverse().unwrap_or_else(Matrix4::zeros);
+                    let k = tl.htg.transpose() * htt_inv; // m×4
+                    let s_t = &k * &tl.htg;
+                    let b_t = &k * tl.bt;
+                    (TagBlock { htt_inv }, s_t, b_t)
+                })
+                .collect();
+            for ((blk, s_t, b_t), tl) in parts.into_iter().zip(chunk) {
+                scatter_add(&mut sm, &mut b, &tl.cols, &s_t, &b_t, -1.0);
+                blocks.push(blk);
+            }
+        }
+        Reduced {
+            lin: self,
+            lambda,
+            s: sm,
+            b,
+            blocks,
+        }
+    }
+}
+
+impl Reduced<'_> {
+    /// Solve the reduced system and back-substitute the tags:
+    /// `S Δg = b`, `Δt = (H_tt + λ D_t)⁻¹ (b_t − H_tg Δg)`. `None` when `S`
+    /// is not positive definite.
+    pub fn step(&self) -> Option<(DVector<f64>, Vec<Vector4<f64>>)> {
+        let dg = self.s.clone().cholesky()?.solve(&self.b);
         let dt = self
             .blocks
             .iter()
-            .map(|blk| {
-                let sub = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&g| dg[g]));
-                blk.htt_inv * (blk.bt - &blk.htg * sub)
+            .zip(&self.lin.tags)
+            .map(|(blk, tl)| {
+                let sub = DVector::from_iterator(tl.cols.len(), tl.cols.iter().map(|&g| dg[g]));
+                blk.htt_inv * (tl.bt - &tl.htg * sub)
             })
             .collect();
         Some((dg, dt))
     }
 
+    /// The decrease of the quadratic model over the step `(Δg, Δt)` of
+    /// this damping: `½ Δᵀ b + ½ λ Δᵀ D Δ` (exact for the damped system
+    /// `(H + λ D) Δ = b`), the denominator of the gain ratio.
+    pub fn predicted(&self, dg: &DVector<f64>, dt: &[Vector4<f64>]) -> f64 {
+        let lin = self.lin;
+        let mut bd = dg.dot(&lin.bg);
+        let mut dd = 0.0;
+        for (i, d) in dg.iter().enumerate() {
+            dd += lin.hgg[(i, i)] * d * d;
+        }
+        for (tl, d) in lin.tags.iter().zip(dt) {
+            bd += tl.bt.dot(d);
+            for q in 0..4 {
+                dd += tl.htt[(q, q)] * d[q] * d[q];
+            }
+        }
+        0.5 * bd + 0.5 * self.lambda * dd
+    }
+
     /// Covariance of the globals (`S⁻¹`) and of each tag's position
     /// (`H_tt⁻¹ + H_tt⁻¹ H_tg S⁻¹ H_gt H_tt⁻¹`, position block), or `None`
-    /// when `S` is singular.
+    /// when `S` is singular. Meant for `λ = 0`.
     pub fn covariances(&self) -> Option<(DMatrix<f64>, Vec<Vector3<f64>>)> {
         let cov = self.s.clone().cholesky()?.inverse();
         let tags = self
             .blocks
             .iter()
-            .map(|blk| {
-                let m = blk.cols.len();
-                let mut sub = DMatrix::zeros(m, m);
-                for (a, &ga) in blk.cols.iter().enumerate() {
-                    for (c, &gc) in blk.cols.iter().enumerate() {
-                        sub[(a, c)] = cov[(ga, gc)];
-                    }
-                }
-                let k = blk.htt_inv * &blk.htg; // 4×m
+            .zip(&self.lin.tags)
+            .map(|(blk, tl)| {
+                let m = tl.cols.len();
+                let sub = DMatrix::from_fn(m, m, |a, c| cov[(tl.cols[a], tl.cols[c])]);
+                let k = blk.htt_inv * &tl.htg; // 4×m
                 let full = blk.htt_inv + &k * sub * k.transpose();
                 Vector3::new(full[(0, 0)], full[(1, 1)], full[(2, 2)]).map(|v| v.max(0.0).sqrt())
             })
