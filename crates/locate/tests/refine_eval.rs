@@ -12,7 +12,8 @@ use std::sync::OnceLock;
 use nalgebra::Vector3;
 use tagtwin_core::{Device, TagEstimate, Trajectory};
 use tagtwin_locate::refine::{
-    Block, Note, RefineConfig, RefineError, UnobservedKind, parse_blocks, refine, run, sar_start,
+    Block, Note, RefineConfig, RefineError, UnobservedKind, parse_blocks, refine, run_from,
+    sar_start,
 };
 
 fn rack() -> &'static tagtwin_sim::Dataset {
@@ -75,10 +76,27 @@ fn sar_error(ds: &tagtwin_sim::Dataset, traj: &Trajectory, device: &Device) -> f
     mean_error(&st.tags, ds)
 }
 
+/// sar's error on the preset rack with the true rig and trajectory (the
+/// reference of two tests, computed once).
+fn rack_reference() -> f64 {
+    static E: OnceLock<f64> = OnceLock::new();
+    *E.get_or_init(|| {
+        let ds = rack();
+        sar_error(ds, &ds.trajectory_true, &ds.device)
+    })
+}
+
 #[test]
 fn recovers_a_wrong_lever_arm_and_clock_on_the_rack() {
     // The tolerances, on the direct path (the model refine fits).
-    rig_case(rack_direct(), 0.005, 0.002, 1.10);
+    let ds = rack_direct();
+    rig_case(
+        ds,
+        sar_error(ds, &ds.trajectory_true, &ds.device),
+        0.005,
+        0.002,
+        1.10,
+    );
 }
 
 #[test]
@@ -86,16 +104,30 @@ fn wrong_rig_with_first_order_multipath() {
     // Reflections the point-source model does not fit bias the lever arm
     // by about a centimetre (measured 9.5 mm, seed 1): the 5 mm target is
     // missed here; the clock and the tags still meet theirs.
-    rig_case(rack_modelled(), 0.012, 0.002, 1.10);
+    let ds = rack_modelled();
+    rig_case(
+        ds,
+        sar_error(ds, &ds.trajectory_true, &ds.device),
+        0.012,
+        0.002,
+        1.10,
+    );
 }
 
 #[test]
 fn wrong_rig_under_the_full_preset_physics() {
     // Measured 8.9 mm lever arm, 0.4 ms clock (seed 1).
-    rig_case(rack(), 0.012, 0.002, 1.10);
+    rig_case(rack(), rack_reference(), 0.012, 0.002, 1.10);
 }
 
-fn rig_case(ds: &tagtwin_sim::Dataset, lever_tol: f64, clock_tol: f64, tags_ratio: f64) {
+/// `reference`: sar's mean error with the true rig.
+fn rig_case(
+    ds: &tagtwin_sim::Dataset,
+    reference: f64,
+    lever_tol: f64,
+    clock_tol: f64,
+    tags_ratio: f64,
+) {
     let dev = wrong_rig(&ds.device);
     let cfg = RefineConfig {
         solve: Some(parse_blocks("lever,clock,offsets,tags").unwrap()),
@@ -103,7 +135,7 @@ fn rig_case(ds: &tagtwin_sim::Dataset, lever_tol: f64, clock_tol: f64, tags_rati
     };
     let start = sar_start(&ds.reads, &ds.trajectory_true, &dev, &cfg).unwrap();
     let before = mean_error(&start.tags, ds);
-    let out = run(&ds.reads, &ds.trajectory_true, &dev, &cfg).unwrap();
+    let out = run_from(&ds.reads, &ds.trajectory_true, &dev, &start, &cfg).unwrap();
     let lever = out.device.antennas[0]
         .device_from_antenna
         .translation
@@ -112,7 +144,6 @@ fn rig_case(ds: &tagtwin_sim::Dataset, lever_tol: f64, clock_tol: f64, tags_rati
     let lever_err = (lever - truth).norm();
     let clock_err = (out.device.reader.time_offset_s - ds.device.reader.time_offset_s).abs();
     let after = mean_error(&out.tags, ds);
-    let reference = sar_error(ds, &ds.trajectory_true, &ds.device);
     eprintln!(
         "lever error {:?} sigma {:?}",
         lever - truth,
@@ -126,6 +157,11 @@ fn rig_case(ds: &tagtwin_sim::Dataset, lever_tol: f64, clock_tol: f64, tags_rati
         1e2 * after,
         1e2 * reference,
         out.report.notes
+    );
+    assert!(
+        out.report.rounds.iter().all(|r| r.stop.converged()),
+        "{:?}",
+        out.report.rounds
     );
     assert!(lever_err < lever_tol, "lever arm off by {lever_err} m");
     assert!(clock_err < clock_tol, "clock off by {clock_err} s");
@@ -143,9 +179,9 @@ fn estimated_trajectory_comes_close_to_the_true_one() {
     let cfg = RefineConfig::default();
     let start = sar_start(&ds.reads, &ds.trajectory_est, &ds.device, &cfg).unwrap();
     let before = mean_error(&start.tags, ds);
-    let out = run(&ds.reads, &ds.trajectory_est, &ds.device, &cfg).unwrap();
+    let out = run_from(&ds.reads, &ds.trajectory_est, &ds.device, &start, &cfg).unwrap();
     let after = mean_error(&out.tags, ds);
-    let reference = sar_error(ds, &ds.trajectory_true, &ds.device);
+    let reference = rack_reference();
     eprintln!(
         "trajectory: tags {:.2} cm with the estimated trajectory, {:.2} cm after refine, {:.2} cm with the true one; correction rms {:.2} cm; notes {:?}",
         1e2 * before,
@@ -155,6 +191,11 @@ fn estimated_trajectory_comes_close_to_the_true_one() {
         out.report.notes
     );
     assert_eq!(out.trajectory.times_s(), ds.trajectory_est.times_s());
+    // Every round's Levenberg-Marquardt converges with the trajectory block.
+    for r in &out.report.rounds {
+        assert!(r.stop.converged(), "round did not converge: {r:?}");
+    }
+    assert_eq!(out.report.rounds.len(), cfg.rounds);
     // Refine must not make the tags worse than the start.
     assert!(
         after <= before * 1.02,
