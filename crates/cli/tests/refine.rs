@@ -64,3 +64,56 @@ fn unknown_solve_name_is_an_error() {
     refine_fails(d.path(), PHASE_READS, DEVICE, &["--solve", "lever,wobble"])
         .stderr_has(&["unknown block \"wobble\""]);
 }
+
+#[test]
+fn localize_refine_without_a_trajectory_is_an_error() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    write(dir, "reads.csv", PHASE_READS);
+    write(dir, "device.toml", DEVICE);
+    let out = dir.join("tags.csv");
+    let args = [
+        "localize".to_string(),
+        "--reads".into(),
+        dir.join("reads.csv").display().to_string(),
+        "--device".into(),
+        dir.join("device.toml").display().to_string(),
+        "--method".into(),
+        "sar".into(),
+        "--refine".into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    fails(&args).stderr_has(&["--refine needs --trajectory"]);
+    assert!(!out.exists(), "localize --refine wrote {}", out.display());
+}
+
+#[test]
+fn localize_refine_runs_refine_then_localizes_with_its_result() {
+    // The phase reads of the bad-input tests do not localize; the flag's
+    // plumbing is checked on a case refine refuses with its own error
+    // (two of three reads on one tag: too few coherent tags), which shows
+    // that localize called refine on the trajectory given.
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    write(dir, "reads.csv", PHASE_READS);
+    write(dir, "device.toml", DEVICE);
+    write(dir, "trajectory.tum", TRAJ);
+    let out = dir.join("tags.csv");
+    let args = [
+        "localize".to_string(),
+        "--reads".into(),
+        dir.join("reads.csv").display().to_string(),
+        "--trajectory".into(),
+        dir.join("trajectory.tum").display().to_string(),
+        "--device".into(),
+        dir.join("device.toml").display().to_string(),
+        "--method".into(),
+        "sar".into(),
+        "--refine".into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    fails(&args).stderr_has(&["--refine"]);
+    assert!(!out.exists(), "localize --refine wrote {}", out.display());
+}

@@ -44,6 +44,11 @@ pub struct Args {
     /// A pose gap longer than this (s) drops the reads inside it.
     #[arg(long, default_value_t = 1.0)]
     pub max_gap_s: f64,
+    /// Refine the rig and the trajectory from the scan first (`tagtwin
+    /// refine` with its defaults), then localize with the refined device
+    /// and trajectory. Needs --trajectory and reads with phase.
+    #[arg(long)]
+    pub refine: bool,
     /// The trajectory's own position uncertainty, metres, one sigma per
     /// axis: the part that does not average out over a tag's reads (drift,
     /// a calibration offset; the sensitivity study in the README says how
@@ -584,6 +589,11 @@ pub fn run(mut a: Args) -> Result<()> {
     // set of reads (pf's random streams follow the tag ids).
     log.canonicalize();
     stages.mark("read reads");
+    let (trajectory, device) = if a.refine {
+        super::refine::refined_inputs(&log, trajectory, device)?
+    } else {
+        (trajectory, device)
+    };
     let n_reads = log.reads.len();
     let l = super::align_log(log, &a.reads, trajectory, device, a.max_gap_s)?;
     stages.mark("align");

@@ -142,6 +142,36 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
+/// `localize --refine`: the device and trajectory refined by
+/// [`tagtwin_locate::refine::run`] with the default config, for the
+/// localize pipeline to use in place of the files'.
+pub fn refined_inputs(
+    log: &tagtwin_core::ReadLog,
+    trajectory: Option<tagtwin_core::Trajectory>,
+    device: tagtwin_core::Device,
+) -> Result<(Option<tagtwin_core::Trajectory>, tagtwin_core::Device)> {
+    let Some(trajectory) = trajectory else {
+        anyhow::bail!(
+            "--refine needs --trajectory: refine corrects the rig and the path the reads are placed on"
+        );
+    };
+    let out = tagtwin_locate::refine::run(log, &trajectory, &device, &RefineConfig::default())
+        .context("--refine")?;
+    let r = &out.report;
+    outln!(
+        "refine: {} tags adjusted, time_offset_s {:.4} -> {:.4} s, trajectory correction rms {:.1} mm, {} iterations",
+        r.tags.len(),
+        r.time_offset_s.before,
+        r.time_offset_s.after,
+        1e3 * r.trajectory_correction.rms_m,
+        r.iterations
+    );
+    for n in &r.notes {
+        outln!("  refine note: {}", note_text(n));
+    }
+    Ok((Some(out.trajectory), out.device))
+}
+
 fn xyz(v: &[f64; 3]) -> String {
     format!("({:.4}, {:.4}, {:.4})", v[0], v[1], v[2])
 }
