@@ -193,8 +193,9 @@ pub struct RefineConfig {
     /// Prior sigma of each tag coordinate around its sar start, m (keeps a
     /// tag seen from a straight line solvable).
     pub tag_sigma_m: f64,
-    /// Rounds of [`run`]: each one localizes again by sar with the rig,
-    /// offsets and trajectory of the round before, then adjusts.
+    /// Rounds of [`run`]: each later one adjusts again from the rows of
+    /// the round before (its left-out tags localized again by sar with
+    /// that round's rig, offsets and trajectory).
     pub rounds: usize,
     /// Search region of the sar start (`--region`).
     pub region: Option<Region>,
