@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use tagtwin_locate::refine::{Block, Note, RefineConfig, Refined, UnobservedKind, parse_blocks};
+use tagtwin_locate::refine::{
+    Block, Note, RefineConfig, Refined, Stop, UnobservedKind, parse_blocks,
+};
 use tagtwin_locate::steps::Region;
 
 /// Flags of `tagtwin refine`.
@@ -115,6 +117,18 @@ pub fn run(a: Args) -> Result<()> {
         1e3 * r.trajectory_correction.max_m,
         r.iterations
     );
+    for (i, round) in r.rounds.iter().enumerate() {
+        outln!(
+            "  round {}: {} tags, {} iterations ({} steps accepted), stopped: {}; cost {:.1} -> {:.1}",
+            i + 1,
+            round.tags,
+            round.iterations,
+            round.accepted,
+            stop_text(round.stop),
+            round.cost[0],
+            round.cost[1]
+        );
+    }
     for n in &r.notes {
         outln!("  note: {}", note_text(n));
     }
@@ -128,8 +142,47 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
+/// `localize --refine`: the device and trajectory refined by
+/// [`tagtwin_locate::refine::run`] with the default config, for the
+/// localize pipeline to use in place of the files'.
+pub fn refined_inputs(
+    log: &tagtwin_core::ReadLog,
+    trajectory: Option<tagtwin_core::Trajectory>,
+    device: tagtwin_core::Device,
+) -> Result<(Option<tagtwin_core::Trajectory>, tagtwin_core::Device)> {
+    let Some(trajectory) = trajectory else {
+        anyhow::bail!(
+            "--refine needs --trajectory: refine corrects the rig and the path the reads are placed on"
+        );
+    };
+    let out = tagtwin_locate::refine::run(log, &trajectory, &device, &RefineConfig::default())
+        .context("--refine")?;
+    let r = &out.report;
+    outln!(
+        "refine: {} tags adjusted, time_offset_s {:.4} -> {:.4} s, trajectory correction rms {:.1} mm, {} iterations",
+        r.tags.len(),
+        r.time_offset_s.before,
+        r.time_offset_s.after,
+        1e3 * r.trajectory_correction.rms_m,
+        r.iterations
+    );
+    for n in &r.notes {
+        outln!("  refine note: {}", note_text(n));
+    }
+    Ok((Some(out.trajectory), out.device))
+}
+
 fn xyz(v: &[f64; 3]) -> String {
     format!("({:.4}, {:.4}, {:.4})", v[0], v[1], v[2])
+}
+
+/// Why a round's iterations stopped, in words.
+pub fn stop_text(s: Stop) -> &'static str {
+    match s {
+        Stop::RelativeCost => "converged (relative cost change under the tolerance)",
+        Stop::NoDecrease => "converged (no step lowers the cost)",
+        Stop::MaxIterations => "iteration limit, not converged",
+    }
 }
 
 /// The text of a note (refine.json carries the typed note too).
@@ -160,7 +213,7 @@ pub fn note_text(n: &Note) -> String {
             "{count} tag(s) without a coherent sar start left out of the adjustment; localized by sar with the refined rig"
         ),
         Note::NotConverged { iterations } => {
-            format!("stopped after {iterations} iterations before converging")
+            format!("a round stopped after {iterations} iterations before converging")
         }
     }
 }
