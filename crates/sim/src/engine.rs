@@ -26,13 +26,6 @@ mod physics;
 pub use physics::diffuse_component;
 use physics::{Surface, paths_into, second_order_pairs};
 
-/// Candidates of a round from which the power-up check (a link budget with
-/// every multipath path per tag) runs on the rayon pool. The check of one
-/// tag is pure and the filter keeps the order, so the result is the same
-/// on any number of threads; with multipath a check costs tens of
-/// microseconds, so a rack's few tens of tags already pay for the split.
-const PAR_CANDIDATES: usize = 8;
-
 /// Why a simulation cannot run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
@@ -434,7 +427,7 @@ pub fn simulate(
                 let (g, _) = link(*ti as usize, &wa0, ch0, &mut buf);
                 lb.forward_power_from_gain_dbm(g) + fade(*ti) >= lb.chip_sensitivity_dbm
             };
-            let mut powered: Vec<u32> = if cand.len() > PAR_CANDIDATES {
+            let mut powered: Vec<u32> = if cand.len() > 512 {
                 cand.par_iter().copied().filter(check).collect()
             } else {
                 cand.iter().copied().filter(check).collect()
