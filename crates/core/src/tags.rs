@@ -103,6 +103,13 @@ pub enum Flag {
         /// Largest distance from the kept peak to another, m.
         spread_m: f64,
     },
+    /// The hologram's comparable peaks could not be told apart by the
+    /// phase; `auto` kept the one its RSSI centroid makes most probable
+    /// instead of the highest.
+    PeakByPrior {
+        /// Distance from the highest peak to the one kept, m.
+        moved_m: f64,
+    },
     /// `auto` gave the tag to pf because sar failed (sar's own flags).
     SarFailed(Vec<Flag>),
     /// `auto` kept sar's row because pf failed too (pf's own flags).
@@ -178,6 +185,7 @@ impl Flag {
             Flag::AmbiguousPeaks { .. } => "comparable hologram peaks (sigma covers them)".into(),
             Flag::PhaseNotSignificant { .. } => "phase not significant".into(),
             Flag::SarDisagrees { .. } => "sar outside the centroid's 95 % region".into(),
+            Flag::PeakByPrior { .. } => "comparable peak chosen by the RSSI centroid".into(),
             Flag::SarFailed(why) => format!("sar failed ({})", nested(why)),
             Flag::PfFailedToo(why) => format!("pf failed too ({})", nested(why)),
             Flag::FewPhaseReads { .. } => "too few reads with phase for sar".into(),
@@ -241,6 +249,10 @@ impl std::fmt::Display for Flag {
             Flag::AmbiguousPeaks { peaks, spread_m } => write!(
                 f,
                 "{peaks} comparable hologram peaks up to {spread_m:.2} m apart: ambiguous, sigma covers them"
+            ),
+            Flag::PeakByPrior { moved_m } => write!(
+                f,
+                "auto: of the comparable hologram peaks, kept the one the RSSI centroid makes most probable ({moved_m:.2} m from the highest)"
             ),
             Flag::SarFailed(why) if why.is_empty() => f.write_str("auto: sar failed: no position"),
             Flag::SarFailed(why) => write!(f, "auto: sar failed: {}", join(why)),

@@ -659,7 +659,13 @@ fn auto(
                 SarPrior::Centroid => centroid_box(&cen[i]),
                 SarPrior::None => None,
             };
-            let e = sar.localize_within(&scan.tag(i), scan, prior.as_ref());
+            // Among comparable hologram peaks, the centroid's estimate
+            // decides.
+            let guide = match (cfg.sar_prior, cen[i].position, cen[i].sigma) {
+                (SarPrior::Centroid, Some(p), Some(s)) => Some((p, s)),
+                _ => None,
+            };
+            let e = sar.localize_guided(&scan.tag(i), scan, prior.as_ref(), guide);
             progress.inc();
             e
         })

@@ -328,6 +328,23 @@ impl PhaseSar {
         scan: &ScanEvidence<'_>,
         prior: Option<&Region>,
     ) -> TagEstimate {
+        self.localize_guided(obs, scan, prior, None)
+    }
+
+    /// [`PhaseSar::localize_within`] with an independent estimate of the
+    /// tag, `guide = (position, per-axis sigma)` (`auto` passes the RSSI
+    /// centroid's): when the hologram has comparable peaks (within the
+    /// noise of the best one, so the phase cannot tell them apart), the
+    /// peak most probable under the guide's Gaussian is kept instead of
+    /// the highest, and the row says so ([`Flag::PeakByPrior`]). The sigma
+    /// still covers every comparable peak.
+    pub fn localize_guided(
+        &self,
+        obs: &TagEvidence<'_>,
+        scan: &ScanEvidence<'_>,
+        prior: Option<&Region>,
+        guide: Option<(Vector3<f64>, Vector3<f64>)>,
+    ) -> TagEstimate {
         if obs.reads.is_empty() {
             return crate::no_reads_row(obs, self.name());
         }
@@ -444,6 +461,7 @@ impl PhaseSar {
                 set.pos.push(p0);
                 set.bore.push(wa.rotation * Vector3::z());
                 set.phase.push(im.atan2(re).rem_euclid(TAU));
+                set.t.push(obs.reads[idx[j]].0.time_s);
                 set.w.push(weight.max(1e-9));
                 set.total_w += weight.max(1e-9);
                 j = m;
@@ -622,7 +640,28 @@ impl PhaseSar {
             }
         }
         let mut sigma = sol.fit.sigma;
+        // Whether the phase says anything: the highest peak against noise.
         let false_alarm = false_alarm(&set, s, &position, &region, free, lambda_min);
+        let amb = ambiguity(&sol, &set, cfg.min_frontness);
+        // Comparable peaks and an independent estimate: keep the peak it
+        // makes most probable (the phase cannot tell them apart).
+        if let (Some(amb), Some((g, gs))) = (&amb, guide) {
+            let pick = amb.most_probable(&g, &gs);
+            if (pick - position).norm() > 1e-9 {
+                let mut fit = refine(&set, s, pick, free, &region, cfg);
+                if !fit.offsets.is_empty() {
+                    fit.sigma =
+                        fit_sigma(&set, s, &fit, free, cfg, cluster_m(cfg, lambda_min, &ap));
+                }
+                if fit.position.iter().all(|v| v.is_finite()) && fit.sigma.is_some() {
+                    notes.push(Flag::PeakByPrior {
+                        moved_m: (fit.position - position).norm(),
+                    });
+                    position = fit.position;
+                    sigma = fit.sigma;
+                }
+            }
+        }
         if false_alarm > cfg.max_false_alarm {
             // A mixture: the peak with its own sigma, or (the chance that
             // noise made it) anywhere in the region, uniform.
@@ -637,13 +676,13 @@ impl PhaseSar {
             }));
             notes.push(Flag::PhaseNotSignificant { false_alarm });
         }
-        if let Some(amb) = ambiguity(&sol, &set, cfg.min_frontness) {
+        if let Some(amb) = amb {
             if let Some(sg) = sigma.as_mut() {
-                *sg = sg.sup(&amb.half_spread);
+                *sg = sg.sup(&amb.half_spread_from(&position));
             }
             notes.push(Flag::AmbiguousPeaks {
-                peaks: amb.peaks,
-                spread_m: amb.spread_m,
+                peaks: amb.at.len(),
+                spread_m: amb.spread_from(&position),
             });
         }
         TagEstimate {
@@ -798,11 +837,7 @@ impl PhaseSar {
         });
         let mut fit = fit;
         if !fit.offsets.is_empty() {
-            let cluster_m = cfg
-                .cluster_m
-                .filter(|c| c.is_finite() && *c > 0.0)
-                .unwrap_or((lambda_min / 2.0).max(ap.spread[0] / 2.0));
-            fit.sigma = fit_sigma(set, s, &fit, free, cfg, cluster_m);
+            fit.sigma = fit_sigma(set, s, &fit, free, cfg, cluster_m(cfg, lambda_min, ap));
         }
         Solution {
             fit,
@@ -811,6 +846,14 @@ impl PhaseSar {
             candidates,
         }
     }
+}
+
+/// The voxel of the cluster-robust sandwich: [`SarConfig::cluster_m`], or
+/// half the shortest wavelength or of the aperture's largest spread.
+fn cluster_m(cfg: &SarConfig, lambda_min: f64, ap: &Aperture) -> f64 {
+    cfg.cluster_m
+        .filter(|c| c.is_finite() && *c > 0.0)
+        .unwrap_or((lambda_min / 2.0).max(ap.spread[0] / 2.0))
 }
 
 /// Among candidates `(score, point)`, the best of those in front of the

@@ -15,6 +15,10 @@ pub(super) struct ReadSet {
     pub(super) bore: Vec<Vector3<f64>>,
     /// Phase scaled to a 2π period, rad.
     pub(super) phase: Vec<f64>,
+    /// Read time per entry (the first read of a merged run), s; empty when
+    /// a set is built without times (then residuals are ordered per
+    /// channel only).
+    pub(super) t: Vec<f64>,
     /// Weight: consecutive reads from the same antenna position are merged
     /// into one entry (their circular mean) weighing their resultant length.
     pub(super) w: Vec<f64>,
@@ -56,6 +60,9 @@ impl ReadSet {
                 out.pos.push(self.pos[i]);
                 out.bore.push(self.bore[i]);
                 out.phase.push(self.phase[i]);
+                if let Some(t) = self.t.get(i) {
+                    out.t.push(*t);
+                }
                 out.w.push(self.w[i]);
                 out.total_w += self.w[i];
             }

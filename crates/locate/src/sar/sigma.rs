@@ -15,14 +15,18 @@ use super::{ReadSet, SarConfig, wrap};
 ///   the score of the reads whose antenna lies in cluster `c` (voxels of
 ///   `cluster_m`): multipath and tracking errors are alike for reads taken
 ///   at nearly the same place, whatever the channel;
-/// - the persistent part of the residuals as a single look,
-///   `(M⁻¹)_aa Σ w r² · ρ₁`: a share `ρ₁` of the residual variance carries
-///   over from read to read (multipath, tracking drift), and a pattern
-///   that persists along the whole aperture biases the fit as one
-///   observation would. Zero for white residuals; measured per axis, it
-///   brings the share of errors within 2 sigma to 0.79-0.94 on the
-///   simulated retail-rack and shelf-markers scans and on the AdaRF rails
-///   (0.14-0.72 without it).
+/// - the residuals as a single look, `(M⁻¹)_aa Σ w r²`: the largest bias
+///   that an error pattern with the residuals' energy can cause (by
+///   Cauchy-Schwarz, `|δ_a| ≤ sqrt((M⁻¹)_aa · eᵀWe)` for the bias
+///   `δ = M⁻¹ JᵀW e` of a systematic phase error `e`). Multipath, tag
+///   coupling and tracking drift make such patterns, and a share of the
+///   residuals that persists over the aperture biases the fit as one
+///   observation would; how large a share cannot be told from one pass
+///   (the lag-1 correlation sees only what persists from hop to hop), so
+///   the whole is counted. It was `ρ₁ Σ w r²` with `ρ₁` along each
+///   channel: zero on a store walk, whose channels are read once or twice
+///   per tag, which left 8 % of a store's unflagged sar rows inside their
+///   95 % ellipsoids (75 % with this term).
 ///
 /// `M` is the position block of the Schur complement.
 pub(super) fn fit_sigma(
@@ -76,8 +80,9 @@ pub(super) fn fit_sigma(
     let mut sig = Vector3::zeros();
     for a in (0..3).filter(|a| free[*a]) {
         let model = inv[(a, a)] * s2;
-        // The persistent share of the residual variance as one look.
-        let persistent = inv[(a, a)] * n.wr2 * rho;
+        // The residuals as one look: the largest bias an error pattern
+        // of their energy can cause.
+        let persistent = inv[(a, a)] * n.wr2;
         let v = robust
             .map_or(model, |r| model.max(r[(a, a)]))
             .max(persistent);
@@ -89,20 +94,42 @@ pub(super) fn fit_sigma(
     Some(sig)
 }
 
-/// Pooled lag-1 autocorrelation of the wrapped residuals along each
-/// channel (reads in time order), clamped to `[0, 0.98]`.
+/// Pooled lag-1 autocorrelation of the wrapped residuals, clamped to
+/// `[0, 0.98]`: along each offset group's reads in time order (the reads
+/// of every channel that shares the group's offset, interleaved as the
+/// reader hopped), or along each channel when the set has no read times.
+/// A channel with its own offset and one or two reads has no neighbour in
+/// time to correlate with; with the reader's offsets known, every channel
+/// shares the tag's one group and the residual pattern that persists from
+/// hop to hop (multipath, drift) shows across channels.
 fn residual_correlation(set: &ReadSet, s: f64, x: &Vector3<f64>, c: &[f64]) -> f64 {
+    let res = |f: usize, i: usize| {
+        wrap(set.phase[i] - s * set.k[f] * (x - set.pos[i]).norm() - c[set.group[f]])
+    };
     let (mut num, mut den) = (0.0, 0.0);
-    for (f, r) in set.ranges.iter().enumerate() {
-        let sk = s * set.k[f];
+    let mut lag = |seq: &mut dyn Iterator<Item = f64>| {
         let mut prev: Option<f64> = None;
-        for i in r.clone() {
-            let res = wrap(set.phase[i] - sk * (x - set.pos[i]).norm() - c[set.group[f]]);
-            den += res * res;
+        for r in seq {
+            den += r * r;
             if let Some(p) = prev {
-                num += p * res;
+                num += p * r;
             }
-            prev = Some(res);
+            prev = Some(r);
+        }
+    };
+    if set.t.len() == set.len() {
+        let mut seq: Vec<(f64, f64)> = Vec::new();
+        for (_, chans) in set.groups() {
+            seq.clear();
+            for f in chans {
+                seq.extend(set.ranges[f].clone().map(|i| (set.t[i], res(f, i))));
+            }
+            seq.sort_by(|a, b| a.0.total_cmp(&b.0));
+            lag(&mut seq.iter().map(|e| e.1));
+        }
+    } else {
+        for (f, r) in set.ranges.iter().enumerate() {
+            lag(&mut r.clone().map(|i| res(f, i)));
         }
     }
     if den > 0.0 {

@@ -108,45 +108,80 @@ fn ln_gamma_sf(k: usize, t: f64) -> f64 {
 
 /// Comparable peaks of one solution.
 pub(super) struct Ambiguity {
-    pub(super) peaks: usize,
-    pub(super) spread_m: f64,
-    /// Per axis, half the largest offset to a comparable peak: the sigma
-    /// that puts them inside the 95 % ellipsoid.
-    pub(super) half_spread: Vector3<f64>,
+    /// The comparable peaks `(H, position)`, the kept one first.
+    pub(super) at: Vec<(f64, Vector3<f64>)>,
+    /// The standard error of a peak's `H`, `sqrt((1 − H²) / 2n)`.
+    pub(super) se: f64,
+}
+
+impl Ambiguity {
+    /// Largest distance from `x` to a comparable peak, m.
+    pub(super) fn spread_from(&self, x: &Vector3<f64>) -> f64 {
+        self.at
+            .iter()
+            .map(|(_, p)| (p - x).norm())
+            .fold(0.0, f64::max)
+    }
+
+    /// Per axis, half the largest offset from `x` to a comparable peak: the
+    /// sigma that puts them inside the 95 % ellipsoid.
+    pub(super) fn half_spread_from(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.at
+            .iter()
+            .fold(Vector3::zeros(), |h, (_, p)| h.sup(&((p - x).abs() / 2.0)))
+    }
+
+    /// The most probable peak under an independent Gaussian estimate
+    /// `(g, gs)` (mean, per-axis sigma): each peak's log weight is its
+    /// hologram's deficit to the highest, `−ΔH² / (2 · 2 se²)` (the
+    /// difference of two estimates of standard error `se`), plus the
+    /// Gaussian's `−m² / 2` (`m` the per-axis Mahalanobis distance). Where
+    /// the phase tells the peaks apart the hologram decides; where it does
+    /// not, the estimate does.
+    pub(super) fn most_probable(&self, g: &Vector3<f64>, gs: &Vector3<f64>) -> Vector3<f64> {
+        let top = self
+            .at
+            .iter()
+            .map(|(h, _)| *h)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let var = 2.0 * self.se.max(1e-6).powi(2);
+        let score = |(h, p): &(f64, Vector3<f64>)| {
+            let m2 = (p - g)
+                .component_div(&gs.map(|v| v.max(1e-6)))
+                .norm_squared();
+            -(top - h).powi(2) / (2.0 * var) - m2 / 2.0
+        };
+        self.at
+            .iter()
+            .max_by(|a, b| score(a).total_cmp(&score(b)))
+            .map_or(*g, |(_, p)| *p)
+    }
 }
 
 /// The refined candidates whose hologram is within the noise of the kept
 /// one's (three standard errors of a mean resultant of `n` reads,
 /// `sqrt((1 − H²) / 2n)`, `n` the reads beyond the offsets; at least 0.02)
-/// and farther than a quarter of the cell: `None` when the kept peak
+/// and farther than 2 cm from every other peak: `None` when the kept peak
 /// stands alone. Candidates behind the antennas do not count when the kept
 /// one is in front.
 pub(super) fn ambiguity(sol: &Solution, set: &ReadSet, min_front: f64) -> Option<Ambiguity> {
     let best = sol.fit.position;
     let h = sol.coherence;
     let n = set.len().saturating_sub(set.n_groups).max(1) as f64;
-    let margin = (3.0 * ((1.0 - h * h).max(0.0) / (2.0 * n)).sqrt()).max(0.02);
+    let se = ((1.0 - h * h).max(0.0) / (2.0 * n)).sqrt();
+    let margin = (3.0 * se).max(0.02);
     let front = set.frontness(&best) >= min_front;
-    let mut peaks = 1;
-    let mut spread_m: f64 = 0.0;
-    let mut half = Vector3::zeros();
+    let mut at = vec![(h, best)];
     for (hc, p) in &sol.candidates {
-        let d = p - best;
-        if *hc < h - margin || d.norm() < 0.02 {
+        if *hc < h - margin || at.iter().any(|(_, q)| (p - q).norm() < 0.02) {
             continue;
         }
         if front && set.frontness(p) < min_front {
             continue;
         }
-        peaks += 1;
-        spread_m = spread_m.max(d.norm());
-        half = half.sup(&(d.abs() / 2.0));
+        at.push((*hc, *p));
     }
-    (peaks > 1).then_some(Ambiguity {
-        peaks,
-        spread_m,
-        half_spread: half,
-    })
+    (at.len() > 1).then_some(Ambiguity { at, se })
 }
 
 #[cfg(test)]
