@@ -31,6 +31,24 @@ pub struct Cut {
     pub offset: u64,
     /// What was cut (e.g. "a chunk's records", "a record header").
     pub what: String,
+    /// When the cut falls inside a chunk (ROS 1, MCAP): how many messages
+    /// of that chunk were recovered (the complete records of the part that
+    /// decodes), already delivered with the rest.
+    pub chunk_messages: Option<u64>,
+}
+
+/// What a cut inside a chunk says, the same for ROS 1 and MCAP: where the
+/// chunk starts, its compression, how much of its records decoded from the
+/// part present, and how many messages that held.
+pub(crate) fn partial_chunk_text(
+    chunk_at: u64,
+    compression: &str,
+    decoded: usize,
+    messages: u64,
+) -> String {
+    format!(
+        "the chunk at byte {chunk_at} ({compression}) is cut short; {decoded} bytes of its records decode from the part present, and the {messages} message(s) complete in them were read"
+    )
 }
 
 /// The container kinds.

@@ -119,6 +119,7 @@ impl<R: Read> Records<R> {
         let cut = |what: &str, at: u64| Cut {
             offset: at,
             what: format!("the record at byte {start}: {what}"),
+            chunk_messages: None,
         };
         if k < 4 {
             return Ok(Next::Cut(cut("its header length", self.offset), None));
@@ -269,23 +270,33 @@ impl State<'_, '_> {
     }
 
     /// The records inside a (decompressed) chunk; returns the offset in the
-    /// chunk where an incomplete record starts, if one does.
-    fn chunk_records(&mut self, buf: &[u8], chunk_at: u64) -> Result<Option<usize>, BagError> {
+    /// chunk where an incomplete record starts, if one does, and how many
+    /// messages were delivered.
+    fn chunk_records(
+        &mut self,
+        buf: &[u8],
+        chunk_at: u64,
+    ) -> Result<(Option<usize>, u64), BagError> {
         let mut i = 0usize;
+        let mut messages = 0u64;
         let rd = |i: usize| -> Option<u32> {
             buf.get(i..i + 4)
                 .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
         };
         while i < buf.len() {
-            let Some(hl) = rd(i) else { return Ok(Some(i)) };
+            let Some(hl) = rd(i) else {
+                return Ok((Some(i), messages));
+            };
             let hs = i + 4;
             let Some(he) = hs.checked_add(hl as usize).filter(|&e| e <= buf.len()) else {
-                return Ok(Some(i));
+                return Ok((Some(i), messages));
             };
-            let Some(dl) = rd(he) else { return Ok(Some(i)) };
+            let Some(dl) = rd(he) else {
+                return Ok((Some(i), messages));
+            };
             let ds = he + 4;
             let Some(de) = ds.checked_add(dl as usize).filter(|&e| e <= buf.len()) else {
-                return Ok(Some(i));
+                return Ok((Some(i), messages));
             };
             let header = &buf[hs..he];
             let data = &buf[ds..de];
@@ -296,12 +307,15 @@ impl State<'_, '_> {
             })?;
             match field(&h, "op").and_then(|v| v.first()).copied() {
                 Some(op::CONNECTION) => self.connection(header, data, chunk_at)?,
-                Some(op::MSG_DATA) => self.message(header, data, chunk_at)?,
+                Some(op::MSG_DATA) => {
+                    self.message(header, data, chunk_at)?;
+                    messages += 1;
+                }
                 _ => {}
             }
             i = de;
         }
-        Ok(None)
+        Ok((None, messages))
     }
 
     fn chunk(
@@ -319,24 +333,26 @@ impl State<'_, '_> {
         let compression = text_field(&h, "compression").unwrap_or_else(|| "none".into());
         let size = u32_field(&h, "size").unwrap_or(0) as usize;
         let (buf, complete) = decompress(&compression, data, size, &self.file, at)?;
-        let partial = self.chunk_records(&buf, at)?;
+        let (partial, messages) = self.chunk_records(&buf, at)?;
         if cut_at.is_none() && complete && partial.is_none() {
             return Ok(None);
         }
         let offset = cut_at.unwrap_or(at);
         let what = match (cut_at, complete) {
-            (Some(_), _) => format!(
-                "the chunk at byte {at} ({compression}) is cut short; the records it held up to the cut were read"
-            ),
+            (Some(_), _) => crate::bag::partial_chunk_text(at, &compression, buf.len(), messages),
             (None, false) => format!(
-                "the chunk at byte {at} ({compression}) does not decompress to its end; the records before the damage were read"
+                "the chunk at byte {at} ({compression}) does not decompress to its end; the {messages} message(s) before the damage were read"
             ),
             (None, true) => format!(
-                "the chunk at byte {at} ({compression}) ends inside a record (at byte {} of its data)",
+                "the chunk at byte {at} ({compression}) ends inside a record (at byte {} of its data); the {messages} message(s) before it were read",
                 partial.unwrap_or(0)
             ),
         };
-        Ok(Some(Cut { offset, what }))
+        Ok(Some(Cut {
+            offset,
+            what,
+            chunk_messages: Some(messages),
+        }))
     }
 }
 

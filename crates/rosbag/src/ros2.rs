@@ -53,8 +53,9 @@ pub fn sqlite_truncation(path: &Path) -> Option<(u64, u64)> {
 
 /// Scan a rosbag2 sqlite3 folder (or one `.db3` file). A `.db3` shorter
 /// than its header says is read in row order up to the first page that is
-/// not there: the messages before it are delivered and the scan ends with
-/// [`ScanEnd::cut`] at the file's length.
+/// not there: the messages before it are delivered (by timestamp, as
+/// rosbag2 reads) and the scan ends with [`ScanEnd::cut`] at the file's
+/// length.
 #[cfg(feature = "sqlite")]
 pub fn scan(
     path: &Path,
@@ -86,6 +87,7 @@ pub fn scan(
                         "{}: the sqlite file ends at byte {len} but its header gives {expected} bytes; rows were read up to the first missing page ({message})",
                         f.display()
                     ),
+                    chunk_messages: None,
                 });
                 break;
             }
@@ -95,7 +97,8 @@ pub fn scan(
     Ok(end)
 }
 
-/// One `.db3` file of a scan (row order when `truncated`, else time order).
+/// One `.db3` file of a scan, in time order (a `truncated` file: the rows
+/// before its first missing page, sorted by time).
 #[cfg(feature = "sqlite")]
 fn scan_db3(
     f: &Path,
@@ -188,30 +191,68 @@ fn scan_db3(
                 local.insert(id, ci);
             }
         }
-        let order = if truncated {
-            "SELECT topic_id, timestamp, data FROM messages ORDER BY id"
-        } else {
-            "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"
+        let lookup = |tid: i64| -> Result<usize, BagError> {
+            local.get(&tid).copied().ok_or_else(|| BagError::Corrupt {
+                file: shown.clone(),
+                offset: 0,
+                message: format!("a message of topic id {tid}, which the topics table lacks"),
+            })
         };
-        let mut st = db.prepare(order).map_err(sql)?;
-        let mut rows = st.query([]).map_err(sql)?;
-        while let Some(row) = rows.next().map_err(sql)? {
-            let tid: i64 = row.get(0).map_err(sql)?;
-            let t: i64 = row.get(1).map_err(sql)?;
-            let data = row
-                .get_ref(2)
-                .map_err(sql)?
-                .as_blob()
-                .map_err(|e| sql(e.into()))?;
-            let Some(&ci) = local.get(&tid) else {
-                return Err(BagError::Corrupt {
-                    file: shown.clone(),
-                    offset: 0,
-                    message: format!("a message of topic id {tid}, which the topics table lacks"),
-                });
-            };
-            let conn = &end.connections[ci];
-            on_message(ci, conn, t.max(0) as u64, data)?;
+        if truncated {
+            // A cut file: the rows up to the first missing page, in row
+            // order (the timestamp index may sit in a missing page), then
+            // delivered in rosbag2's reading order, by timestamp (ties by
+            // id). They are held in memory: at most the file's size.
+            let mut st = db
+                .prepare("SELECT id, topic_id, timestamp, data FROM messages ORDER BY id")
+                .map_err(sql)?;
+            let mut rows = st.query([]).map_err(sql)?;
+            let mut held: Vec<(i64, i64, usize, Vec<u8>)> = Vec::new();
+            let mut stop = None;
+            loop {
+                let row = match rows.next() {
+                    Ok(Some(row)) => row,
+                    Ok(None) => break,
+                    Err(e) => {
+                        stop = Some(sql(e));
+                        break;
+                    }
+                };
+                let got = (|| -> Result<(i64, i64, i64, Vec<u8>), rusqlite::Error> {
+                    let data = row.get_ref(3)?.as_blob()?.to_vec();
+                    Ok((row.get(0)?, row.get(1)?, row.get(2)?, data))
+                })();
+                match got {
+                    Ok((id, tid, t, data)) => held.push((t, id, lookup(tid)?, data)),
+                    Err(e) => {
+                        stop = Some(sql(e));
+                        break;
+                    }
+                }
+            }
+            held.sort_by_key(|r| (r.0, r.1));
+            for (t, _, ci, data) in &held {
+                on_message(*ci, &end.connections[*ci], (*t).max(0) as u64, data)?;
+            }
+            if let Some(e) = stop {
+                return Err(e);
+            }
+        } else {
+            let mut st = db
+                .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
+                .map_err(sql)?;
+            let mut rows = st.query([]).map_err(sql)?;
+            while let Some(row) = rows.next().map_err(sql)? {
+                let tid: i64 = row.get(0).map_err(sql)?;
+                let t: i64 = row.get(1).map_err(sql)?;
+                let data = row
+                    .get_ref(2)
+                    .map_err(sql)?
+                    .as_blob()
+                    .map_err(|e| sql(e.into()))?;
+                let ci = lookup(tid)?;
+                on_message(ci, &end.connections[ci], t.max(0) as u64, data)?;
+            }
         }
     }
     Ok(())

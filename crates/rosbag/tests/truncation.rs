@@ -1,5 +1,8 @@
 //! Logs cut short, in every container: an MCAP cut inside a chunk (zstd,
-//! lz4, none; with and without the summary), a ROS 2 sqlite `.db3` cut
+//! lz4, none; with and without the summary: the messages recovered are
+//! exactly those complete in the part of the chunk that decodes, computed
+//! here from the file's own records and the frames' block headers), a ROS 2
+//! sqlite `.db3` cut
 //! between or inside pages (one written here with rusqlite as rosbag2 lays
 //! it out, and the real `tf_example` when the shared data is there). What
 //! came before the cut is kept (a prefix of the full log's messages, not
@@ -89,12 +92,16 @@ fn check_cuts(full: &Path, fractions: &[f64], what: &str) {
 }
 
 fn write_pose_mcap(path: &Path, c: McapCompression, s: McapSummary) {
+    write_pose_mcap_n(path, c, s, N, 16 * 1024);
+}
+
+fn write_pose_mcap_n(path: &Path, c: McapCompression, s: McapSummary, n: usize, chunk: u64) {
     let chans = [McapChannel {
         topic: "/pose".into(),
         type_name: "geometry_msgs/msg/PoseStamped".into(),
         definition: String::new(),
     }];
-    let msgs: Vec<(usize, u64, Vec<u8>)> = (0..N)
+    let msgs: Vec<(usize, u64, Vec<u8>)> = (0..n)
         .map(|i| {
             (
                 0,
@@ -109,7 +116,7 @@ fn write_pose_mcap(path: &Path, c: McapCompression, s: McapSummary) {
         &msgs,
         c,
         s,
-        16 * 1024,
+        chunk,
     )
     .unwrap();
 }
@@ -130,8 +137,359 @@ fn a_cut_mcap_keeps_every_chunk_before_the_cut() {
     }
 }
 
+// ---- Cuts inside an MCAP chunk, against the file's own structure ----
+//
+// The expectation is computed here, not by the reader: the uncut file's
+// records and chunks are parsed below (mcap.dev/spec), each chunk is
+// decompressed whole (zstd's bulk API, the C liblz4 through the `lz4`
+// crate), and its records' end offsets give which messages each
+// decompressed prefix holds whole. Which part of a compressed chunk
+// decodes at a cut comes from the frame's block headers parsed here (zstd:
+// RFC 8878 section 3.1.1; lz4: the LZ4 frame format 1.6.x): the blocks
+// complete before the cut (zstd streams a raw block's bytes too), and the
+// bytes those blocks give from a reference decoder fed exactly them
+// (zstd's `read::Decoder`; liblz4, while the reader uses lz4_flex).
+
+/// One chunk record of an uncut MCAP, as parsed here.
+struct ChunkAt {
+    /// The record's first byte (its opcode).
+    start: usize,
+    /// Where its records' (compressed) bytes start, and how many.
+    records_at: usize,
+    records_len: usize,
+    compression: String,
+    /// The end offset of each record in the decompressed records, and
+    /// whether it is a message (opcode 0x05).
+    ends: Vec<(usize, bool)>,
+    /// Messages in the chunks before this one.
+    before: usize,
+}
+
+fn le64(b: &[u8], i: usize) -> usize {
+    u64::from_le_bytes(b[i..i + 8].try_into().unwrap()) as usize
+}
+
+fn le32(b: &[u8], i: usize) -> usize {
+    u32::from_le_bytes(b[i..i + 4].try_into().unwrap()) as usize
+}
+
+fn lz4_c_decode(frame: &[u8]) -> Vec<u8> {
+    use std::io::Read;
+    let mut out = Vec::new();
+    // A frame cut short: liblz4 gives what its complete blocks hold and
+    // then reports the end of input (or an error); either way `out` has it.
+    let _ = lz4::Decoder::new(frame).unwrap().read_to_end(&mut out);
+    out
+}
+
+fn zstd_stream_decode(frame: &[u8]) -> Vec<u8> {
+    use std::io::Read;
+    let mut out = Vec::new();
+    let _ = zstd::stream::read::Decoder::with_buffer(frame)
+        .unwrap()
+        .read_to_end(&mut out);
+    out
+}
+
+fn chunks_of(bytes: &[u8]) -> Vec<ChunkAt> {
+    assert_eq!(&bytes[..8], b"\x89MCAP0\r\n");
+    let mut out = Vec::new();
+    let mut messages = 0;
+    let mut i = 8;
+    loop {
+        let (op, len) = (bytes[i], le64(bytes, i + 1));
+        let body = &bytes[i + 9..i + 9 + len];
+        if op == 0x02 {
+            break;
+        }
+        if op == 0x06 {
+            let size = le64(body, 16);
+            let clen = le32(body, 28);
+            let compression = String::from_utf8(body[32..32 + clen].to_vec()).unwrap();
+            let records_len = le64(body, 32 + clen);
+            let records_at = i + 9 + 40 + clen;
+            let data = &bytes[records_at..records_at + records_len];
+            let inner = match compression.as_str() {
+                "" => data.to_vec(),
+                "zstd" => zstd::bulk::decompress(data, size).unwrap(),
+                "lz4" => lz4_c_decode(data),
+                c => panic!("compression {c}"),
+            };
+            assert_eq!(inner.len(), size);
+            let mut ends = Vec::new();
+            let mut j = 0;
+            while j < inner.len() {
+                let e = j + 9 + le64(&inner, j + 1);
+                ends.push((e, inner[j] == 0x05));
+                j = e;
+            }
+            assert_eq!(j, inner.len());
+            let n = ends.iter().filter(|e| e.1).count();
+            out.push(ChunkAt {
+                start: i,
+                records_at,
+                records_len,
+                compression,
+                ends,
+                before: messages,
+            });
+            messages += n;
+        }
+        i += 9 + len;
+    }
+    out
+}
+
+/// The blocks of a compressed chunk's frame: the end of each (offset in
+/// the frame, after its block checksum if any), whether the decoder
+/// streams its bytes before it is complete (zstd raw blocks), and where
+/// its content starts.
+struct Block {
+    content_at: usize,
+    end: usize,
+    streamed: bool,
+}
+
+fn zstd_blocks(f: &[u8]) -> Vec<Block> {
+    assert_eq!(&f[..4], &[0x28, 0xb5, 0x2f, 0xfd], "a zstd frame");
+    let fhd = f[4];
+    let single = (fhd >> 5) & 1 == 1;
+    let fcs = match fhd >> 6 {
+        0 => usize::from(single),
+        1 => 2,
+        2 => 4,
+        _ => 8,
+    };
+    let did = [0, 1, 2, 4][usize::from(fhd & 3)];
+    let mut i = 5 + usize::from(!single) + did + fcs;
+    let mut blocks = Vec::new();
+    loop {
+        let h = usize::from(f[i]) | usize::from(f[i + 1]) << 8 | usize::from(f[i + 2]) << 16;
+        let (last, kind, size) = (h & 1 == 1, (h >> 1) & 3, h >> 3);
+        assert_ne!(kind, 3, "a reserved block type");
+        let content = if kind == 1 { 1 } else { size };
+        blocks.push(Block {
+            content_at: i + 3,
+            end: i + 3 + content,
+            streamed: kind == 0,
+        });
+        i += 3 + content;
+        if last {
+            break;
+        }
+    }
+    let checksum = (fhd >> 2) & 1 == 1;
+    assert_eq!(
+        i + 4 * usize::from(checksum),
+        f.len(),
+        "one frame per chunk"
+    );
+    blocks
+}
+
+fn lz4_blocks(f: &[u8]) -> Vec<Block> {
+    assert_eq!(&f[..4], &[0x04, 0x22, 0x4d, 0x18], "an lz4 frame");
+    let flg = f[4];
+    let block_checksum = 4 * usize::from((flg >> 4) & 1);
+    let content_size = 8 * usize::from((flg >> 3) & 1);
+    let content_checksum = 4 * usize::from((flg >> 2) & 1);
+    let dict = 4 * usize::from(flg & 1);
+    let mut i = 4 + 2 + content_size + dict + 1;
+    let mut blocks = Vec::new();
+    loop {
+        let w = le32(f, i);
+        if w == 0 {
+            i += 4;
+            break;
+        }
+        let size = w & 0x7fff_ffff;
+        blocks.push(Block {
+            content_at: i + 4,
+            end: i + 4 + size + block_checksum,
+            // lz4_flex reads a whole block, raw or not, before it gives it.
+            streamed: false,
+        });
+        i += 4 + size + block_checksum;
+    }
+    assert_eq!(i + content_checksum, f.len(), "one frame per chunk");
+    blocks
+}
+
+/// How many bytes of a chunk's records decode when `present` bytes of its
+/// (compressed) records are in the file.
+fn decodable(bytes: &[u8], ch: &ChunkAt, present: usize) -> usize {
+    let f = &bytes[ch.records_at..ch.records_at + ch.records_len];
+    let present = present.min(f.len());
+    type Decode = fn(&[u8]) -> Vec<u8>;
+    let (blocks, decode): (Vec<Block>, Decode) = match ch.compression.as_str() {
+        "" => return present,
+        "zstd" => (zstd_blocks(f), zstd_stream_decode),
+        "lz4" => (lz4_blocks(f), lz4_c_decode),
+        c => panic!("compression {c}"),
+    };
+    let k = blocks.iter().take_while(|b| b.end <= present).count();
+    let mut d = if k == 0 {
+        0
+    } else {
+        decode(&f[..blocks[k - 1].end]).len()
+    };
+    if let Some(b) = blocks.get(k)
+        && b.streamed
+    {
+        d += present.saturating_sub(b.content_at);
+    }
+    d
+}
+
+/// The cut points inside and around chunk `ch`, with the messages a
+/// reader must recover from it at each (`None`: the cut is not inside
+/// the chunk's data, so the chunk is not partial).
+fn cuts_in_chunk(bytes: &[u8], ch: &ChunkAt) -> Vec<(usize, usize, Option<usize>, usize)> {
+    let f = &bytes[ch.records_at..ch.records_at + ch.records_len];
+    // Offsets in the compressed records: block ends -1/0/+1 and mid
+    // blocks, or (none) record ends -1/0/+1 and a few fractions.
+    let mut at: Vec<usize> = vec![0, 1, ch.records_len / 3, ch.records_len - 1];
+    let ends: Vec<usize> = match ch.compression.as_str() {
+        "" => ch.ends.iter().step_by(97).map(|e| e.0).collect(),
+        "zstd" => zstd_blocks(f).iter().map(|b| b.end).collect(),
+        _ => lz4_blocks(f).iter().map(|b| b.end).collect(),
+    };
+    let mut prev = 0;
+    for e in ends {
+        at.extend([e - 1, e, e + 1, (prev + e) / 2]);
+        prev = e;
+    }
+    at.retain(|&a| a < ch.records_len);
+    at.sort_unstable();
+    at.dedup();
+    let mut out = Vec::new();
+    // In the record's header, in the chunk's fields before its records.
+    out.push((ch.start + 5, ch.before, None, 0));
+    out.push((ch.records_at - 3, ch.before, Some(0), 0));
+    for a in at {
+        let d = decodable(bytes, ch, a);
+        let m = ch.ends.iter().filter(|e| e.1 && e.0 <= d).count();
+        out.push((ch.records_at + a, ch.before + m, Some(m), d));
+    }
+    // The chunk whole, the file ending right after it.
+    let all = ch.ends.iter().filter(|e| e.1).count();
+    out.push((ch.records_at + ch.records_len, ch.before + all, None, 0));
+    out
+}
+
+#[test]
+fn a_cut_inside_an_mcap_chunk_keeps_the_complete_records_that_decode() {
+    const M: usize = 6000;
+    let dir = tempfile::tempdir().unwrap();
+    let mut imports = 0;
+    for c in [
+        McapCompression::Zstd,
+        McapCompression::Lz4,
+        McapCompression::None,
+    ] {
+        for s in [McapSummary::Full, McapSummary::None] {
+            let what = format!("mcap {c:?} {s:?}");
+            let p = dir.path().join(format!("{c:?}-{s:?}.mcap"));
+            // 256 KiB chunks: several zstd blocks (at most 128 KiB each)
+            // and lz4 blocks (64 KiB) per chunk.
+            write_pose_mcap_n(&p, c, s, M, 256 * 1024);
+            let bytes = std::fs::read(&p).unwrap();
+            let (all, cut) = poses(&p);
+            assert!(cut.is_none(), "{what}");
+            assert_eq!(all.len(), M, "{what}");
+            let chunks = chunks_of(&bytes);
+            assert!(chunks.len() >= 3, "{what}: {} chunks", chunks.len());
+            let cut_path = dir.path().join("cut.mcap");
+            let mut blocks_seen = 0;
+            // Cuts that recover some but not all of their chunk's messages.
+            let mut partial = 0;
+            for ch in [&chunks[1], chunks.last().unwrap()] {
+                if !ch.compression.is_empty() {
+                    let f = &bytes[ch.records_at..ch.records_at + ch.records_len];
+                    let b = if ch.compression == "zstd" {
+                        zstd_blocks(f)
+                    } else {
+                        lz4_blocks(f)
+                    };
+                    blocks_seen += b.len();
+                }
+                let in_chunk = ch.ends.iter().filter(|e| e.1).count();
+                for (n, want, want_chunk, decoded) in cuts_in_chunk(&bytes, ch) {
+                    partial += usize::from(want_chunk.is_some_and(|m| m > 0 && m < in_chunk));
+                    std::fs::write(&cut_path, &bytes[..n]).unwrap();
+                    let (rows, cut) = poses(&cut_path);
+                    imports += 1;
+                    let at = format!("{what}, chunk at byte {}, cut at {n}", ch.start);
+                    let cut = cut.unwrap_or_else(|| panic!("{at}: no cut reported"));
+                    assert_eq!(cut.offset, n as u64, "{at}: {}", cut.what);
+                    assert_eq!(
+                        cut.chunk_messages,
+                        want_chunk.map(|m| m as u64),
+                        "{at}: {}",
+                        cut.what
+                    );
+                    assert_eq!(rows.len(), want, "{at}: {}", cut.what);
+                    for (i, (got, full)) in rows.iter().zip(&all).enumerate() {
+                        assert_eq!(got.0, full.0, "{at}: stamp {i}");
+                        for k in 0..7 {
+                            assert!((got.1[k] - full.1[k]).abs() <= 1e-9, "{at}: pose {i}");
+                        }
+                    }
+                    if let Some(m) = want_chunk
+                        && n >= ch.records_at
+                    {
+                        let text = format!(
+                            "the chunk at byte {} ({}) is cut short; {decoded} bytes of its records decode from the part present, and the {m} message(s)",
+                            ch.start,
+                            if ch.compression.is_empty() {
+                                "none"
+                            } else {
+                                &ch.compression
+                            }
+                        );
+                        assert!(cut.what.contains(&text), "{at}: {}", cut.what);
+                    }
+                }
+            }
+            if c != McapCompression::None {
+                // Several blocks a chunk, or the cuts would test little.
+                assert!(blocks_seen >= 4, "{what}: {blocks_seen} blocks");
+            }
+            assert!(
+                partial >= 5,
+                "{what}: {partial} cuts recover part of a chunk"
+            );
+            eprintln!(
+                "{what}: {blocks_seen} blocks in the two chunks cut, {partial} cuts recover part of their chunk"
+            );
+            // --strict: a cut in mid-chunk is an error naming its offset,
+            // and nothing is written.
+            let n = chunks[1].records_at + chunks[1].records_len / 2;
+            std::fs::write(&cut_path, &bytes[..n]).unwrap();
+            let out = dir.path().join("strict-out");
+            let e = tagtwin_rosbag::import(
+                &Bag::open(&cut_path).unwrap(),
+                &pose_opts(OnCut::Fail),
+                &out,
+            )
+            .unwrap_err();
+            assert!(
+                matches!(e, BagError::Truncated { offset, .. } if offset == n as u64),
+                "{what}: {e}"
+            );
+            assert!(!out.exists(), "{what}: --strict wrote {}", out.display());
+        }
+    }
+    eprintln!("{imports} cut imports checked");
+}
+
 /// A rosbag2 sqlite file: the tables rosbag2 (Humble) creates, one topic.
 fn write_db3(path: &Path) {
+    write_db3_in_order(path, |i| i);
+}
+
+/// The same, row `i` (id `i + 1`) holding message `order(i)`.
+fn write_db3_in_order(path: &Path, order: impl Fn(usize) -> usize) {
     let db = rusqlite::Connection::open(path).unwrap();
     db.execute_batch(
         "CREATE TABLE schema(schema_version INTEGER PRIMARY KEY, ros_distro TEXT NOT NULL);
@@ -145,7 +503,7 @@ fn write_db3(path: &Path) {
     )
     .unwrap();
     db.execute_batch("BEGIN").unwrap();
-    for i in 0..N {
+    for i in (0..N).map(order) {
         db.execute(
             "INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?1, ?2)",
             rusqlite::params![
@@ -168,6 +526,42 @@ fn a_cut_sqlite_bag_keeps_the_rows_before_the_missing_pages() {
     assert_eq!(Bag::open(&p).unwrap().container, Container::Ros2Sqlite);
     // 4096-byte pages: 0.5 cuts between pages or inside one, 0.3 and 0.8 inside.
     check_cuts(&p, &[0.3, 0.5, 0.8], "db3");
+}
+
+/// Rows written out of time order, the file cut: the rows before the
+/// missing pages (a prefix of the rows in id order, as the row order
+/// gives) come in timestamp order, as rosbag2's reader orders messages.
+#[test]
+fn a_cut_sqlite_bag_gives_its_rows_by_timestamp() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("shuffled.db3");
+    // Row i holds message 7919 i mod N (7919 is prime: a permutation).
+    let order = |i: usize| (i * 7919) % N;
+    write_db3_in_order(&p, order);
+    let bytes = std::fs::read(&p).unwrap();
+    for frac in [0.4, 0.7] {
+        let n = (bytes.len() as f64 * frac) as usize;
+        let cut_path = dir.path().join("cut.db3");
+        std::fs::write(&cut_path, &bytes[..n]).unwrap();
+        let mut times = Vec::new();
+        let end = Bag::open(&cut_path)
+            .unwrap()
+            .scan(&mut |_, _, t, _| {
+                times.push(t);
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(end.cut.as_ref().map(|c| c.offset), Some(n as u64));
+        let k = times.len();
+        assert!(k > 100 && k < N, "{frac}: {k} rows");
+        let mut want: Vec<u64> = (0..k).map(|i| stamp(order(i)) as u64).collect();
+        assert!(
+            want.windows(2).any(|w| w[1] < w[0]),
+            "the rows are out of time order"
+        );
+        want.sort_unstable();
+        assert_eq!(times, want, "{frac}");
+    }
 }
 
 fn shared(name: &str) -> Option<PathBuf> {
