@@ -1,8 +1,11 @@
 //! Camera images and CameraInfo into the files `track --frames` reads:
 //! 8-bit images as PNG (mono8 as greyscale; rgb8, bgr8, rgba8, bgra8 as
-//! RGB), mono16 as 8-bit greyscale (the high byte of each pixel, in the
-//! message's byte order; 16UC1 is a depth image and is counted, not
-//! written), compressed images written as they came (`.jpg` / `.png`), and the
+//! RGB), mono16 as 8-bit greyscale as cv_bridge converts mono16 to mono8
+//! (`convertTo(.., 255. / 65535.)` in `toCvCopyImpl`, cv_bridge.cpp of
+//! ros-perception/vision_opencv, OpenCV rounding to nearest: `round(v / 257)`,
+//! which is `(v + 128) / 257` in integers since `v / 257` is never a half;
+//! each pixel in the message's byte order; 16UC1 is a depth image and is
+//! counted, not written), compressed images written as they came (`.jpg` / `.png`), and the
 //! first CameraInfo as camera.toml (`plumb_bob` / `rational_polynomial`
 //! coefficients `k1 k2 p1 p2 k3`).
 
@@ -68,8 +71,14 @@ pub fn write_frame(
                     if depth == 1 {
                         px.extend_from_slice(row);
                     } else {
-                        let hi = usize::from(!*is_bigendian);
-                        px.extend(row.chunks_exact(2).map(|p| p[hi]));
+                        px.extend(row.chunks_exact(2).map(|p| {
+                            let v = if *is_bigendian {
+                                u16::from_be_bytes([p[0], p[1]])
+                            } else {
+                                u16::from_le_bytes([p[0], p[1]])
+                            };
+                            mono16_to_8(v)
+                        }));
                     }
                 }
                 let img = GrayImage {
@@ -101,6 +110,13 @@ pub fn write_frame(
             Ok(Ok(name))
         }
     }
+}
+
+/// A mono16 pixel as cv_bridge's mono16 -> mono8: `round(v / 257)`, so
+/// 0 -> 0, 65535 -> 255, 128 -> 0, 129 -> 1.
+pub fn mono16_to_8(v: u16) -> u8 {
+    // At most (65535 + 128) / 257 = 255.
+    ((u32::from(v) + 128) / 257) as u8
 }
 
 /// camera.toml's camera from a CameraInfo (`T_DC` identity: set it).

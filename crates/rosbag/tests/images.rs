@@ -3,7 +3,7 @@
 //! rows) and for CompressedImage (PNG and JPEG bytes), in a ROS 1 bag and
 //! in an MCAP; 16UC1 (depth) and an unknown encoding are counted and
 //! skipped. References: the pixels built here, read back from the PNGs the
-//! import wrote.
+//! import wrote (mono16 as cv_bridge scales it to mono8, round(v / 257)).
 #![allow(clippy::unwrap_used)]
 
 use std::path::Path;
@@ -28,9 +28,15 @@ type Raw = (&'static str, usize, bool, fn(u32, u32) -> Vec<u8>);
 fn raw_kinds() -> Vec<Raw> {
     vec![
         ("mono8", 1, false, |r, c| vec![rgb(r, c)[0]]),
-        // mono16: high byte = the test value, low byte noise to be dropped.
-        ("mono16", 2, false, |r, c| vec![0x5a, rgb(r, c)[0]]),
-        ("mono16", 2, true, |r, c| vec![rgb(r, c)[0], 0xa5]),
+        // mono16: 16-bit values that cv_bridge's mono16 -> mono8
+        // (round(v / 257)) turns into the test value, and whose high byte
+        // is not it (see `mono16_of`).
+        ("mono16", 2, false, |r, c| {
+            mono16_of(rgb(r, c)[0]).to_le_bytes().to_vec()
+        }),
+        ("mono16", 2, true, |r, c| {
+            mono16_of(rgb(r, c)[0]).to_be_bytes().to_vec()
+        }),
         ("rgb8", 3, false, |r, c| rgb(r, c).to_vec()),
         ("bgr8", 3, false, |r, c| {
             let p = rgb(r, c);
@@ -47,6 +53,31 @@ fn raw_kinds() -> Vec<Raw> {
         ("16UC1", 2, false, |r, c| vec![0, rgb(r, c)[0]]),
         ("bayer_rggb8", 1, false, |r, c| vec![rgb(r, c)[0]]),
     ]
+}
+
+/// A mono16 value that is `t` in 8 bits as cv_bridge converts it:
+/// 257 t - 128 is t - 0.498 in units of 257, so it rounds to t, while its
+/// high byte is t - 1 (for 1 <= t < 128); 0 is 128 (0.498).
+fn mono16_of(t: u8) -> u16 {
+    let t = u16::from(t);
+    if t == 0 { 128 } else { 257 * t - 128 }
+}
+
+#[test]
+fn mono16_pixels_are_scaled_as_cv_bridge_does() {
+    // The test picture's values differ from the high bytes of their
+    // mono16 values (so taking the high byte would fail `check`).
+    let differs = (0..H)
+        .flat_map(|r| (0..W).map(move |c| rgb(r, c)[0]))
+        .filter(|&t| (mono16_of(t) >> 8) as u8 != t)
+        .count();
+    assert_eq!(differs, 5, "every test value but 0");
+    // Every 16-bit value against cv_bridge's double-precision scaling
+    // (convertTo with alpha 255 / 65535, OpenCV's round to nearest even).
+    for v in 0..=u16::MAX {
+        let want = (f64::from(v) * (255.0 / 65535.0)).round_ties_even() as u8;
+        assert_eq!(tagtwin_rosbag::images::mono16_to_8(v), want, "{v}");
+    }
 }
 
 /// A raw image message with rows padded by 5 bytes.
