@@ -82,10 +82,16 @@ pub struct Imported {
     pub frames_skipped: BTreeMap<String, usize>,
     /// The camera, from the first CameraInfo.
     pub camera: Option<Camera>,
-    /// The camera's pose on the device, when `--tf`'s child frame reaches
-    /// the CameraInfo's frame through static TF links (else camera.toml's
-    /// `T_DC` is the identity).
+    /// The camera's pose on the device, when the device frame
+    /// ([`Imported::camera_device`]) reaches the CameraInfo's frame through
+    /// static TF links (else camera.toml's `T_DC` is the identity).
     pub camera_pose: Option<CameraPose>,
+    /// The device frame `T_DC` was sought from: `--tf`'s child, else the
+    /// pose topic's `child_frame_id` (Odometry, TransformStamped); `None`
+    /// when neither names one (PoseStamped has no child frame).
+    pub camera_device: Option<String>,
+    /// The first CameraInfo's frame.
+    pub camera_frame: Option<String>,
     /// The files written, relative to the output folder.
     pub files: Vec<String>,
 }
@@ -204,6 +210,8 @@ pub fn collect(
     }
     let mut raw_poses: Vec<(StampNs, Pose7, Option<[f64; 36]>)> = Vec::new();
     let mut pose_type: Option<PoseType> = None;
+    // The device frame of the pose topic (its first child_frame_id).
+    let mut pose_child: Option<String> = None;
     let mut tf = TfTree::default();
     let mut counts: Vec<u64> = Vec::new();
     let mut reads_dec: Option<ReadsDecoder> = None;
@@ -237,16 +245,26 @@ pub fn collect(
             let m = pt
                 .decode(data, c.encoding)
                 .map_err(|e| decode_err(bag, c, index, e))?;
+            if pose_child.is_none() {
+                pose_child = m.child_frame_id.clone();
+            }
             raw_poses.push((m.header.stamp_ns, m.pose, m.covariance.map(|b| *b)));
         }
-        if opts.tf.is_some()
+        // TF for `--tf`, and for the camera's T_DC (static links) when a
+        // CameraInfo is asked for; a TF message that does not decode is an
+        // error only for `--tf`.
+        if (opts.tf.is_some() || opts.camera_info_topic.is_some())
             && (topic == "/tf" || topic == "/tf_static" || topic == "tf")
             && known::is_tf_message(&c.type_name)
         {
-            let links =
-                known::decode_tf(data, c.encoding).map_err(|e| decode_err(bag, c, index, e))?;
-            for l in links {
-                tf.add(l, topic == "/tf_static");
+            match known::decode_tf(data, c.encoding) {
+                Ok(links) => {
+                    for l in links {
+                        tf.add(l, topic == "/tf_static");
+                    }
+                }
+                Err(e) if opts.tf.is_some() => return Err(decode_err(bag, c, index, e)),
+                Err(_) => {}
             }
         }
         if opts.reads_topic.as_deref() == Some(topic) {
@@ -396,12 +414,21 @@ pub fn collect(
     }
     if let Some(ci) = camera {
         let mut cam = crate::images::camera_from_info(&file, &ci)?;
-        if let Some((_, device)) = &opts.tf {
+        let device = match &opts.tf {
+            Some((_, child)) => Some(child.clone()),
+            None => pose_child
+                .map(|c| c.strip_prefix('/').unwrap_or(&c).to_string())
+                .filter(|c| !c.is_empty()),
+        };
+        if let Some(device) = &device {
+            tf.finish();
             out.camera_pose = camera_on_device(&tf, device, &ci.header.frame_id);
             if let Some(p) = &out.camera_pose {
                 cam.device_from_camera = p.device_from_camera;
             }
         }
+        out.camera_device = device;
+        out.camera_frame = Some(ci.header.frame_id.clone());
         out.camera = Some(cam);
     }
     Ok(out)

@@ -345,3 +345,135 @@ fn bad_requests_say_what_is_there() {
     );
     assert!(r.is_err() && !out.exists());
 }
+
+/// `T_DC` without `--tf`: the device frame is the pose topic's child frame
+/// (Odometry's `child_frame_id`), and a static TF link from it to the
+/// CameraInfo's frame is camera.toml's `T_DC` (the link written here is the
+/// reference). PoseStamped names no child frame: `T_DC` stays identity.
+#[test]
+fn camera_pose_on_the_device_from_tf_without_the_tf_flag() {
+    use tagtwin_rosbag::Encoding;
+    use tagtwin_rosbag::cdr_write::{camera_info, pose_stamped, tf_message};
+    use tagtwin_rosbag::mcap_write::{McapChannel, McapCompression, McapSummary};
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("cam.mcap");
+    let ch = |topic: &str, ty: &str| McapChannel {
+        topic: topic.into(),
+        type_name: ty.into(),
+        definition: String::new(),
+    };
+    let chans = [
+        ch("/odom", "nav_msgs/msg/Odometry"),
+        ch("/pose", "geometry_msgs/msg/PoseStamped"),
+        ch("/tf_static", "tf2_msgs/msg/TFMessage"),
+        ch("/camera/camera_info", "sensor_msgs/msg/CameraInfo"),
+        ch("/camera2/camera_info", "sensor_msgs/msg/CameraInfo"),
+    ];
+    let q = yaw_q(0.7);
+    // base_link -> camera_optical: the optical frame (z forward) turned
+    // about x by -90 degrees and about the vertical by 0.7 rad.
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let qx = [-h, 0.0, 0.0, h];
+    let qc = [
+        q[3] * qx[0] + q[0] * qx[3] + q[1] * qx[2] - q[2] * qx[1],
+        q[3] * qx[1] - q[0] * qx[2] + q[1] * qx[3] + q[2] * qx[0],
+        q[3] * qx[2] + q[0] * qx[1] - q[1] * qx[0] + q[2] * qx[3],
+        q[3] * qx[3] - q[0] * qx[0] - q[1] * qx[1] - q[2] * qx[2],
+    ];
+    let link = [0.12, -0.04, 0.35, qc[0], qc[1], qc[2], qc[3]];
+    let k = [500.0, 0.0, 320.0, 0.0, 501.0, 240.0, 0.0, 0.0, 1.0];
+    let mut msgs: Vec<(usize, u64, Vec<u8>)> = vec![(
+        2,
+        T0 as u64,
+        tf_message(&[(T0, "base_link", "camera_optical", link)]),
+    )];
+    msgs.push((
+        3,
+        T0 as u64,
+        camera_info(
+            Encoding::Cdr,
+            T0,
+            "camera_optical",
+            (640, 480),
+            "plumb_bob",
+            &[0.0; 5],
+            k,
+        ),
+    ));
+    msgs.push((
+        4,
+        T0 as u64,
+        camera_info(
+            Encoding::Cdr,
+            T0,
+            "elsewhere",
+            (640, 480),
+            "plumb_bob",
+            &[0.0; 5],
+            k,
+        ),
+    ));
+    for i in 0..20i64 {
+        let t = T0 + i * NS / 10;
+        let pose = pose7([0.1 * i as f64, 0.0, 0.0], 0.0);
+        msgs.push((
+            0,
+            t as u64,
+            odometry(t, "odom", "base_link", pose, &[0.0; 36]),
+        ));
+        msgs.push((1, t as u64, pose_stamped(Encoding::Cdr, t, "odom", pose)));
+    }
+    tagtwin_rosbag::mcap_write::write_mcap(
+        std::fs::File::create(&p).unwrap(),
+        &chans,
+        &msgs,
+        McapCompression::Zstd,
+        McapSummary::Full,
+        4096,
+    )
+    .unwrap();
+    let bag = Bag::open(&p).unwrap();
+    let run = |pose: &str, info: &str| {
+        tagtwin_rosbag::collect(
+            &bag,
+            &ImportOptions {
+                pose_topic: Some(pose.into()),
+                camera_info_topic: Some(info.into()),
+                ..Default::default()
+            },
+            None,
+        )
+        .unwrap()
+    };
+    let imp = run("/odom", "/camera/camera_info");
+    assert_eq!(imp.camera_device.as_deref(), Some("base_link"));
+    let cp = imp.camera_pose.as_ref().expect("T_DC from TF");
+    assert_eq!(cp.chain, "base_link -> camera_optical (static)");
+    let cam = imp.camera.unwrap();
+    let t = cam.device_from_camera.translation.vector;
+    let r = cam.device_from_camera.rotation.quaternion();
+    for (a, b) in [t.x, t.y, t.z].iter().zip(&link[..3]) {
+        assert!((a - b).abs() <= 1e-12, "{t:?} vs {link:?}");
+    }
+    // The same rotation (q or -q).
+    let dot = r.i * link[3] + r.j * link[4] + r.k * link[5] + r.w * link[6];
+    assert!((dot.abs() - 1.0).abs() <= 1e-12, "{r:?} vs {link:?}");
+    // A camera frame no static link reaches from base_link: identity.
+    let imp = run("/odom", "/camera2/camera_info");
+    assert_eq!(imp.camera_device.as_deref(), Some("base_link"));
+    assert!(imp.camera_pose.is_none());
+    assert_eq!(imp.camera_frame.as_deref(), Some("elsewhere"));
+    let cam = imp.camera.unwrap();
+    assert_eq!(
+        cam.device_from_camera,
+        tagtwin_core::trajectory::Pose::identity()
+    );
+    // PoseStamped names no device frame: identity, and no device.
+    let imp = run("/pose", "/camera/camera_info");
+    assert!(imp.camera_device.is_none() && imp.camera_pose.is_none());
+    let cam = imp.camera.unwrap();
+    assert_eq!(
+        cam.device_from_camera,
+        tagtwin_core::trajectory::Pose::identity()
+    );
+}

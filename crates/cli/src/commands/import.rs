@@ -216,9 +216,18 @@ fn run_ros(a: Args) -> Result<()> {
                 "  camera.toml: from the first CameraInfo, T_DC from TF {}",
                 p.chain
             ),
-            None => outln!(
-                "  camera.toml: from the first CameraInfo (T_DC set to identity: no static TF path from the --tf child to the camera's frame; set the camera's pose on the device)"
-            ),
+            None => {
+                let frame = imp.camera_frame.as_deref().unwrap_or("");
+                let why = match &imp.camera_device {
+                    Some(d) => format!(
+                        "no static TF path from the device frame '{d}' to the camera's frame '{frame}'"
+                    ),
+                    None => "no device frame: give --tf PARENT:DEVICE, or a pose topic whose messages name a child frame (Odometry, TransformStamped)".to_string(),
+                };
+                outln!(
+                    "  camera.toml: from the first CameraInfo (T_DC set to identity: {why}; set the camera's pose on the device)"
+                )
+            }
         }
     }
     if let Some(c) = &imp.cut {
