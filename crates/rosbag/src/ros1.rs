@@ -109,6 +109,19 @@ impl<R: Read> Records<R> {
         Ok(got)
     }
 
+    /// Up to `len` bytes, as many as the file holds: the buffer grows with
+    /// what arrives (at most 4 MiB reserved ahead), so a damaged length
+    /// does not allocate what it claims.
+    fn take(&mut self, len: u32, file: &str) -> Result<Vec<u8>, BagError> {
+        let mut out = Vec::with_capacity(len.min(4 << 20) as usize);
+        let n = (&mut self.r)
+            .take(u64::from(len))
+            .read_to_end(&mut out)
+            .map_err(|e| BagError::io(file, "read", e))?;
+        self.offset += n as u64;
+        Ok(out)
+    }
+
     fn next(&mut self, file: &str) -> Result<Next, BagError> {
         let start = self.offset;
         let mut len = [0u8; 4];
@@ -132,8 +145,8 @@ impl<R: Read> Records<R> {
                 message: format!("a record header length of {hlen} bytes: not a record"),
             });
         }
-        let mut header = vec![0u8; hlen as usize];
-        if self.fill(&mut header, file)? < header.len() {
+        let header = self.take(hlen, file)?;
+        if header.len() < hlen as usize {
             return Ok(Next::Cut(cut("its header", self.offset), None));
         }
         let fields = header_fields(&header).map_err(|m| BagError::Corrupt {
@@ -159,10 +172,8 @@ impl<R: Read> Records<R> {
                 message: format!("a record data length of {dlen} bytes: not a record"),
             });
         }
-        let mut data = vec![0u8; dlen as usize];
-        let got = self.fill(&mut data, file)?;
-        if got < data.len() {
-            data.truncate(got);
+        let data = self.take(dlen, file)?;
+        if data.len() < dlen as usize {
             return Ok(Next::Cut(
                 cut("its data", self.offset),
                 Some((op, header, data, start)),
