@@ -228,15 +228,20 @@ fn pose_sigma_widens_every_sigma_and_keeps_the_positions() {
             );
         }
     }
-    // The estimated trajectory drifts (4.9 cm APE RMSE): the plain sigmas
-    // undercover (32.5 % within 2 sigma, seed 1), 3 cm of pose sigma
-    // (about that APE per axis) brings them to 97.5 %.
+    // The estimated trajectory drifts (4.9 cm APE RMSE). sar's sigma counts
+    // the residuals as one look, which covers most of it: 95 % within 2
+    // sigma on seed 1 (32.5 % when that term was their lag-1 share along
+    // each channel), 97.5 % with 3 cm of pose sigma (about that APE per
+    // axis). The pose sigma can only widen.
     let within_2 = |p: &Path| {
         let (_, ev) = eval_json(&d.join("truth.csv"), p);
         ev["summary"][0]["coverage"]["within_2"].as_f64().unwrap()
     };
     let (c0, c3) = (within_2(&plain), within_2(&widened));
-    assert!(c0 < 0.5 && c3 > 0.85, "within 2 sigma: {c0} -> {c3}");
+    assert!(
+        c0 >= 0.85 && c3 >= c0 && c3 > 0.9,
+        "within 2 sigma: {c0} -> {c3}"
+    );
     fails([
         "localize",
         "--reads",
