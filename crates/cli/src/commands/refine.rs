@@ -39,6 +39,12 @@ pub struct Args {
     /// (the tracker's drift).
     #[arg(long, default_value_t = 0.004)]
     pub drift_m_per_sqrt_s: f64,
+    /// Let tags whose sar start is flagged only for comparable hologram
+    /// peaks or low coherence enter the adjustment when their reads are
+    /// at least 0.75 of the unflagged tags' median coherence (helps scans
+    /// where sar flags most tags, as shelf-markers; hurts the rack).
+    #[arg(long)]
+    pub enter_flagged: bool,
     /// Output folder: device.toml, trajectory.tum, tags.csv, refine.json,
     /// correction.png/.svg.
     #[arg(long)]
@@ -80,6 +86,7 @@ pub fn run(a: Args) -> Result<()> {
         knot_spacing_s: a.knot_spacing_s,
         drift_m_per_sqrt_s: a.drift_m_per_sqrt_s,
         region: a.region.map(Region::from_array),
+        enter_ambiguous: a.enter_flagged,
         ..RefineConfig::default()
     };
     let t_load = t0.elapsed().as_secs_f64();

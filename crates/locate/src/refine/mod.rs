@@ -22,6 +22,21 @@
 //! not modelled (for a point source they move the antenna only through the
 //! lever arm).
 //!
+//! # Clock
+//!
+//! The clock correction moves a read along the trajectory smoothed over
+//! [`RefineConfig::clock_smoothing_s`] (`T̃`, a centred boxcar), not along
+//! the raw one: `T_WD(t₀ + Δτ)` above stands for
+//! `T_WD(t₀) − T̃(t₀) + T̃(t₀ + Δτ)` applied to the lever arm, which is the
+//! input trajectory at `Δτ = 0`. A tracker's white noise (1 cm per pose at
+//! 30 Hz in the simulator) makes the raw trajectory's velocity between
+//! poses mostly noise, so the raw model's clock derivative overstated the
+//! curvature of the cost along the clock 2-5 times and
+//! Levenberg-Marquardt crept along the clock/drift valley (shelf-markers
+//! seed 1: 60 iterations, each lowering the cost 5 times what its model
+//! predicted; 5 with the smoothed one, with the gain ratio 1.0-1.3) and
+//! its sigma came out too small (0.5 ms, now 2.9 ms).
+//!
 //! # Solver
 //!
 //! Levenberg-Marquardt ([`solve`]: Marquardt damping, gain-ratio update,
@@ -37,12 +52,17 @@
 //!
 //! # Start
 //!
-//! [`sar_start`] gives the point-source sar estimates with the channel
-//! offsets estimated jointly over the scan ([`crate::sar::estimate_phase_offsets`],
-//! the same code `localize` uses). Tags whose start is unflagged, has
-//! [`RefineConfig::min_reads`] phase reads and a coherence of at least
-//! [`RefineConfig::min_coherence`] enter the adjustment; the others are
-//! localized again by sar with the refined rig, trajectory and offsets.
+//! [`sar_start`] gives the point-source sar estimates: with device.toml's
+//! channel offsets when it has them, else (the default,
+//! [`RefineConfig::start_table`] off) with one offset per channel per tag,
+//! the table then fitted to those positions by coordinate ascent. Each
+//! candidate tag (unflagged row; with [`RefineConfig::enter_ambiguous`]
+//! also rows flagged only for comparable peaks or low coherence) is
+//! polished with the rig, trajectory and table held (`entry.rs`), and
+//! enters the adjustment with [`RefineConfig::min_reads`] phase reads and
+//! a coherence of at least [`RefineConfig::min_coherence`] there; the
+//! others are localized again by sar with the refined rig, trajectory and
+//! offsets.
 //!
 //! # What the scan cannot observe
 //!
@@ -64,7 +84,10 @@
 //! assert!(parse_blocks("levr").is_err());
 //! ```
 
+mod entry;
 mod input;
+#[cfg(test)]
+mod jacobian_tests;
 mod observability;
 mod problem;
 mod report;
@@ -76,7 +99,8 @@ use std::f64::consts::{PI, TAU};
 use nalgebra::Vector3;
 use serde::Serialize;
 use tagtwin_core::{
-    AlignOptions, Device, PhaseOffset, ReadLog, TagEstimate, Trajectory, align_reads, wavelength_m,
+    AlignOptions, Device, Flag, PhaseOffset, ReadLog, TagEstimate, Trajectory, align_reads,
+    wavelength_m,
 };
 
 use crate::sar::{OffsetConfig, PhaseSar, SarConfig, estimate_phase_offsets};
@@ -84,7 +108,7 @@ use crate::steps::Region;
 use crate::{ScanEvidence, localize_all};
 pub use input::RefineError;
 use input::check_inputs;
-use problem::{Obs, Priors, Problem, State, linearize, wrap};
+use problem::{Obs, Priors, Problem, State, linearize, smooth_trajectory, wrap};
 pub use report::{
     ChannelOffset, Correction, Estimate, LeverArm, Note, RefineReport, Refined, Round, Stop,
     TagReport, Unobserved, UnobservedKind,
@@ -180,6 +204,18 @@ pub struct RefineConfig {
     pub unobservable_m: f64,
     /// Fewest start coherence (0..1) for a tag to enter the adjustment.
     pub min_coherence: f64,
+    /// Damped Gauss-Newton steps polishing each tag's start position and
+    /// constant with the rig, trajectory and offsets held, before its
+    /// coherence decides its entry (0: the start as given).
+    pub polish_iterations: usize,
+    /// Let a tag whose sar row is flagged only for comparable hologram
+    /// peaks or a low coherence enter when its reads are coherent at its
+    /// polished position with the table (the same test as the others).
+    pub enter_ambiguous: bool,
+    /// A flagged tag ([`RefineConfig::enter_ambiguous`]) enters with at
+    /// least this fraction of the median coherence of the unflagged
+    /// candidates.
+    pub flagged_coherence_ratio: f64,
     /// Fewest phase reads for a tag to enter.
     pub min_reads: usize,
     /// Fewest tags for an adjustment at all.
@@ -197,11 +233,24 @@ pub struct RefineConfig {
     /// the round before (its left-out tags localized again by sar with
     /// that round's rig, offsets and trajectory).
     pub rounds: usize,
+    /// Window of the trajectory smoothing the clock correction moves the
+    /// reads along, s (module doc, "Clock"): long enough to average a
+    /// tracker's white noise out of the velocity, short against the
+    /// motion's own changes.
+    pub clock_smoothing_s: f64,
     /// Search region of the sar start (`--region`).
     pub region: Option<Region>,
     /// The sar localizer's settings (start and the tags left out).
     pub sar: SarConfig,
-    /// The joint offset estimate of the start.
+    /// Estimate the channel-offset table before the start when device.toml
+    /// has none ([`estimate_phase_offsets`] with [`RefineConfig::offsets`],
+    /// then sar on every tag with it: two sar passes over the scan).
+    /// `false` (the default): one sar pass with an offset per channel per
+    /// tag, and the table fitted from those positions and then jointly by
+    /// the adjustment (rack seed 1: 7.61 cm instead of 7.48 cm mean tag
+    /// error, in 7.3 s of CPU instead of 9.9 s, see the README).
+    pub start_table: bool,
+    /// The joint offset estimate of the start ([`RefineConfig::start_table`]).
     pub offsets: OffsetConfig,
 }
 
@@ -217,14 +266,19 @@ impl Default for RefineConfig {
             offset_sigma_rad: 3.0,
             unobservable_m: 0.01,
             min_coherence: 0.3,
+            polish_iterations: 20,
+            enter_ambiguous: false,
+            flagged_coherence_ratio: 0.75,
             min_reads: 10,
             min_tags: 3,
             max_iterations: 60,
             relative_tolerance: 1e-5,
             tag_sigma_m: 1.0,
             rounds: 2,
+            clock_smoothing_s: 0.3,
             region: None,
             sar: SarConfig::default(),
+            start_table: false,
             offsets: OffsetConfig {
                 rounds: 0,
                 ..OffsetConfig::default()
@@ -266,12 +320,16 @@ pub fn sar_start(
         phase_offsets: None,
         ..cfg.sar.clone()
     };
-    let offsets = if device.reader.phase_offsets.is_empty() {
+    let offsets = if !device.reader.phase_offsets.is_empty() {
+        device.reader.phase_offsets.clone()
+    } else if cfg.start_table {
         estimate_phase_offsets(&scan, &sar, &cfg.offsets)
             .map(|e| e.offsets)
             .unwrap_or_default()
     } else {
-        device.reader.phase_offsets.clone()
+        // One offset per channel per tag (what the table's bootstrap
+        // localizes with); the adjustment fits the table.
+        Vec::new()
     };
     let loc = PhaseSar::new(SarConfig {
         phase_offsets: Some(offsets.clone()),
@@ -420,7 +478,19 @@ pub fn refine(
         .tags
         .iter()
         .enumerate()
-        .filter(|(_, r)| r.position.is_some() && !r.is_flagged())
+        .filter(|(_, r)| {
+            r.position.is_some()
+                && (!r.is_flagged()
+                    || (cfg.enter_ambiguous
+                        && r.flags.iter().all(|f| {
+                            matches!(
+                                f,
+                                Flag::Note(_)
+                                    | Flag::AmbiguousPeaks { .. }
+                                    | Flag::LowCoherence { .. }
+                            )
+                        })))
+        })
         .map(|(i, _)| i)
         .collect();
     let cand_of: BTreeMap<usize, usize> = candidates
@@ -455,14 +525,14 @@ pub fn refine(
         raw.push((
             t,
             (r.antenna, (f / 1e3).round() as i64),
-            Obs {
-                tag: t,
-                ch: 0,
+            Obs::new(
+                t,
+                0,
                 port,
-                time_s: r.time_s,
-                phase: (ph * scale).rem_euclid(TAU),
+                r.time_s,
+                (ph * scale).rem_euclid(TAU),
                 device_from_antenna,
-            },
+            ),
         ));
     }
     let mut ch_index: BTreeMap<(u32, i64), usize> = raw.iter().map(|(_, c, _)| (*c, 0)).collect();
@@ -474,7 +544,7 @@ pub fn refine(
         .iter()
         .map(|(_, khz)| scale * 4.0 * PI / wavelength_m(*khz as f64 * 1e3))
         .collect();
-    let mut obs_all: Vec<Obs> = raw
+    let obs_all: Vec<Obs> = raw
         .into_iter()
         .map(|(_, c, mut o)| {
             o.ch = ch_index[&c];
@@ -497,10 +567,11 @@ pub fn refine(
         .iter()
         .map(|&t| start.tags[t].position.unwrap_or_else(Vector3::zeros))
         .collect();
-    let zero_problem = Problem {
-        obs: Vec::new(),
+    let mut p = Problem {
+        obs: obs_all,
         by_tag: Vec::new(),
         trajectory,
+        smooth: smooth_trajectory(trajectory, cfg.clock_smoothing_s),
         time_offset_s: device.reader.time_offset_s,
         sign,
         k: k.clone(),
@@ -510,6 +581,7 @@ pub fn refine(
         n_knots: 0,
         sigma2: 1.0,
     };
+    p.place_reads();
     let state0 = State {
         lever: vec![Vector3::zeros(); n_ports],
         clock_s: 0.0,
@@ -518,41 +590,60 @@ pub fn refine(
         tags: tag_pos0.clone(),
         consts: vec![0.0; candidates.len()],
     };
-    // Per read, the phase left after the range: `φ' − s k d`.
-    let left: Vec<f64> = obs_all
+    // The tag constants and the channel offsets the table lacks, fitted
+    // to the start positions; then each tag polished with them held
+    // (entry.rs), and the constants and offsets fitted again.
+    let ant: Vec<Vector3<f64>> = p
+        .obs
         .iter()
-        .map(|o| {
-            let (p, _, _, _) = zero_problem.antenna(&state0, o);
-            o.phase - sign * k[o.ch] * (tag_pos0[o.tag] - p).norm()
-        })
+        .map(|o| p.antenna_position(&state0, o))
         .collect();
-    // Tag constants and missing channel offsets by coordinate ascent.
+    let mut tag_x = tag_pos0.clone();
+    let mut left = entry::left_phase(&p, &ant, &tag_x);
     let n_cand = candidates.len();
     let mut consts = vec![0.0; n_cand];
-    let known: Vec<bool> = c0.iter().map(Option::is_some).collect();
-    for _ in 0..20 {
-        let mut acc = vec![(0.0f64, 0.0f64); n_cand];
-        for (o, l) in obs_all.iter().zip(&left) {
-            if let Some(c) = c0[o.ch] {
-                acc[o.tag].0 += (l - c).cos();
-                acc[o.tag].1 += (l - c).sin();
+    let no_table = c0.iter().all(Option::is_none);
+    let free: Vec<bool> = c0.iter().map(|c| c.is_none() || no_table).collect();
+    if no_table {
+        // Start from the per-channel means of the tag with the most reads
+        // (its constant at zero).
+        let mut n = vec![0usize; n_cand];
+        for o in &p.obs {
+            n[o.tag] += 1;
+        }
+        if let Some(best) = (0..n_cand).max_by_key(|&t| (n[t], std::cmp::Reverse(t))) {
+            let mut acc = vec![(0.0f64, 0.0f64); k.len()];
+            for (o, l) in p.obs.iter().zip(&left) {
+                if o.tag == best {
+                    acc[o.ch].0 += l.cos();
+                    acc[o.ch].1 += l.sin();
+                }
+            }
+            for (c, (re, im)) in c0.iter_mut().zip(&acc) {
+                if re.hypot(*im) > 0.0 {
+                    *c = Some(im.atan2(*re));
+                }
             }
         }
-        for (a, (re, im)) in consts.iter_mut().zip(&acc) {
-            if re.hypot(*im) > 0.0 {
-                *a = im.atan2(*re);
-            }
+    }
+    entry::fit_constants(&p, &left, &mut c0, &free, &mut consts, 200);
+    if cfg.polish_iterations > 0 {
+        let mut reads_of = vec![Vec::new(); n_cand];
+        for (i, o) in p.obs.iter().enumerate() {
+            reads_of[o.tag].push(i);
         }
-        let mut acc = vec![(0.0f64, 0.0f64); k.len()];
-        for (o, l) in obs_all.iter().zip(&left) {
-            acc[o.ch].0 += (l - consts[o.tag]).cos();
-            acc[o.ch].1 += (l - consts[o.tag]).sin();
-        }
-        for (f, (re, im)) in acc.iter().enumerate() {
-            if !known[f] || c0.iter().all(Option::is_none) {
-                c0[f] = Some(im.atan2(*re));
-            }
-        }
+        let c: Vec<f64> = c0.iter().map(|c| c.unwrap_or(0.0)).collect();
+        entry::polish_tags(
+            &p,
+            &reads_of,
+            &ant,
+            &c,
+            &mut tag_x,
+            &mut consts,
+            cfg.polish_iterations,
+        );
+        left = entry::left_phase(&p, &ant, &tag_x);
+        entry::fit_constants(&p, &left, &mut c0, &free, &mut consts, 200);
     }
     let c0: Vec<f64> = c0.iter().map(|c| c.unwrap_or(0.0)).collect();
     // Coherence per tag at the start; keep the coherent ones.
@@ -571,15 +662,40 @@ pub fn refine(
             })
             .collect()
     };
-    let res0: Vec<(usize, f64)> = obs_all
+    let res0: Vec<(usize, f64)> = p
+        .obs
         .iter()
         .zip(&left)
         .map(|(o, l)| (o.tag, wrap(l - c0[o.ch] - consts[o.tag])))
         .collect();
     let coh0 = coherence_of(&res0, n_cand);
+    // Tags sar flagged (comparable peaks, low coherence) enter only as
+    // coherent as the unflagged ones are typically.
+    let soft: Vec<bool> = candidates
+        .iter()
+        .map(|&t| start.tags[t].is_flagged())
+        .collect();
+    let typical = {
+        let mut v: Vec<f64> = coh0
+            .iter()
+            .zip(&soft)
+            .filter(|(_, s)| !**s)
+            .map(|(c, _)| c.0)
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(1.0)
+    };
     let keep: Vec<bool> = coh0
         .iter()
-        .map(|(c, _, m)| *c >= cfg.min_coherence && *m >= cfg.min_reads)
+        .zip(&soft)
+        .map(|((c, _, m), s)| {
+            let need = if *s {
+                cfg.min_coherence.max(cfg.flagged_coherence_ratio * typical)
+            } else {
+                cfg.min_coherence
+            };
+            *c >= need && *m >= cfg.min_reads
+        })
         .collect();
     let kept: Vec<usize> = (0..n_cand).filter(|&t| keep[t]).collect();
     if kept.len() < cfg.min_tags.max(1) {
@@ -590,7 +706,7 @@ pub fn refine(
     }
     let new_index: BTreeMap<usize, usize> = kept.iter().enumerate().map(|(i, &t)| (t, i)).collect();
     let mut res_kept = Vec::new();
-    obs_all.retain_mut(|o| match new_index.get(&o.tag) {
+    p.obs.retain_mut(|o| match new_index.get(&o.tag) {
         Some(&i) => {
             o.tag = i;
             true
@@ -607,12 +723,13 @@ pub fn refine(
     let sigma2 = (res_kept[res_kept.len() / 2] / 0.4549).clamp(1e-2, 4.0);
     let n_tags = kept.len();
     let mut by_tag = vec![Vec::new(); n_tags];
-    for (i, o) in obs_all.iter().enumerate() {
+    for (i, o) in p.obs.iter().enumerate() {
         by_tag[o.tag].push(i);
     }
     // Knots over the reads' span (trajectory clock).
     let solve_traj = cfg.solves(Block::Trajectory);
-    let (rt0, rt1) = obs_all
+    let (rt0, rt1) = p
+        .obs
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
             let t = o.time_s + device.reader.time_offset_s;
@@ -625,25 +742,18 @@ pub fn refine(
     } else {
         0
     };
-    let p = Problem {
-        obs: obs_all,
-        by_tag,
-        trajectory,
-        time_offset_s: device.reader.time_offset_s,
-        sign,
-        k,
-        n_ports,
-        knot_t0,
-        knot_dt: dt_knot,
-        n_knots,
-        sigma2,
-    };
+    p.by_tag = by_tag;
+    p.knot_t0 = knot_t0;
+    p.knot_dt = dt_knot;
+    p.n_knots = n_knots;
+    p.sigma2 = sigma2;
+    let p = p;
     let s = State {
         lever: vec![Vector3::zeros(); n_ports],
         clock_s: 0.0,
         offsets: c0.clone(),
         knots: vec![Vector3::zeros(); n_knots],
-        tags: kept.iter().map(|&t| tag_pos0[t]).collect(),
+        tags: kept.iter().map(|&t| tag_x[t]).collect(),
         consts: kept.iter().map(|&t| consts[t]).collect(),
     };
     // Priors.

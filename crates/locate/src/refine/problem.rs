@@ -43,6 +43,35 @@ pub(crate) struct Obs {
     /// The antenna in the device frame at the read (pan/tilt applied),
     /// before the lever-arm correction.
     pub device_from_antenna: Isometry3<f64>,
+    /// The device pose at the read on the problem's clock
+    /// (`time_s + time_offset_s`, no correction), set by
+    /// [`Problem::place_reads`].
+    pub pose: Isometry3<f64>,
+    /// The smoothed device pose there ([`Problem::smooth`]).
+    pub smooth: Isometry3<f64>,
+}
+
+impl Obs {
+    /// A read whose poses [`Problem::place_reads`] fills in.
+    pub fn new(
+        tag: usize,
+        ch: usize,
+        port: usize,
+        time_s: f64,
+        phase: f64,
+        device_from_antenna: Isometry3<f64>,
+    ) -> Self {
+        Obs {
+            tag,
+            ch,
+            port,
+            time_s,
+            phase,
+            device_from_antenna,
+            pose: Isometry3::identity(),
+            smooth: Isometry3::identity(),
+        }
+    }
 }
 
 /// The unknowns.
@@ -68,6 +97,10 @@ pub(crate) struct Problem<'a> {
     /// Per tag, the indices of its reads in `obs`.
     pub by_tag: Vec<Vec<usize>>,
     pub trajectory: &'a Trajectory,
+    /// The trajectory smoothed over [`super::RefineConfig::clock_smoothing_s`]
+    /// ([`smooth_trajectory`]): a clock correction moves a read along it
+    /// (module doc of [`super`], "Clock").
+    pub smooth: Trajectory,
     /// The device's clock offset the correction is added to, s.
     pub time_offset_s: f64,
     /// Phase sign factor.
@@ -144,37 +177,61 @@ impl<'a> Problem<'a> {
         s.knots[k] * (1.0 - w) + s.knots[k + 1] * w
     }
 
-    /// The device pose at trajectory time `t`, clamped to the span.
-    fn pose(&self, t: f64) -> Isometry3<f64> {
-        let (t0, t1) = self.trajectory.span_s().unwrap_or((t, t));
+    /// The device pose of `traj` at time `t`, clamped to its span.
+    fn pose_of(traj: &Trajectory, t: f64) -> Isometry3<f64> {
+        let (t0, t1) = traj.span_s().unwrap_or((t, t));
         let t = t.clamp(t0, t1);
-        self.trajectory
-            .interpolate(t)
-            .unwrap_or_else(|| self.trajectory.poses()[0])
+        traj.interpolate(t).unwrap_or_else(|| traj.poses()[0])
     }
 
-    /// Antenna phase centre of read `o` in the world, with its derivative
-    /// with respect to time and the device rotation.
+    /// Fill in every read's poses ([`Obs::pose`], [`Obs::smooth`]) at
+    /// its time on the problem's clock.
+    pub fn place_reads(&mut self) {
+        let (traj, smooth, dt) = (self.trajectory, &self.smooth, self.time_offset_s);
+        for o in &mut self.obs {
+            let t = o.time_s + dt;
+            o.pose = Self::pose_of(traj, t);
+            o.smooth = Self::pose_of(smooth, t);
+        }
+    }
+
+    /// The antenna's motion with the clock: the smoothed trajectory at
+    /// `t` applied to `local`, plus the correction.
+    fn moved(&self, s: &State, local: &Point3<f64>, t: f64) -> Vector3<f64> {
+        (Self::pose_of(&self.smooth, t) * local).coords + self.correction(s, t)
+    }
+
+    /// Antenna phase centre of read `o` in the world,
+    /// `p = T(t₀) l − T̃(t₀) l + T̃(t₀ + Δτ) l + q(t₀ + Δτ)` (`T` the
+    /// trajectory, `T̃` the smoothed one, `l` the lever arm with its
+    /// correction, `t₀` the read's time on the device clock), with its
+    /// derivatives: by the clock (the smoothed antenna velocity plus the
+    /// correction's) and by the lever-arm correction (a 3×3 matrix, `R(t₀)`
+    /// plus the smoothed rotation's change), and the correction's time.
     pub fn antenna(
         &self,
         s: &State,
         o: &Obs,
-    ) -> (Vector3<f64>, Vector3<f64>, nalgebra::Rotation3<f64>, f64) {
+    ) -> (Vector3<f64>, Vector3<f64>, nalgebra::Matrix3<f64>, f64) {
         let t = o.time_s + self.time_offset_s + s.clock_s;
         let local = Point3::from(o.device_from_antenna.translation.vector + s.lever[o.port]);
-        let at = |t: f64| (self.pose(t) * local).coords + self.correction(s, t);
-        let pose = self.pose(t);
-        let p = (pose * local).coords + self.correction(s, t);
+        let now = Self::pose_of(&self.smooth, t);
+        let p = (o.pose * local).coords - (o.smooth * local).coords
+            + (now * local).coords
+            + self.correction(s, t);
         let h = 0.005;
-        let v = (at(t + h) - at(t - h)) / (2.0 * h);
-        (p, v, pose.rotation.to_rotation_matrix(), t)
+        let v = (self.moved(s, &local, t + h) - self.moved(s, &local, t - h)) / (2.0 * h);
+        let dl = o.pose.rotation.to_rotation_matrix().into_inner()
+            - o.smooth.rotation.to_rotation_matrix().into_inner()
+            + now.rotation.to_rotation_matrix().into_inner();
+        (p, v, dl, t)
     }
 
     /// Antenna phase centre of read `o` in the world (no derivatives).
     pub fn antenna_position(&self, s: &State, o: &Obs) -> Vector3<f64> {
         let t = o.time_s + self.time_offset_s + s.clock_s;
         let local = Point3::from(o.device_from_antenna.translation.vector + s.lever[o.port]);
-        (self.pose(t) * local).coords + self.correction(s, t)
+        (o.pose * local).coords - (o.smooth * local).coords + self.moved(s, &local, t)
     }
 
     /// Wrapped residual of read `o`: `φ' − s k |x − p| − c − a`.
@@ -239,8 +296,8 @@ impl<'a> Problem<'a> {
 
     /// Per read: the residual, the tag Jacobian (position, constant) and the
     /// global Jacobian as `(index, value)` pairs.
-    fn linearize(&self, s: &State, o: &Obs) -> Linear {
-        let (p, v, rot, t) = self.antenna(s, o);
+    pub(super) fn linearize_read(&self, s: &State, o: &Obs) -> Linear {
+        let (p, v, dl, t) = self.antenna(s, o);
         let diff = s.tags[o.tag] - p;
         let d = diff.norm().max(1e-9);
         let u = diff / d;
@@ -251,7 +308,7 @@ impl<'a> Problem<'a> {
         let jt = Vector4::new(jx.x, jx.y, jx.z, -1.0);
         let dp = sk * u;
         let mut jg = [(0usize, 0.0f64); 11];
-        let jl = rot.transpose() * dp; // dp/dδ = R
+        let jl = dl.transpose() * dp;
         let il = self.i_lever(o.port);
         for a in 0..3 {
             jg[a] = (il + a, jl[a]);
@@ -284,7 +341,7 @@ impl<'a> Problem<'a> {
 }
 
 /// One read linearized: residual, tag Jacobian, global Jacobian entries.
-type Linear = (f64, Vector4<f64>, [(usize, f64); 11]);
+pub(super) type Linear = (f64, Vector4<f64>, [(usize, f64); 11]);
 
 /// The prior part of the cost.
 fn prior_cost(p: &Problem<'_>, s: &State, pri: &Priors) -> f64 {
@@ -344,7 +401,10 @@ fn tag_normal(
     t: usize,
 ) -> (TagLin, DMatrix<f64>, DVector<f64>) {
     let reads = &p.by_tag[t];
-    let lin: Vec<Linear> = reads.iter().map(|&i| p.linearize(s, &p.obs[i])).collect();
+    let lin: Vec<Linear> = reads
+        .iter()
+        .map(|&i| p.linearize_read(s, &p.obs[i]))
+        .collect();
     let mut cols: Vec<usize> = lin
         .iter()
         .flat_map(|(_, _, jg)| jg.iter().filter(|e| e.1 != 0.0).map(|e| e.0))
@@ -484,6 +544,12 @@ pub(crate) struct Reduced<'l> {
 }
 
 impl Linearized {
+    /// `−∂cost/∂g` and per tag `−∂cost/∂tag` (the finite-difference tests).
+    #[cfg(test)]
+    pub fn gradient(&self) -> (DVector<f64>, Vec<Vector4<f64>>) {
+        (self.bg.clone(), self.tags.iter().map(|t| t.bt).collect())
+    }
+
     /// Damp by `lambda` and eliminate every tag (Schur complement), per tag
     /// in parallel, summed in tag order.
     pub fn reduce(&self, lambda: f64) -> Reduced<'_> {
@@ -580,4 +646,55 @@ impl Reduced<'_> {
             .collect();
         Some((cov, tags))
     }
+}
+
+/// `traj` with every pose replaced by the mean over the poses within
+/// `window_s / 2` of it on both sides (a centred boxcar, narrowed at the
+/// ends to stay centred): the mean position, and the normalized sum of the
+/// quaternions (sign-aligned to the centre's), which for the small spreads
+/// of a window is the rotation average. A tracker's white noise makes the
+/// velocity of the raw piecewise-linear trajectory mostly noise (1 cm per
+/// pose at 30 Hz: 0.4 m/s per axis between poses); the clock correction
+/// moves reads along this one instead.
+pub(crate) fn smooth_trajectory(traj: &Trajectory, window_s: f64) -> Trajectory {
+    let t = traj.times_s();
+    let poses = traj.poses();
+    let n = t.len();
+    if n < 3 || window_s.is_nan() || window_s <= 0.0 {
+        return traj.clone();
+    }
+    let half = 0.5 * window_s;
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let w = half.min(t[i] - t[0]).min(t[n - 1] - t[i]);
+        while t[lo] < t[i] - w - 1e-12 {
+            lo += 1;
+        }
+        while lo > 0 && t[lo - 1] >= t[i] - w - 1e-12 {
+            lo -= 1;
+        }
+        hi = hi.max(i);
+        while hi + 1 < n && t[hi + 1] <= t[i] + w + 1e-12 {
+            hi += 1;
+        }
+        while hi > i && t[hi] > t[i] + w + 1e-12 {
+            hi -= 1;
+        }
+        let q0 = poses[i].rotation.coords;
+        let mut pos = Vector3::zeros();
+        let mut q = nalgebra::Vector4::zeros();
+        for p in &poses[lo..=hi] {
+            pos += p.translation.vector;
+            let c = p.rotation.coords;
+            q += if c.dot(&q0) < 0.0 { -c } else { c };
+        }
+        let m = (hi - lo + 1) as f64;
+        let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(q / m));
+        out.push(Isometry3::from_parts(
+            nalgebra::Translation3::from(pos / m),
+            rot,
+        ));
+    }
+    Trajectory::new(t.to_vec(), out).unwrap_or_else(|_| traj.clone())
 }
