@@ -71,8 +71,14 @@ fn mean_error(rows: &[TagEstimate], ds: &tagtwin_sim::Dataset) -> f64 {
     errs.iter().sum::<f64>() / errs.len() as f64
 }
 
+/// `localize --method sar`'s error (the joint offset table, then sar on
+/// every tag with it: refine's start with [`RefineConfig::start_table`]).
 fn sar_error(ds: &tagtwin_sim::Dataset, traj: &Trajectory, device: &Device) -> f64 {
-    let st = sar_start(&ds.reads, traj, device, &RefineConfig::default()).unwrap();
+    let cfg = RefineConfig {
+        start_table: true,
+        ..RefineConfig::default()
+    };
+    let st = sar_start(&ds.reads, traj, device, &cfg).unwrap();
     mean_error(&st.tags, ds)
 }
 
