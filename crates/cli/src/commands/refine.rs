@@ -45,6 +45,11 @@ pub struct Args {
     /// where sar flags most tags, as shelf-markers; hurts the rack).
     #[arg(long)]
     pub enter_flagged: bool,
+    /// Start as `localize --method sar` does: the joint channel-offset
+    /// table first, then sar on every tag with it (two sar passes; the
+    /// default is one pass with an offset per channel per tag).
+    #[arg(long)]
+    pub start_table: bool,
     /// Output folder: device.toml, trajectory.tum, tags.csv, refine.json,
     /// correction.png/.svg.
     #[arg(long)]
@@ -87,6 +92,7 @@ pub fn run(a: Args) -> Result<()> {
         drift_m_per_sqrt_s: a.drift_m_per_sqrt_s,
         region: a.region.map(Region::from_array),
         enter_ambiguous: a.enter_flagged,
+        start_table: a.start_table,
         ..RefineConfig::default()
     };
     let t_load = t0.elapsed().as_secs_f64();
