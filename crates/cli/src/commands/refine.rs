@@ -39,6 +39,17 @@ pub struct Args {
     /// (the tracker's drift).
     #[arg(long, default_value_t = 0.004)]
     pub drift_m_per_sqrt_s: f64,
+    /// Let tags whose sar start is flagged only for comparable hologram
+    /// peaks or low coherence enter the adjustment when their reads are
+    /// at least 0.75 of the unflagged tags' median coherence (helps scans
+    /// where sar flags most tags, as shelf-markers; hurts the rack).
+    #[arg(long)]
+    pub enter_flagged: bool,
+    /// Start as `localize --method sar` does: the joint channel-offset
+    /// table first, then sar on every tag with it (two sar passes; the
+    /// default is one pass with an offset per channel per tag).
+    #[arg(long)]
+    pub start_table: bool,
     /// Output folder: device.toml, trajectory.tum, tags.csv, refine.json,
     /// correction.png/.svg.
     #[arg(long)]
@@ -80,6 +91,8 @@ pub fn run(a: Args) -> Result<()> {
         knot_spacing_s: a.knot_spacing_s,
         drift_m_per_sqrt_s: a.drift_m_per_sqrt_s,
         region: a.region.map(Region::from_array),
+        enter_ambiguous: a.enter_flagged,
+        start_table: a.start_table,
         ..RefineConfig::default()
     };
     let t_load = t0.elapsed().as_secs_f64();
