@@ -11,6 +11,14 @@
 //! to `[−π, π]`, in single precision; the ranges are computed to about
 //! 1 µm and the phase to about `3e-5` rad, so `H` agrees with
 //! `hologram_fast` to about `1e-5` (checked by a test below).
+//!
+//! The loops over points are run through [`pulp::Arch::dispatch`]
+//! ([`Kernel::eval_grid_rows`], [`Kernel::eval_points`]): the same code,
+//! compiled a second time with AVX2 and FMA enabled and chosen at run time
+//! when the CPU has them, so it vectorizes eight lanes wide instead of
+//! four. The operations are the same IEEE single-precision ones lane by
+//! lane (no fused multiply-add is formed: Rust does not contract `a * b + c`),
+//! so both paths give bit-identical values (a test below compares them).
 
 use nalgebra::Vector3;
 
@@ -92,6 +100,7 @@ impl Kernel {
 
     /// `H` at the points `(x[j], y[j], z[j])` (from [`Kernel::local`]) into
     /// `out[j]`, for up to [`BLOCK`] points; unused lanes are ignored.
+    #[inline(always)]
     pub(super) fn eval(
         &self,
         x: &[f32; BLOCK],
@@ -127,6 +136,7 @@ impl Kernel {
     /// [`Kernel::local`]) into `out[j]`, `x.len() == out.len() <= BLOCK`:
     /// a row of a grid, where each read's `(y − p_y)² + (z − p_z)²` is
     /// shared by the row.
+    #[inline(always)]
     pub(super) fn eval_row(&self, x: &[f32], y: f32, z: f32, out: &mut [f32]) {
         let n = x.len().min(out.len()).min(BLOCK);
         let (x, out) = (&x[..n], &mut out[..n]);
@@ -159,6 +169,21 @@ impl Kernel {
 
     /// `H` at every point of `points` (world frame), in order.
     pub(super) fn eval_points(&self, points: &[Vector3<f64>]) -> Vec<f64> {
+        pulp::Arch::new().dispatch(Points {
+            kernel: self,
+            points,
+        })
+    }
+
+    /// [`Kernel::eval_points`] on the build's baseline instruction set (no
+    /// run-time dispatch): the reference of the dispatch test.
+    #[cfg(test)]
+    fn eval_points_baseline(&self, points: &[Vector3<f64>]) -> Vec<f64> {
+        self.eval_points_inline(points)
+    }
+
+    #[inline(always)]
+    fn eval_points_inline(&self, points: &[Vector3<f64>]) -> Vec<f64> {
         let mut out = Vec::with_capacity(points.len());
         let (mut x, mut y, mut z) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
         let mut h = [0f32; BLOCK];
@@ -170,6 +195,72 @@ impl Kernel {
             out.extend(h[..chunk.len()].iter().map(|v| f64::from(*v)));
         }
         out
+    }
+
+    /// `H` on a grid whose rows run along x: `xs` the rows' x coordinates,
+    /// `rows` each row's `(y, z)` (all as from [`Kernel::local`]); row
+    /// after row into `out` (`out.len() == xs.len() * rows.len()`).
+    pub(super) fn eval_grid_rows(&self, xs: &[f32], rows: &[(f32, f32)], out: &mut [f32]) {
+        pulp::Arch::new().dispatch(GridRows {
+            kernel: self,
+            xs,
+            rows,
+            out,
+        });
+    }
+
+    /// [`Kernel::eval_grid_rows`] without the dispatch (test reference).
+    #[cfg(test)]
+    fn eval_grid_rows_baseline(&self, xs: &[f32], rows: &[(f32, f32)], out: &mut [f32]) {
+        self.eval_grid_rows_inline(xs, rows, out);
+    }
+
+    #[inline(always)]
+    fn eval_grid_rows_inline(&self, xs: &[f32], rows: &[(f32, f32)], out: &mut [f32]) {
+        let nx = xs.len();
+        if nx == 0 {
+            return;
+        }
+        for ((y, z), row) in rows.iter().zip(out.chunks_mut(nx)) {
+            for (x, o) in xs.chunks(BLOCK).zip(row.chunks_mut(BLOCK)) {
+                self.eval_row(x, *y, *z, o);
+            }
+        }
+    }
+}
+
+/// [`Kernel::eval_points`]'s work, for [`pulp::Arch::dispatch`]: `with_simd`
+/// is inlined into a function compiled for the instruction set chosen at
+/// run time, and so is everything it calls (all `#[inline(always)]`).
+struct Points<'a> {
+    kernel: &'a Kernel,
+    points: &'a [Vector3<f64>],
+}
+
+impl pulp::WithSimd for Points<'_> {
+    type Output = Vec<f64>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f64> {
+        self.kernel.eval_points_inline(self.points)
+    }
+}
+
+/// [`Kernel::eval_grid_rows`]'s work, as [`Points`].
+struct GridRows<'a> {
+    kernel: &'a Kernel,
+    xs: &'a [f32],
+    rows: &'a [(f32, f32)],
+    out: &'a mut [f32],
+}
+
+impl pulp::WithSimd for GridRows<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.kernel
+            .eval_grid_rows_inline(self.xs, self.rows, self.out);
     }
 }
 
@@ -283,6 +374,39 @@ mod tests {
                 if s > 0.0 { peak > 0.95 } else { peak < 0.9 },
                 "{s}: {peak}"
             );
+        }
+    }
+
+    #[test]
+    fn dispatched_kernel_is_bit_identical_to_baseline() {
+        let set = ring_set();
+        let origin = Vector3::new(-2.0, -2.0, -0.5);
+        for s in [1.0, -1.0] {
+            let kernel = Kernel::new(&set, s, origin);
+            let points: Vec<Vector3<f64>> = (0..333)
+                .map(|i| {
+                    let u = |m: f64| (f64::from(i) * m).fract();
+                    origin + Vector3::new(4.0 * u(0.618), 4.0 * u(0.414), 2.5 * u(0.732))
+                })
+                .collect();
+            let (a, b) = (
+                kernel.eval_points(&points),
+                kernel.eval_points_baseline(&points),
+            );
+            assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
+            // A grid of 71 x (5 x 3): rows longer than a block and a tail.
+            let xs: Vec<f32> = (0..71).map(|i| 0.05 * i as f32).collect();
+            let rows: Vec<(f32, f32)> = (0..15)
+                .map(|r| (0.3 * (r % 5) as f32, 0.4 * (r / 5) as f32))
+                .collect();
+            let (mut a, mut b) = (vec![0f32; 71 * 15], vec![0f32; 71 * 15]);
+            kernel.eval_grid_rows(&xs, &rows, &mut a);
+            kernel.eval_grid_rows_baseline(&xs, &rows, &mut b);
+            assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
+            // And the rows are what eval_row gives one block at a time.
+            let mut one = [0f32; BLOCK];
+            kernel.eval_row(&xs[64..], rows[7].0, rows[7].1, &mut one);
+            assert_eq!(&one[..7], &a[7 * 71 + 64..8 * 71]);
         }
     }
 

@@ -7,7 +7,7 @@ use std::f64::consts::TAU;
 
 use nalgebra::Vector3;
 
-use super::batch::{BLOCK, Kernel};
+use super::batch::Kernel;
 use super::{CoarseSearch, ReadSet};
 use crate::steps::Region;
 
@@ -141,18 +141,18 @@ fn grid_values(set: &ReadSet, s: f64, grid: &Grid, search: CoarseSearch) -> Vec<
             let x: Vec<f32> = (0..nx)
                 .map(|ix| kernel.local(&grid.point([ix, 0, 0]))[0])
                 .collect();
-            let mut out = [0f32; BLOCK];
+            // Rows in [`Grid::index`] order: y fastest, then z.
+            let mut rows = Vec::with_capacity(grid.n[1] * grid.n[2]);
             for iz in 0..grid.n[2] {
                 for iy in 0..grid.n[1] {
                     let [_, y, z] = kernel.local(&grid.point([0, iy, iz]));
-                    for (c, xs) in x.chunks(BLOCK).enumerate() {
-                        kernel.eval_row(xs, y, z, &mut out);
-                        let at = grid.index([c * BLOCK, iy, iz]);
-                        for (v, o) in h[at..at + xs.len()].iter_mut().zip(&out) {
-                            *v = f64::from(*o);
-                        }
-                    }
+                    rows.push((y, z));
                 }
+            }
+            let mut out = vec![0f32; h.len()];
+            kernel.eval_grid_rows(&x, &rows, &mut out);
+            for (v, o) in h.iter_mut().zip(&out) {
+                *v = f64::from(*o);
             }
         }
     }
