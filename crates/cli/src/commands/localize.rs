@@ -12,7 +12,7 @@ use tagtwin_locate::pipeline::{
     self, BayesConfig, Localized, PhaseOffsetSource, PipelineConfig, UsedOffsets,
 };
 use tagtwin_locate::rounds::RoundSource;
-use tagtwin_locate::sar::SarConfig;
+use tagtwin_locate::sar::{OffsetConfig, SarConfig};
 use tagtwin_locate::steps::Region;
 use tagtwin_locate::{EpcShard, Method, ScanEvidence};
 use tagtwin_rf::Reflector;
@@ -201,6 +201,17 @@ pub struct BayesArgs {
     /// usual; leave them out when you score.
     #[arg(long, value_name = "FILE")]
     pub reference_tags: Option<std::path::PathBuf>,
+    /// `--phase-offsets estimate`: how many tags (those with the most
+    /// channels read at least twice) are localized to fit the table. More
+    /// costs time (each is localized once per round) and helps a scan
+    /// whose best tags are few or noisy.
+    #[arg(long, default_value_t = OffsetConfig::default().bootstrap_tags as u32, value_parser = clap::value_parser!(u32).range(1..))]
+    pub offset_tags: u32,
+    /// `--phase-offsets estimate`: rounds of relocalizing those tags with
+    /// the table and refitting it (0: the first table, from an offset per
+    /// channel per tag, is the answer).
+    #[arg(long, default_value_t = OffsetConfig::default().rounds as u32, value_parser = clap::value_parser!(u32).range(0..=20))]
+    pub offset_rounds: u32,
     /// `--phase-offsets`, once read.
     #[arg(skip)]
     pub phase_offset_source: PhaseOffsetSource,
@@ -429,6 +440,10 @@ impl BayesArgs {
                 PhaseOffsetSource::Table(d.reader.phase_offsets)
             }
         };
+        if let PhaseOffsetSource::Estimate(oc) = &mut self.phase_offset_source {
+            oc.bootstrap_tags = self.offset_tags as usize;
+            oc.rounds = self.offset_rounds as usize;
+        }
         if let Some(path) = &self.reference_tags {
             let PhaseOffsetSource::Estimate(oc) = &mut self.phase_offset_source else {
                 bail!(
