@@ -31,6 +31,12 @@
 //! of the thread (from `/proc/thread-self/schedstat`, 8 runs each): 467,
 //! 127, 407, 67. The tag: 1706 reads on 50 channels, a global grid of
 //! about 42,500 points at 15 cm with 488 coarse reads.
+//!
+//! With the kernel dispatched at run time (`pulp`, AVX-512 on this
+//! machine, 2026-12-25, load 1.5, wall medians, same answers):
+//! `default_batched` 171.8 -> 150.6 ms, `search_batched` 57.5 -> 35.3 ms
+//! (AVX2 alone: 144.9 and 38.3 ms); the rest of `default_batched` is the
+//! refinement with every read in `f64`.
 #![allow(missing_docs)]
 
 use std::time::Instant;
