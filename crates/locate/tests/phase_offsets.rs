@@ -117,6 +117,49 @@ fn a_simulated_offset_table_is_recovered_up_to_one_constant() {
     assert!(within >= 0.8, "within 2 sigma {within}");
 }
 
+/// A first batch too small to give `min_tags` coherent tags: without
+/// widening the estimate says so (an error naming the count), with it the
+/// next tags in the same order are tried and the table is the one the
+/// whole set gives (the test above: 16 tags).
+#[test]
+fn a_bootstrap_batch_with_too_few_coherent_tags_widens() {
+    let ds = rack();
+    let al = align_reads(
+        &ds.reads,
+        Some(&ds.trajectory_est),
+        &ds.device,
+        &AlignOptions::default(),
+    );
+    let scan = ScanEvidence::new(&ds.reads, None, &ds.device, &al);
+    let sar = SarConfig {
+        region: Some(rack_region(&ds)),
+        ..SarConfig::default()
+    };
+    let narrow = OffsetConfig {
+        bootstrap_tags: 4,
+        bootstrap_batches: 1,
+        ..small_estimate()
+    };
+    let err = estimate_phase_offsets(&scan, &sar, &narrow).unwrap_err();
+    assert!(err.contains("of 4 tags tried"), "{err}");
+    let wide = OffsetConfig {
+        bootstrap_batches: 4,
+        ..narrow
+    };
+    let est = estimate_phase_offsets(&scan, &sar, &wide).unwrap();
+    // Round 0 needed more than one batch; round 1 relocalizes them all.
+    assert!(est.tags_tried > 8, "{} tags tried", est.tags_tried);
+    assert!(est.tags_used >= 6, "{} tags used", est.tags_used);
+    let (mut errs, _) = table_errors(&est.offsets, &ds.phase_offsets);
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    eprintln!(
+        "widened: {} tried, {} used, median error {median:.3} rad",
+        est.tags_tried, est.tags_used
+    );
+    assert!(median < 0.15, "median {median}");
+}
+
 /// Keep at most one read per (tag, channel): every tag is read under twice
 /// per channel, as in a store walk.
 fn thin(log: &ReadLog) -> ReadLog {

@@ -27,7 +27,10 @@
 //!    channel; those whose chance-corrected coherence at the fit is at
 //!    least [`OffsetConfig::min_coherence`], whose peak is significant
 //!    (no `PhaseNotSignificant` flag) and whose hologram has a single peak
-//!    give the first table.
+//!    give the first table. Too few of them (a sparse scan whose best
+//!    tags are few), and the next [`OffsetConfig::bootstrap_tags`] in the
+//!    same order are tried, up to [`OffsetConfig::bootstrap_batches`]
+//!    batches.
 //! 2. **Rounds**: the bootstrap tags are localized again with the table (one
 //!    offset per tag), the coherent ones kept, the table refitted;
 //!    [`OffsetConfig::rounds`] times.
@@ -73,6 +76,12 @@ pub struct OffsetConfig {
     pub min_tags_per_channel: usize,
     /// Fewest coherent tags for a table at all.
     pub min_tags: usize,
+    /// When the first [`OffsetConfig::bootstrap_tags`] give fewer than
+    /// [`OffsetConfig::min_tags`] coherent tags (and no table came from
+    /// reference tags), the next ones in the same order (those with a
+    /// channel read twice) are tried, a batch of `bootstrap_tags` at a
+    /// time, up to this many batches in all (1: no widening).
+    pub bootstrap_batches: usize,
     /// Tags at surveyed positions (world frame), `localize
     /// --reference-tags`: the first table is fitted to their residuals at
     /// those positions, and they join every later fit there. The only
@@ -93,6 +102,9 @@ impl Default for OffsetConfig {
             rounds: 1,
             min_tags_per_channel: 3,
             min_tags: 8,
+            // The 1 M-read store: the best 200 tags give 7 coherent ones,
+            // the best 400 give 15 (and a table from 133 after a round).
+            bootstrap_batches: 4,
             reference: Vec::new(),
         }
     }
@@ -330,10 +342,15 @@ pub fn estimate_phase_offsets(
         })
         .collect();
     order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+    let batch = cfg.bootstrap_tags.max(1);
+    // The first batch, then (widening) only tags with a channel read
+    // twice: the others' offset-per-channel hologram is flat.
     let boot: Vec<usize> = order
         .iter()
-        .take(cfg.bootstrap_tags.max(1))
-        .map(|(_, i)| *i)
+        .enumerate()
+        .take_while(|(k, (twice, _))| *k < batch || *twice > 0)
+        .take(batch.saturating_mul(cfg.bootstrap_batches.max(1)))
+        .map(|(_, (_, i))| *i)
         .collect();
     // Reference tags: their reads and residuals at the surveyed positions.
     let ids: BTreeMap<&Epc, usize> = scan.log.epcs.iter().zip(0..).collect();
@@ -356,8 +373,20 @@ pub fn estimate_phase_offsets(
         .into_iter()
         .filter(|i| !cfg.reference.iter().any(|(e, _)| *e == scan.log.epcs[*i]))
         .collect();
-    let tags: Vec<TagEvidence<'_>> = boot.iter().map(|&i| scan.tag(i)).collect();
-    let reads: Vec<Vec<PhaseRead>> = tags.par_iter().map(|t| ch.reads(t, scan, scale)).collect();
+    let mut tags: Vec<TagEvidence<'_>> = Vec::new();
+    let mut reads: Vec<Vec<PhaseRead>> = Vec::new();
+    let widen = |tags: &mut Vec<_>, reads: &mut Vec<_>| {
+        let (from, to) = (tags.len(), (tags.len() + batch).min(boot.len()));
+        let new: Vec<TagEvidence<'_>> = boot[from..to].iter().map(|&i| scan.tag(i)).collect();
+        reads.extend(
+            new.par_iter()
+                .map(|t| ch.reads(t, scan, scale))
+                .collect::<Vec<_>>(),
+        );
+        tags.extend(new);
+        to > from
+    };
+    widen(&mut tags, &mut reads);
     let mut table: Option<Vec<Option<f64>>> = None;
     let mut tried = 0;
     let mut last: Option<(Vec<ChannelFit>, usize, f64)> = None;
@@ -386,31 +415,42 @@ pub fn estimate_phase_offsets(
             phase_offsets: Some(offsets.unwrap_or_default()),
             ..sar.clone()
         });
-        let rows: Vec<TagEstimate> = tags.par_iter().map(|t| loc.localize(t, scan)).collect();
-        tried += rows.len();
         let mut used: Vec<(Vec<PhaseRead>, Vec<f64>)> = refs.clone();
         let mut kappas: Vec<f64> = refs
             .iter()
             .map(|(r, res)| coherence(r, res, table.as_deref()))
             .collect();
-        for (i, row) in rows.iter().enumerate() {
-            let Some(x) = row.position else { continue };
-            if row.flags.iter().any(|f| {
-                matches!(
-                    f,
-                    Flag::AmbiguousPeaks { .. }
-                        | Flag::AmbiguousAperture
-                        | Flag::PhaseNotSignificant { .. }
-                        | Flag::LowCoherence { .. }
-                )
-            }) {
-                continue;
+        let mut done = 0;
+        loop {
+            let rows: Vec<TagEstimate> = tags[done..]
+                .par_iter()
+                .map(|t| loc.localize(t, scan))
+                .collect();
+            tried += rows.len();
+            for (row, i) in rows.iter().zip(done..) {
+                let Some(x) = row.position else { continue };
+                if row.flags.iter().any(|f| {
+                    matches!(
+                        f,
+                        Flag::AmbiguousPeaks { .. }
+                            | Flag::AmbiguousAperture
+                            | Flag::PhaseNotSignificant { .. }
+                            | Flag::LowCoherence { .. }
+                    )
+                }) {
+                    continue;
+                }
+                let res = residuals(&reads[i], &ch, s, &x);
+                let kappa = coherence(&reads[i], &res, table.as_deref());
+                if kappa >= cfg.min_coherence {
+                    kappas.push(kappa);
+                    used.push((reads[i].clone(), res));
+                }
             }
-            let res = residuals(&reads[i], &ch, s, &x);
-            let kappa = coherence(&reads[i], &res, table.as_deref());
-            if kappa >= cfg.min_coherence {
-                kappas.push(kappa);
-                used.push((reads[i].clone(), res));
+            done = tags.len();
+            // Widen only the first table's search (no table yet).
+            if table.is_some() || used.len() >= cfg.min_tags || !widen(&mut tags, &mut reads) {
+                break;
             }
         }
         if used.len() < cfg.min_tags {
@@ -420,7 +460,7 @@ pub fn estimate_phase_offsets(
             return Err(format!(
                 "only {} of {} tags tried have coherent phase (need {}): too few to fit the channel offsets",
                 used.len(),
-                boot.len(),
+                tags.len(),
                 cfg.min_tags
             ));
         }
