@@ -117,3 +117,126 @@ fn localize_refine_runs_refine_then_localizes_with_its_result() {
     fails(&args).stderr_has(&["--refine"]);
     assert!(!out.exists(), "localize --refine wrote {}", out.display());
 }
+
+/// The success path as a user runs it: a simulated rack (the preset's
+/// physics, its true trajectory: the rig alone is wrong), a device.toml
+/// with the lever arm 5 cm off and the clock 40 ms off, `tagtwin refine`
+/// with `--solve lever,clock,offsets,tags`, then `localize --refine`.
+/// Checked: every output is written and reads back (the refined rig, the
+/// trajectory at the input's stamps, tags.csv, refine.json), and
+/// the refined rig and tags meet the tolerances of tagtwin-locate's
+/// `wrong_rig_under_the_full_preset_physics` on the same scan (lever arm
+/// within 12 mm, clock within 2 ms, tags within 10 % of sar with the true
+/// rig; measured there 8.9 mm, 0.4 ms): the CLI adds no loss.
+#[test]
+fn refine_recovers_a_wrong_rig_and_localize_refine_uses_it() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("rack");
+    simulate_into(&sim, 1);
+    let truth = tagtwin_io::read_device_file(sim.join("device.toml")).unwrap();
+    let mut wrong = truth.clone();
+    wrong.antennas[0].device_from_antenna.translation.vector +=
+        nalgebra::Vector3::new(0.05, 0.0, 0.0);
+    wrong.reader.time_offset_s += 0.040;
+    let wrong_path = d.path().join("wrong.toml");
+    tagtwin_io::write_device_file(&wrong_path, &wrong).unwrap();
+    let s = |p: &std::path::Path| p.display().to_string();
+    let traj = sim.join("trajectory_true.tum");
+    let out = d.path().join("refined");
+    let r = ok([
+        "refine".to_string(),
+        "--reads".into(),
+        s(&sim.join("reads.csv")),
+        "--trajectory".into(),
+        s(&traj),
+        "--device".into(),
+        s(&wrong_path),
+        "--solve".into(),
+        "lever,clock,offsets,tags".into(),
+        "--out".into(),
+        s(&out),
+    ]);
+    // The plot of the trajectory correction only when the trajectory is
+    // solved (here it is not).
+    assert!(!out.join("correction.png").exists());
+    for f in ["device.toml", "trajectory.tum", "tags.csv", "refine.json"] {
+        assert!(
+            out.join(f).is_file(),
+            "refine wrote no {f}\n{}",
+            r.describe()
+        );
+    }
+    assert_no_tmp(d.path());
+    let refined = tagtwin_io::read_device_file(out.join("device.toml")).unwrap();
+    let lever = (refined.antennas[0].device_from_antenna.translation.vector
+        - truth.antennas[0].device_from_antenna.translation.vector)
+        .norm();
+    let clock = (refined.reader.time_offset_s - truth.reader.time_offset_s).abs();
+    println!(
+        "refine: lever arm off by {:.1} mm, clock by {:.2} ms",
+        1e3 * lever,
+        1e3 * clock
+    );
+    assert!(
+        lever < 0.012,
+        "lever arm off by {lever} m\n{}",
+        r.describe()
+    );
+    assert!(clock < 0.002, "clock off by {clock} s\n{}", r.describe());
+    let poses_in = tagtwin_io::read_tum_file(&traj).unwrap();
+    let poses_out = tagtwin_io::read_tum_file(out.join("trajectory.tum")).unwrap();
+    assert_eq!(poses_in.len(), poses_out.len());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("refine.json")).unwrap()).unwrap();
+    assert!(report.is_object(), "refine.json: {report}");
+
+    // sar with the true rig: the reference of the tags' tolerance.
+    let reference = d.path().join("tags_true_rig.csv");
+    ok([
+        "localize".to_string(),
+        "--reads".into(),
+        s(&sim.join("reads.csv")),
+        "--trajectory".into(),
+        s(&traj),
+        "--device".into(),
+        s(&sim.join("device.toml")),
+        "--method".into(),
+        "sar".into(),
+        "--out".into(),
+        s(&reference),
+    ]);
+    let reference = mean_3d(&sim, &reference);
+    let after = mean_3d(&sim, &out.join("tags.csv"));
+    println!(
+        "tags: {:.2} cm after refine, {:.2} cm with the true rig",
+        1e2 * after,
+        1e2 * reference
+    );
+    assert!(
+        after <= 1.10 * reference,
+        "{after} m after refine vs {reference} m"
+    );
+
+    // localize --refine: refine, then localize with its rig and trajectory.
+    let tags = d.path().join("tags_refine.csv");
+    ok([
+        "localize".to_string(),
+        "--reads".into(),
+        s(&sim.join("reads.csv")),
+        "--trajectory".into(),
+        s(&traj),
+        "--device".into(),
+        s(&wrong_path),
+        "--method".into(),
+        "sar".into(),
+        "--refine".into(),
+        "--out".into(),
+        s(&tags),
+    ]);
+    let with_refine = mean_3d(&sim, &tags);
+    println!("localize --refine: {:.2} cm", 1e2 * with_refine);
+    assert!(
+        with_refine <= 1.10 * reference,
+        "{with_refine} m with --refine vs {reference} m"
+    );
+}
