@@ -116,6 +116,13 @@ pub struct BayesConfig {
     pub efficiency: Efficiency,
     /// Power of the likelihood (see [`BayesOptions::temper`]).
     pub temper: f64,
+    /// With [`Efficiency::Auto`], at most this many passes: each after the
+    /// first runs at the efficiency estimated at the previous pass's
+    /// positions (a fixed-point iteration, since positions fitted at one
+    /// efficiency bias the next estimate towards it), stopping when the
+    /// estimate moves less than 5 %. 2: one estimate (at the positions
+    /// fitted assuming 1).
+    pub efficiency_passes: usize,
     /// Where each tag's filter searches: inside the RSSI centroid's 95 %
     /// box ([`SarPrior::Centroid`]) or the region from its reads alone.
     pub prior: SarPrior,
@@ -131,6 +138,7 @@ impl Default for BayesConfig {
             grid_fine_m: 0.1,
             efficiency: Efficiency::Auto,
             temper: 0.02,
+            efficiency_passes: 2,
             prior: SarPrior::Centroid,
         }
     }
@@ -519,7 +527,8 @@ fn bayes(
     let setup_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let mut rows = pass(&m);
-    if cfg.bayes.efficiency == Efficiency::Auto {
+    let mut passes = 1;
+    while cfg.bayes.efficiency == Efficiency::Auto && passes < cfg.bayes.efficiency_passes.max(1) {
         // The efficiency is a property of the scan: estimate it at every
         // position known, this pass's and the other tags'.
         let all: Cow<'_, [TagEstimate]> = match subset {
@@ -535,17 +544,21 @@ fn bayes(
                 Cow::Owned(all)
             }
         };
-        // A second pass only when the scan loses clearly more replies than
-        // the model expects (within 5 % the first pass stands).
-        if let Some(eta) =
+        // Another pass only when the estimate moved clearly (within 5 %
+        // of the efficiency the pass ran at, that pass stands).
+        let current = opts.lut.efficiency;
+        let Some(eta) =
             estimate_efficiency(scan.log, scan.rounds(), &m.prepared, &m.opts, model, &all)
-                .filter(|eta| *eta < 0.95)
-        {
-            opts.lut.efficiency = eta;
-            m = BayesLocalizer::new(model, scan, opts);
-            m.priors = priors;
-            rows = pass(&m);
-        }
+                .filter(|eta| (eta - current).abs() > 0.05 * current)
+        else {
+            break;
+        };
+        log::debug!("efficiency pass {}: {current} -> {eta}", passes + 1);
+        opts.lut.efficiency = eta;
+        m = BayesLocalizer::new(model, scan, opts);
+        m.priors.clone_from(&priors);
+        rows = pass(&m);
+        passes += 1;
     }
     Localized {
         rows,

@@ -169,6 +169,12 @@ pub struct BayesArgs {
     /// first estimates).
     #[arg(long, default_value = "auto", value_parser = parse_efficiency)]
     pub efficiency: Efficiency,
+    /// With `--efficiency auto`, at most this many filter passes: each
+    /// after the first at the efficiency estimated at the previous pass's
+    /// positions, until the estimate moves less than 5 % (2: one estimate,
+    /// at positions fitted assuming 1).
+    #[arg(long, default_value_t = BayesConfig::default().efficiency_passes as u32, value_parser = clap::value_parser!(u32).range(1..=10))]
+    pub efficiency_passes: u32,
     /// Power of the likelihood, (0, 1]: 1 treats every round as independent
     /// evidence; the default counts about fifty rounds as one observation
     /// (rounds share the tag's orientation and multipath).
@@ -398,6 +404,7 @@ impl BayesArgs {
                 grid_fine_m: self.grid_fine_m,
                 efficiency: self.efficiency,
                 temper: self.temper,
+                efficiency_passes: self.efficiency_passes as usize,
                 prior: self.prior(),
             },
             sar: SarConfig {
