@@ -274,10 +274,12 @@ pub enum MethodArg {
     /// Phase: coherent hologram search, then Levenberg-Marquardt on the
     /// wrapped phase with per-channel offsets (needs a phase column).
     Sar,
-    /// Per tag, from what its reads carry: `sar` for tags with enough reads
-    /// with phase (as many as sar needs, 8), `pf` (with the same model and
-    /// flags as `--method pf`) for the others and for tags sar could not
-    /// localize or explains poorly (low phase coherence; the row's note
+    /// Per tag, from what its reads carry: `sar` (with the scan's phase
+    /// offsets, inside the RSSI centroid's 95 % box) for tags with enough
+    /// reads with phase (as many as sar needs, 8), and the fallback
+    /// (`--auto-fallback`: the RSSI centroid, or `pf` with the same model
+    /// and flags as `--method pf`) for the others and for tags sar could
+    /// not localize or explains poorly (low phase coherence; the row's note
     /// keeps sar's reason). The `method` column says which one each row used.
     Auto,
 }
