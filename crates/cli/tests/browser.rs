@@ -1,9 +1,12 @@
-//! The twin as a person uses it: `tagtwin twin` on a simulated rack, then
+//! The twin as a person uses it: `tagtwin twin` on a simulated shelf
+//! (shelf-markers simulates in a fraction of a second where the rack takes
+//! 10-15 s; .ci/run checks the demo's rack twin the same way), then
 //! index.html opened from disk in headless Chromium (driven by
 //! tools/browser/check_twin.mjs with playwright-core): the scene loads with
-//! no network, as many tag markers are rendered as tags.csv has localized
-//! rows, a real click on one shows its EPC in the panel, twin.glb passes
-//! the Khronos glTF validator, and the screenshot is not blank.
+//! no network, as many tag markers are rendered as the twin says it shows
+//! (tags.csv's localized rows less those it skipped, each named), a real
+//! click on one shows its EPC in the panel, twin.glb passes the Khronos
+//! glTF validator, and the screenshot is not blank.
 //!
 //! Needs node, Chromium (/usr/bin/chromium or $TAGTWIN_CHROMIUM) and
 //! `npm ci` in tools/browser. Without them the test says so and passes,
@@ -78,8 +81,8 @@ fn twin_page_renders_tags_and_answers_a_click_in_chromium() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let d = dir.path().join("rack");
-    ok(["simulate", "retail-rack", "--out", s(&d), "--seed", "3"]);
+    let d = dir.path().join("shelf");
+    ok(["simulate", "shelf-markers", "--out", s(&d), "--seed", "3"]);
     ok([
         "localize",
         "--reads",
@@ -92,14 +95,34 @@ fn twin_page_renders_tags_and_answers_a_click_in_chromium() {
         s(&d.join("tags.csv")),
     ]);
     let out = d.join("twin");
-    ok(["twin", "--dataset", s(&d), "--out", s(&out)]);
+    let twin = ok(["twin", "--dataset", s(&d), "--out", s(&out)]);
     let tags = tagtwin_io::read_tags_file(d.join("tags.csv")).unwrap();
     let localized = tags.iter().filter(|t| t.position.is_some()).count();
-    assert!(localized > 0);
+    // "twin: ..., N tags shown, M skipped items, ...": a tag placed far
+    // outside the map is skipped (and named), not drawn.
+    let shown: usize = twin
+        .stdout
+        .lines()
+        .find_map(|l| {
+            let (_, rest) = l.split_once(", ")?;
+            rest.split_once(" tags shown")?
+                .0
+                .rsplit(' ')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .unwrap_or_else(|| panic!("twin printed no tag count\n{}", twin.describe()));
+    let skipped_tags = twin.stdout.matches("  skipped tag ").count();
+    assert!(
+        shown > 0 && shown <= localized,
+        "{shown} shown of {localized}"
+    );
+    assert_eq!(shown + skipped_tags, localized, "{}", twin.describe());
 
     let shots = Path::new(env!("CARGO_TARGET_TMPDIR")).join("browser");
     std::fs::create_dir_all(&shots).unwrap();
-    let shot = shots.join("twin-retail-rack.png");
+    let shot = shots.join("twin-shelf-markers.png");
     let script = repo().join("tools/browser/check_twin.mjs");
     let html = out.join("index.html").canonicalize().unwrap();
     let glb = out.join("twin.glb").canonicalize().unwrap();
@@ -123,8 +146,8 @@ fn twin_page_renders_tags_and_answers_a_click_in_chromium() {
     println!("screenshot: {}", shot.display());
     assert_eq!(v["error"], Value::Null, "{v}\n{stderr}");
     assert_eq!(v["ok"], true, "{v}\n{stderr}");
-    assert_eq!(v["tagCount"].as_u64(), Some(localized as u64), "{v}");
-    assert_eq!(v["markerCount"].as_u64(), Some(localized as u64), "{v}");
+    assert_eq!(v["tagCount"].as_u64(), Some(shown as u64), "{v}");
+    assert_eq!(v["markerCount"].as_u64(), Some(shown as u64), "{v}");
     assert_eq!(v["panelHasEpc"], true, "{v}");
     let clicked = v["clickedEpc"].as_str().unwrap();
     assert!(tags.iter().any(|t| t.epc.to_string() == clicked), "{v}");
