@@ -191,20 +191,26 @@ fn refine_recovers_a_wrong_rig_and_localize_refine_uses_it() {
     assert!(report.is_object(), "refine.json: {report}");
 
     // sar with the true rig: the reference of the tags' tolerance.
+    // `localize --method sar` on the scan with `device`, `extra` flags.
+    let localize_sar = |device: &std::path::Path, extra: &[&str], out: &std::path::Path| {
+        let mut args = vec![
+            "localize".to_string(),
+            "--reads".into(),
+            s(&sim.join("reads.csv")),
+            "--trajectory".into(),
+            s(&traj),
+            "--device".into(),
+            s(device),
+            "--method".into(),
+            "sar".into(),
+            "--out".into(),
+            s(out),
+        ];
+        args.extend(extra.iter().map(|a| a.to_string()));
+        ok(args);
+    };
     let reference = d.path().join("tags_true_rig.csv");
-    ok([
-        "localize".to_string(),
-        "--reads".into(),
-        s(&sim.join("reads.csv")),
-        "--trajectory".into(),
-        s(&traj),
-        "--device".into(),
-        s(&sim.join("device.toml")),
-        "--method".into(),
-        "sar".into(),
-        "--out".into(),
-        s(&reference),
-    ]);
+    localize_sar(&sim.join("device.toml"), &[], &reference);
     let reference = mean_3d(&sim, &reference);
     let after = mean_3d(&sim, &out.join("tags.csv"));
     println!(
@@ -219,20 +225,7 @@ fn refine_recovers_a_wrong_rig_and_localize_refine_uses_it() {
 
     // localize --refine: refine, then localize with its rig and trajectory.
     let tags = d.path().join("tags_refine.csv");
-    ok([
-        "localize".to_string(),
-        "--reads".into(),
-        s(&sim.join("reads.csv")),
-        "--trajectory".into(),
-        s(&traj),
-        "--device".into(),
-        s(&wrong_path),
-        "--method".into(),
-        "sar".into(),
-        "--refine".into(),
-        "--out".into(),
-        s(&tags),
-    ]);
+    localize_sar(&wrong_path, &["--refine"], &tags);
     let with_refine = mean_3d(&sim, &tags);
     println!("localize --refine: {:.2} cm", 1e2 * with_refine);
     assert!(

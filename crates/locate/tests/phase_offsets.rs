@@ -9,7 +9,9 @@ use std::f64::consts::TAU;
 
 use nalgebra::Vector3;
 use tagtwin_core::{AlignOptions, Flag, ReadLog, align_reads};
-use tagtwin_locate::sar::{OffsetConfig, PhaseSar, SarConfig, estimate_phase_offsets};
+use tagtwin_locate::sar::{
+    OffsetConfig, OffsetEstimate, PhaseSar, SarConfig, estimate_phase_offsets,
+};
 use tagtwin_locate::steps::Region;
 use tagtwin_locate::{ScanEvidence, localize_all};
 
@@ -81,13 +83,12 @@ fn table_errors(
     (errs, within)
 }
 
-/// Measured on retail-rack seed 2 (50 FCC channels, full preset physics,
-/// estimated trajectory, 12 tags in the fit): median error 0.09 rad, max
-/// 0.48 rad, every channel within 2 of its sigma (the sigma says which
-/// channels are uncertain).
-#[test]
-fn a_simulated_offset_table_is_recovered_up_to_one_constant() {
-    let ds = rack();
+/// The joint offset estimate of `ds` (estimated trajectory, the rack's
+/// region) with `cfg`.
+fn estimate_on_rack(
+    ds: &tagtwin_sim::Dataset,
+    cfg: &OffsetConfig,
+) -> Result<OffsetEstimate, String> {
     let al = align_reads(
         &ds.reads,
         Some(&ds.trajectory_est),
@@ -96,10 +97,20 @@ fn a_simulated_offset_table_is_recovered_up_to_one_constant() {
     );
     let scan = ScanEvidence::new(&ds.reads, None, &ds.device, &al);
     let sar = SarConfig {
-        region: Some(rack_region(&ds)),
+        region: Some(rack_region(ds)),
         ..SarConfig::default()
     };
-    let est = estimate_phase_offsets(&scan, &sar, &small_estimate()).unwrap();
+    estimate_phase_offsets(&scan, &sar, cfg)
+}
+
+/// Measured on retail-rack seed 2 (50 FCC channels, full preset physics,
+/// estimated trajectory, 12 tags in the fit): median error 0.09 rad, max
+/// 0.48 rad, every channel within 2 of its sigma (the sigma says which
+/// channels are uncertain).
+#[test]
+fn a_simulated_offset_table_is_recovered_up_to_one_constant() {
+    let ds = rack();
+    let est = estimate_on_rack(&ds, &small_estimate()).unwrap();
     assert_eq!(est.channels, 50);
     assert!(est.offsets.len() >= 45, "{} channels", est.offsets.len());
     let (mut errs, within) = table_errors(&est.offsets, &ds.phase_offsets);
@@ -124,29 +135,18 @@ fn a_simulated_offset_table_is_recovered_up_to_one_constant() {
 #[test]
 fn a_bootstrap_batch_with_too_few_coherent_tags_widens() {
     let ds = rack();
-    let al = align_reads(
-        &ds.reads,
-        Some(&ds.trajectory_est),
-        &ds.device,
-        &AlignOptions::default(),
-    );
-    let scan = ScanEvidence::new(&ds.reads, None, &ds.device, &al);
-    let sar = SarConfig {
-        region: Some(rack_region(&ds)),
-        ..SarConfig::default()
-    };
     let narrow = OffsetConfig {
         bootstrap_tags: 4,
         bootstrap_batches: 1,
         ..small_estimate()
     };
-    let err = estimate_phase_offsets(&scan, &sar, &narrow).unwrap_err();
+    let err = estimate_on_rack(&ds, &narrow).unwrap_err();
     assert!(err.contains("of 4 tags tried"), "{err}");
     let wide = OffsetConfig {
         bootstrap_batches: 4,
         ..narrow
     };
-    let est = estimate_phase_offsets(&scan, &sar, &wide).unwrap();
+    let est = estimate_on_rack(&ds, &wide).unwrap();
     // Round 0 needed more than one batch; round 1 relocalizes them all.
     assert!(est.tags_tried > 8, "{} tags tried", est.tags_tried);
     assert!(est.tags_used >= 6, "{} tags used", est.tags_used);
