@@ -92,6 +92,7 @@ mod observability;
 mod problem;
 mod report;
 mod solve;
+mod start;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::f64::consts::{PI, TAU};
@@ -103,7 +104,7 @@ use tagtwin_core::{
     wavelength_m,
 };
 
-use crate::sar::{OffsetConfig, PhaseSar, SarConfig, estimate_phase_offsets};
+use crate::sar::{OffsetConfig, PhaseSar, SarConfig};
 use crate::steps::Region;
 use crate::{ScanEvidence, localize_all};
 pub use input::RefineError;
@@ -113,6 +114,7 @@ pub use report::{
     ChannelOffset, Correction, Estimate, LeverArm, Note, RefineReport, Refined, Round, Stop,
     TagReport, Unobserved, UnobservedKind,
 };
+pub use start::{Start, sar_start};
 
 /// A group of unknowns the adjustment can solve for (`--solve`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
@@ -291,52 +293,6 @@ impl RefineConfig {
     fn solves(&self, b: Block) -> bool {
         self.solve.as_ref().is_none_or(|s| s.contains(&b))
     }
-}
-
-/// The point-source start: sar's row per tag (tag-id order) and the
-/// channel offsets it used.
-#[derive(Clone, Debug)]
-pub struct Start {
-    /// One row per tag of the log, tag-id order.
-    pub tags: Vec<TagEstimate>,
-    /// The channel offsets (device.toml's, or estimated over the scan).
-    pub offsets: Vec<PhaseOffset>,
-}
-
-/// Check the inputs (errors of [`RefineError`]) and localize every tag by
-/// sar with the channel offsets of the device, or estimated jointly over
-/// the scan when it has none.
-pub fn sar_start(
-    log: &ReadLog,
-    trajectory: &Trajectory,
-    device: &Device,
-    cfg: &RefineConfig,
-) -> Result<Start, RefineError> {
-    check_inputs(log, trajectory, device)?;
-    let alignment = align_reads(log, Some(trajectory), device, &AlignOptions::default());
-    let scan = ScanEvidence::new(log, Some(trajectory), device, &alignment);
-    let sar = SarConfig {
-        region: cfg.region,
-        phase_offsets: None,
-        ..cfg.sar.clone()
-    };
-    let offsets = if !device.reader.phase_offsets.is_empty() {
-        device.reader.phase_offsets.clone()
-    } else if cfg.start_table {
-        estimate_phase_offsets(&scan, &sar, &cfg.offsets)
-            .map(|e| e.offsets)
-            .unwrap_or_default()
-    } else {
-        // One offset per channel per tag (what the table's bootstrap
-        // localizes with); the adjustment fits the table.
-        Vec::new()
-    };
-    let loc = PhaseSar::new(SarConfig {
-        phase_offsets: Some(offsets.clone()),
-        ..sar
-    });
-    let tags = localize_all(&scan, &loc, &|| {});
-    Ok(Start { tags, offsets })
 }
 
 /// The whole refinement: [`sar_start`] and [`refine`], then
