@@ -36,6 +36,7 @@ pub mod reads;
 pub mod ros1;
 pub mod ros1_write;
 pub mod ros2;
+mod stream;
 pub mod tf;
 pub mod wire;
 pub mod write;

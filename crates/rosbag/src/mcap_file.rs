@@ -58,30 +58,16 @@ struct Input<R> {
 impl<R: std::io::Read> Input<R> {
     /// Fill `buf` as far as the file goes; returns how many bytes came.
     fn fill(&mut self, buf: &mut [u8], file: &str) -> Result<usize, BagError> {
-        let mut got = 0;
-        while got < buf.len() {
-            match self.r.read(&mut buf[got..]) {
-                Ok(0) => break,
-                Ok(k) => got += k,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(BagError::io(file, "read", e)),
-            }
-        }
+        let got = crate::stream::fill(&mut self.r, buf, file)?;
         self.offset += got as u64;
         Ok(got)
     }
 
-    /// Read up to `len` bytes into `out` (cleared). The buffer grows with
-    /// what the file really holds, so a damaged length does not allocate
-    /// what it claims (at most 4 MiB is reserved ahead).
+    /// Read up to `len` bytes into `out` (cleared), as many as the file
+    /// holds ([`crate::stream::take`]).
     fn take(&mut self, len: u64, out: &mut Vec<u8>, file: &str) -> Result<(), BagError> {
-        use std::io::Read;
         out.clear();
-        out.reserve(len.min(4 << 20) as usize);
-        let n = (&mut self.r)
-            .take(len)
-            .read_to_end(out)
-            .map_err(|e| BagError::io(file, "read", e))?;
+        let n = crate::stream::take(&mut self.r, len, out, file)?;
         self.offset += n as u64;
         Ok(())
     }

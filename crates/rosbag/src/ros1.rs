@@ -96,28 +96,15 @@ enum Next {
 impl<R: Read> Records<R> {
     /// Read up to `n` bytes; returns how many arrived.
     fn fill(&mut self, buf: &mut [u8], file: &str) -> Result<usize, BagError> {
-        let mut got = 0;
-        while got < buf.len() {
-            match self.r.read(&mut buf[got..]) {
-                Ok(0) => break,
-                Ok(k) => got += k,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(BagError::io(file, "read", e)),
-            }
-        }
+        let got = crate::stream::fill(&mut self.r, buf, file)?;
         self.offset += got as u64;
         Ok(got)
     }
 
-    /// Up to `len` bytes, as many as the file holds: the buffer grows with
-    /// what arrives (at most 4 MiB reserved ahead), so a damaged length
-    /// does not allocate what it claims.
+    /// Up to `len` bytes, as many as the file holds ([`crate::stream::take`]).
     fn take(&mut self, len: u32, file: &str) -> Result<Vec<u8>, BagError> {
-        let mut out = Vec::with_capacity(len.min(4 << 20) as usize);
-        let n = (&mut self.r)
-            .take(u64::from(len))
-            .read_to_end(&mut out)
-            .map_err(|e| BagError::io(file, "read", e))?;
+        let mut out = Vec::new();
+        let n = crate::stream::take(&mut self.r, u64::from(len), &mut out, file)?;
         self.offset += n as u64;
         Ok(out)
     }
