@@ -1,7 +1,8 @@
 //! Issue 14, "Scale": the coarse hologram search of `sar` (step 4 of the
 //! module doc) on one rack-like tag, single-threaded, evaluated point by
-//! point ([`CoarseSearch::Exhaustive`], the reference) and in blocks
-//! ([`CoarseSearch::Batched`], the default).
+//! point ([`CoarseSearch::Exhaustive`], the reference), in blocks
+//! ([`CoarseSearch::Batched`], the default) and in two stages
+//! ([`CoarseSearch::Pyramid`], opt-in).
 //! `cargo bench -p tagtwin-locate --bench hologram`.
 //!
 //! The tag: the retail-rack tag with the most reads (seed 1, the preset's
@@ -37,6 +38,15 @@
 //! `default_batched` 171.8 -> 150.6 ms, `search_batched` 57.5 -> 35.3 ms
 //! (AVX2 alone: 144.9 and 38.3 ms); the rest of `default_batched` is the
 //! refinement with every read in `f64`.
+//!
+//! Grids evaluated in fixed blocks of 64 arbitrary points instead of row
+//! by row (the rows' runtime-length loops vectorized worse, and short rows
+//! left lanes empty), 2026-12-25, load 1.5: `search_batched` 34 -> 19.8
+//! ms, same answer. `default_pyramid`, `search_pyramid`:
+//! [`CoarseSearch::Pyramid`] (opt-in): 118.5 and 10.8 ms, the same answer
+//! here (the search stages themselves: looks' grid 0.6 ms, 8 boxes at λ/8
+//! 5.3 ms, polish 0.3 ms; the other 4.5 ms of `search_*` is the closed
+//! form, sigma, lobe probes and false-alarm test with all 1706 reads).
 #![allow(missing_docs)]
 
 use std::time::Instant;
@@ -86,6 +96,8 @@ fn hologram(c: &mut Criterion) {
         ("default_batched", CoarseSearch::Batched, false),
         ("search_exhaustive", CoarseSearch::Exhaustive, true),
         ("search_batched", CoarseSearch::Batched, true),
+        ("default_pyramid", CoarseSearch::Pyramid, false),
+        ("search_pyramid", CoarseSearch::Pyramid, true),
     ] {
         let mut cfg = SarConfig {
             coarse_search: search,

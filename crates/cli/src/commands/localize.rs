@@ -12,7 +12,7 @@ use tagtwin_locate::pipeline::{
     self, BayesConfig, Localized, PhaseOffsetSource, PipelineConfig, UsedOffsets,
 };
 use tagtwin_locate::rounds::RoundSource;
-use tagtwin_locate::sar::{OffsetConfig, SarConfig};
+use tagtwin_locate::sar::{CoarseSearch, OffsetConfig, SarConfig};
 use tagtwin_locate::steps::Region;
 use tagtwin_locate::{EpcShard, Method, ScanEvidence};
 use tagtwin_rf::Reflector;
@@ -218,9 +218,29 @@ pub struct BayesArgs {
     /// channel per tag, is the answer).
     #[arg(long, default_value_t = OffsetConfig::default().rounds as u32, value_parser = clap::value_parser!(u32).range(0..=20))]
     pub offset_rounds: u32,
+    /// How sar searches a tag's whole region for hologram peaks when its
+    /// grid at lambda/8 would have more than 60,000 points: `grid`
+    /// (default: every point of a grid whose cell grows until it fits),
+    /// `pyramid` (a smooth surrogate from short looks on a coarse grid,
+    /// then lambda/8 only in 8 boxes around its best maxima: about 5x
+    /// faster; a heuristic that can miss the peak) or `exhaustive` (the
+    /// grid point by point in f64: the slow reference).
+    #[arg(long, value_enum, default_value_t = PhaseSearchArg::Grid)]
+    pub phase_search: PhaseSearchArg,
     /// `--phase-offsets`, once read.
     #[arg(skip)]
     pub phase_offset_source: PhaseOffsetSource,
+}
+
+/// `--phase-search`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PhaseSearchArg {
+    /// Every point of the grid, in vectorized blocks.
+    Grid,
+    /// Surrogate of short looks, then boxes at lambda/8.
+    Pyramid,
+    /// Every point, one by one in f64 (the reference).
+    Exhaustive,
 }
 
 /// `--auto-fallback`.
@@ -413,6 +433,11 @@ impl BayesArgs {
                 reflectors: self.reflector_list.clone(),
                 fit_tag_axis: self.tag_pattern == TagPattern::Dipole,
                 reflector_search_m: self.reflector_search_m,
+                coarse_search: match self.phase_search {
+                    PhaseSearchArg::Grid => CoarseSearch::Batched,
+                    PhaseSearchArg::Pyramid => CoarseSearch::Pyramid,
+                    PhaseSearchArg::Exhaustive => CoarseSearch::Exhaustive,
+                },
                 ..SarConfig::default()
             },
             pose_sigma_m,

@@ -13,7 +13,7 @@
 //! `hologram_fast` to about `1e-5` (checked by a test below).
 //!
 //! The loops over points are run through [`pulp::Arch::dispatch`]
-//! ([`Kernel::eval_grid_rows`], [`Kernel::eval_points`]): the same code,
+//! ([`Kernel::eval_points`]): the same code,
 //! compiled a second time with AVX2 and FMA enabled and chosen at run time
 //! when the CPU has them, so it vectorizes eight lanes wide instead of
 //! four. The operations are the same IEEE single-precision ones lane by
@@ -132,41 +132,6 @@ impl Kernel {
         }
     }
 
-    /// `H` at the points `(x[j], y, z)` (coordinates as from
-    /// [`Kernel::local`]) into `out[j]`, `x.len() == out.len() <= BLOCK`:
-    /// a row of a grid, where each read's `(y − p_y)² + (z − p_z)²` is
-    /// shared by the row.
-    #[inline(always)]
-    pub(super) fn eval_row(&self, x: &[f32], y: f32, z: f32, out: &mut [f32]) {
-        let n = x.len().min(out.len()).min(BLOCK);
-        let (x, out) = (&x[..n], &mut out[..n]);
-        let mut total = [0f32; BLOCK];
-        let total = &mut total[..n];
-        for g in &self.groups {
-            let mut re = [0f32; BLOCK];
-            let mut im = [0f32; BLOCK];
-            let (re, im) = (&mut re[..n], &mut im[..n]);
-            for i in g.start..g.end {
-                let (dy, dz) = (y - self.py[i], z - self.pz[i]);
-                let c = dy * dy + dz * dz;
-                let (px, ph, sk, w) = (self.px[i], self.phase[i], self.sk[i], self.w[i]);
-                for ((xj, r), m) in x.iter().zip(re.iter_mut()).zip(im.iter_mut()) {
-                    let dx = xj - px;
-                    let d = (dx * dx + c).sqrt();
-                    let (sn, cs) = sin_cos_f32(ph - sk * d);
-                    *r += w * cs;
-                    *m += w * sn;
-                }
-            }
-            for ((t, r), m) in total.iter_mut().zip(re.iter()).zip(im.iter()) {
-                *t += (r * r + m * m).sqrt();
-            }
-        }
-        for (o, t) in out.iter_mut().zip(total.iter()) {
-            *o = t * self.inv_total_w;
-        }
-    }
-
     /// `H` at every point of `points` (world frame), in order.
     pub(super) fn eval_points(&self, points: &[Vector3<f64>]) -> Vec<f64> {
         pulp::Arch::new().dispatch(Points {
@@ -196,37 +161,6 @@ impl Kernel {
         }
         out
     }
-
-    /// `H` on a grid whose rows run along x: `xs` the rows' x coordinates,
-    /// `rows` each row's `(y, z)` (all as from [`Kernel::local`]); row
-    /// after row into `out` (`out.len() == xs.len() * rows.len()`).
-    pub(super) fn eval_grid_rows(&self, xs: &[f32], rows: &[(f32, f32)], out: &mut [f32]) {
-        pulp::Arch::new().dispatch(GridRows {
-            kernel: self,
-            xs,
-            rows,
-            out,
-        });
-    }
-
-    /// [`Kernel::eval_grid_rows`] without the dispatch (test reference).
-    #[cfg(test)]
-    fn eval_grid_rows_baseline(&self, xs: &[f32], rows: &[(f32, f32)], out: &mut [f32]) {
-        self.eval_grid_rows_inline(xs, rows, out);
-    }
-
-    #[inline(always)]
-    fn eval_grid_rows_inline(&self, xs: &[f32], rows: &[(f32, f32)], out: &mut [f32]) {
-        let nx = xs.len();
-        if nx == 0 {
-            return;
-        }
-        for ((y, z), row) in rows.iter().zip(out.chunks_mut(nx)) {
-            for (x, o) in xs.chunks(BLOCK).zip(row.chunks_mut(BLOCK)) {
-                self.eval_row(x, *y, *z, o);
-            }
-        }
-    }
 }
 
 /// [`Kernel::eval_points`]'s work, for [`pulp::Arch::dispatch`]: `with_simd`
@@ -243,24 +177,6 @@ impl pulp::WithSimd for Points<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f64> {
         self.kernel.eval_points_inline(self.points)
-    }
-}
-
-/// [`Kernel::eval_grid_rows`]'s work, as [`Points`].
-struct GridRows<'a> {
-    kernel: &'a Kernel,
-    xs: &'a [f32],
-    rows: &'a [(f32, f32)],
-    out: &'a mut [f32],
-}
-
-impl pulp::WithSimd for GridRows<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.kernel
-            .eval_grid_rows_inline(self.xs, self.rows, self.out);
     }
 }
 
@@ -355,14 +271,6 @@ mod tests {
             for (p, b) in points.iter().zip(&batched) {
                 worst = worst.max((set.hologram_fast(s, p) - b).abs());
             }
-            // Row evaluation, as the grids use it.
-            let xs: Vec<f32> = (0..37).map(|i| -1.9 + 0.1 * i as f32).collect();
-            let mut out = [0f32; BLOCK];
-            kernel.eval_row(&xs, 1.8, 1.6, &mut out);
-            for (x, o) in xs.iter().zip(&out) {
-                let p = origin + Vector3::new(f64::from(*x), 1.8, 1.6);
-                worst = worst.max((set.hologram_fast(s, &p) - f64::from(*o)).abs());
-            }
             assert!(worst < 2e-5, "sign {s}: largest difference {worst:.2e}");
             if set.n_groups < 8 {
                 // Channels with different offsets in one group: no peak to
@@ -394,19 +302,6 @@ mod tests {
                 kernel.eval_points_baseline(&points),
             );
             assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
-            // A grid of 71 x (5 x 3): rows longer than a block and a tail.
-            let xs: Vec<f32> = (0..71).map(|i| 0.05 * i as f32).collect();
-            let rows: Vec<(f32, f32)> = (0..15)
-                .map(|r| (0.3 * (r % 5) as f32, 0.4 * (r / 5) as f32))
-                .collect();
-            let (mut a, mut b) = (vec![0f32; 71 * 15], vec![0f32; 71 * 15]);
-            kernel.eval_grid_rows(&xs, &rows, &mut a);
-            kernel.eval_grid_rows_baseline(&xs, &rows, &mut b);
-            assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
-            // And the rows are what eval_row gives one block at a time.
-            let mut one = [0f32; BLOCK];
-            kernel.eval_row(&xs[64..], rows[7].0, rows[7].1, &mut one);
-            assert_eq!(&one[..7], &a[7 * 71 + 64..8 * 71]);
         }
     }
 

@@ -135,25 +135,20 @@ fn grid_values(set: &ReadSet, s: f64, grid: &Grid, search: CoarseSearch) -> Vec<
                 }
             }
         }
-        CoarseSearch::Batched => {
+        CoarseSearch::Batched | CoarseSearch::Pyramid => {
+            // Blocks of points in index order (faster than row by row: the
+            // fixed-size blocks vectorize fully, and short rows of a small
+            // grid would leave lanes empty).
             let kernel = Kernel::new(set, s, grid.min);
-            let nx = grid.n[0];
-            let x: Vec<f32> = (0..nx)
-                .map(|ix| kernel.local(&grid.point([ix, 0, 0]))[0])
-                .collect();
-            // Rows in [`Grid::index`] order: y fastest, then z.
-            let mut rows = Vec::with_capacity(grid.n[1] * grid.n[2]);
+            let mut points = Vec::with_capacity(h.len());
             for iz in 0..grid.n[2] {
                 for iy in 0..grid.n[1] {
-                    let [_, y, z] = kernel.local(&grid.point([0, iy, iz]));
-                    rows.push((y, z));
+                    for ix in 0..grid.n[0] {
+                        points.push(grid.point([ix, iy, iz]));
+                    }
                 }
             }
-            let mut out = vec![0f32; h.len()];
-            kernel.eval_grid_rows(&x, &rows, &mut out);
-            for (v, o) in h.iter_mut().zip(&out) {
-                *v = f64::from(*o);
-            }
+            h = kernel.eval_points(&points);
         }
     }
     h
@@ -233,6 +228,20 @@ pub(super) fn hologram_peaks(
 ) -> Vec<(f64, Vector3<f64>)> {
     let grid = Grid::new(region, cell);
     let peaks = grid_peaks(coarse, s, &grid, keep.max(1), search);
+    polish_peaks(coarse, s, region, cell, &peaks, search)
+}
+
+/// Each of `peaks` (grid points at `cell`) moved to the best point of a
+/// local grid a quarter of the cell around it (5 points per free axis,
+/// the first in scan order on a tie), best first.
+fn polish_peaks(
+    coarse: &ReadSet,
+    s: f64,
+    region: &Region,
+    cell: f64,
+    peaks: &[(f64, Vector3<f64>)],
+    search: CoarseSearch,
+) -> Vec<(f64, Vector3<f64>)> {
     let local: Vec<Vec<Vector3<f64>>> = peaks
         .iter()
         .map(|(_, p)| local_points(p, cell / 4.0, 2, region))
@@ -242,7 +251,7 @@ pub(super) fn hologram_peaks(
             .iter()
             .map(|pts| pts.iter().map(|p| coarse.hologram_fast(s, p)).collect())
             .collect(),
-        CoarseSearch::Batched => {
+        CoarseSearch::Batched | CoarseSearch::Pyramid => {
             let kernel = Kernel::new(coarse, s, region.min);
             let all: Vec<Vector3<f64>> = local.iter().flatten().copied().collect();
             let h = kernel.eval_points(&all);
@@ -271,6 +280,88 @@ pub(super) fn hologram_peaks(
         .collect();
     mid.sort_by(|a, b| b.0.total_cmp(&a.0));
     mid
+}
+
+/// How [`pyramid_peaks`] narrows the search.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Pyramid {
+    /// Span of a look, m.
+    pub(super) look_m: f64,
+    /// Entries kept per look.
+    pub(super) per_look: usize,
+    /// Entries of the looks in all.
+    pub(super) max_entries: usize,
+    /// Cell of the looks' grid, m.
+    pub(super) cell_m: f64,
+    /// Boxes (the best local maxima of the looks' grid) searched at the
+    /// fine cell.
+    pub(super) boxes: usize,
+    /// Half size of a box, m.
+    pub(super) box_m: f64,
+}
+
+/// [`hologram_peaks`] over a large `region` at the fine `cell` in two
+/// stages ([`CoarseSearch::Pyramid`]): the hologram of short looks (see
+/// [`ReadSet::looks`]), smooth on the scale of a look's beam, on a grid at
+/// `p.cell_m`; then the hologram of `coarse` at `cell` only in a box of
+/// `p.box_m` around each of its best `p.boxes` local maxima. `None` when
+/// the reads have under 8 looks of two entries, or when the two stages
+/// would evaluate as many points as the region's grid at `cell` has (a
+/// small region): then the caller searches the whole grid.
+pub(super) fn pyramid_peaks(
+    full: &ReadSet,
+    coarse: &ReadSet,
+    s: f64,
+    region: &Region,
+    cell: f64,
+    keep: usize,
+    p: &Pyramid,
+) -> Option<Vec<(f64, Vector3<f64>)>> {
+    let surrogate = Grid::new(region, p.cell_m);
+    let per_box = ((2.0 * p.box_m / cell).ceil() + 1.0).powi(3);
+    let whole = Grid::new(region, cell).count() as f64;
+    if per_box * p.boxes as f64 + surrogate.count() as f64 >= whole {
+        return None;
+    }
+    let looks = full.looks(p.look_m, p.per_look, p.max_entries);
+    if looks.n_groups < 8 {
+        return None;
+    }
+    let seeds = grid_peaks(&looks, s, &surrogate, p.boxes, CoarseSearch::Batched);
+    let mut peaks: Vec<(f64, Vector3<f64>)> = Vec::new();
+    let half = Vector3::repeat(p.box_m);
+    for (_, c) in &seeds {
+        let area = Region {
+            min: c - half,
+            max: c + half,
+        };
+        if let Some(area) = area.intersect(region) {
+            let grid = Grid::new(&area, cell);
+            peaks.extend(grid_peaks(
+                coarse,
+                s,
+                &grid,
+                keep.max(1),
+                CoarseSearch::Batched,
+            ));
+        }
+    }
+    peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
+    // Boxes overlap: one peak per point.
+    let mut best: Vec<(f64, Vector3<f64>)> = Vec::new();
+    for (h, x) in peaks {
+        if best.len() < keep.max(1) && !best.iter().any(|(_, y)| (x - y).norm() < cell / 2.0) {
+            best.push((h, x));
+        }
+    }
+    Some(polish_peaks(
+        coarse,
+        s,
+        region,
+        cell,
+        &best,
+        CoarseSearch::Batched,
+    ))
 }
 
 #[cfg(test)]

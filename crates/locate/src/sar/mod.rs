@@ -73,13 +73,23 @@
 //!    in front of the antennas ([`SarConfig::min_frontness`]) wins. Every
 //!    grid point is evaluated ([`SarConfig::coarse_search`]): by default
 //!    the coarse reads are laid out once in `f32` arrays and applied to
-//!    blocks of points (a grid row) in a loop the compiler vectorizes,
+//!    blocks of 64 points in a loop the compiler vectorizes,
 //!    which gives `H` to about `1e-5` of the point-by-point evaluation
-//!    ([`CoarseSearch::Exhaustive`], kept as the reference) at a sixth of
-//!    its time. No cheaper bound prunes these grids: `H` has fringes of
+//!    ([`CoarseSearch::Exhaustive`], kept as the reference) at a twentieth
+//!    of its time. No cheaper bound prunes these grids: `H` has fringes of
 //!    `2π / k` (16 cm at 2π phase, 8 cm at π), and a box of side `a` lets
 //!    each read's phase move by about `k a`, so a bound on a box tells
 //!    nothing until `a` is a centimetre or two, far under the cell.
+//!    [`CoarseSearch::Pyramid`] (opt-in) replaces the whole region's grid,
+//!    when its cell had to grow past λ/8, by two stages: a smooth
+//!    surrogate, the hologram of short looks (runs of a channel's reads
+//!    within λ/2, each with its own offset: a look of span `b` resolves
+//!    only the angle, about `λ/2b`, so its magnitude varies over tens of
+//!    centimetres), on a grid [`SarConfig::pyramid_cell_factor`] times
+//!    coarser; then the hologram at λ/8 only in boxes of
+//!    [`SarConfig::pyramid_box_m`] around the surrogate's best
+//!    [`SarConfig::pyramid_boxes`] maxima. It is a heuristic, not a bound:
+//!    the true peak can lie outside every box.
 //!
 //! **Sigma**: per axis the largest of the position block of
 //! `(JᵀWJ)⁻¹ σ̂²`, `σ̂² = Σ w r² / (N − p) · (1 + ρ₁)/(1 − ρ₁)` (`ρ₁` the
@@ -237,6 +247,19 @@ pub struct SarConfig {
     /// row is flagged and its sigma mixes the peak's with the region's
     /// spread, by the least probability that noise made the peak.
     pub max_false_alarm: f64,
+    /// [`CoarseSearch::Pyramid`]: the span of a look, m; `None`: half the
+    /// shortest wavelength.
+    pub pyramid_look_m: Option<f64>,
+    /// [`CoarseSearch::Pyramid`]: the looks' grid cell over the whole
+    /// region's grid cell (λ/8, grown to stay under
+    /// [`SarConfig::max_coarse_points`]).
+    pub pyramid_cell_factor: f64,
+    /// [`CoarseSearch::Pyramid`]: boxes searched at λ/8
+    /// ([`SarConfig::coarse_cell_m`]), around the best local maxima of the
+    /// looks' grid.
+    pub pyramid_boxes: usize,
+    /// [`CoarseSearch::Pyramid`]: half size of each box, m.
+    pub pyramid_box_m: f64,
 }
 
 impl Default for SarConfig {
@@ -271,6 +294,10 @@ impl Default for SarConfig {
             phase_offsets: None,
             max_false_alarm: 0.01,
             probe_lobes: true,
+            pyramid_look_m: None,
+            pyramid_cell_factor: 3.0,
+            pyramid_boxes: 8,
+            pyramid_box_m: 0.3,
         }
     }
 }
@@ -285,6 +312,12 @@ pub enum CoarseSearch {
     /// in `f32` (vectorized); `H` agrees with `Exhaustive` to about `1e-5`.
     #[default]
     Batched,
+    /// [`CoarseSearch::Batched`], and the grid over the whole region in
+    /// two stages (step 4 of the module doc): the hologram of short looks
+    /// on a grid [`SarConfig::pyramid_cell_factor`] times coarser, then
+    /// the hologram at the fine cell only around its best
+    /// [`SarConfig::pyramid_boxes`] maxima.
+    Pyramid,
 }
 
 /// The phase localizer (`sar`), see the module doc.
@@ -789,7 +822,26 @@ impl PhaseSar {
             while Grid::new(region, gcell).count() > cfg.max_coarse_points.max(1) {
                 gcell *= 1.25;
             }
-            peaks.extend(
+            // The pyramid only where the grid at the fine cell would not
+            // fit (the whole region's cell had to grow): where it fits,
+            // that grid is the exhaustive search.
+            let pyramid = (cfg.coarse_search == CoarseSearch::Pyramid && gcell > cell)
+                .then(|| {
+                    let p = hologram::Pyramid {
+                        look_m: cfg
+                            .pyramid_look_m
+                            .filter(|v| v.is_finite() && *v > 0.0)
+                            .unwrap_or(lambda_min / 2.0),
+                        per_look: 4,
+                        max_entries: cfg.coarse_reads_total,
+                        cell_m: gcell * cfg.pyramid_cell_factor.max(1.0),
+                        boxes: cfg.pyramid_boxes.max(1),
+                        box_m: cfg.pyramid_box_m.max(cell),
+                    };
+                    hologram::pyramid_peaks(set, coarse, s, region, cell, cfg.coarse_candidates, &p)
+                })
+                .flatten();
+            let global = pyramid.unwrap_or_else(|| {
                 hologram_peaks(
                     coarse,
                     s,
@@ -798,9 +850,8 @@ impl PhaseSar {
                     cfg.coarse_candidates,
                     cfg.coarse_search,
                 )
-                .into_iter()
-                .take(cfg.refine_candidates),
-            );
+            });
+            peaks.extend(global.into_iter().take(cfg.refine_candidates));
         }
         let mut refined: Vec<(f64, Fit)> = Vec::new();
         if let Some((fit, h)) = direct.take() {

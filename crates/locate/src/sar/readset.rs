@@ -71,6 +71,65 @@ impl ReadSet {
         out
     }
 
+    /// Short looks of the surrogate stage of [`super::CoarseSearch::Pyramid`]:
+    /// runs of consecutive entries of one channel (time order) whose antenna
+    /// positions stay within `span_m` of the run's first, each its own
+    /// offset group, so that the hologram of the looks, `Σ_l |Σ_{i∈l} ..|`,
+    /// varies over the angle a look subtends (a look of span `b` at range
+    /// `R` resolves about `λ R / 2b`) instead of over the fringes of the
+    /// whole aperture. A look of one entry is left out (its magnitude is
+    /// the same everywhere); at most `per_look` entries of a look are kept
+    /// (its first and last among them, evenly spread), and at most
+    /// `max_entries` in all (looks evenly spread over the channels).
+    pub(super) fn looks(&self, span_m: f64, per_look: usize, max_entries: usize) -> ReadSet {
+        let mut looks: Vec<(usize, Vec<usize>)> = Vec::new();
+        for (f, r) in self.ranges.iter().enumerate() {
+            let mut i = r.start;
+            while i < r.end {
+                let mut j = i + 1;
+                while j < r.end && (self.pos[j] - self.pos[i]).norm() <= span_m {
+                    j += 1;
+                }
+                if j - i >= 2 {
+                    let n = j - i;
+                    let m = n.min(per_look.max(2));
+                    let pick: Vec<usize> = (0..m).map(|q| i + q * (n - 1) / (m - 1)).collect();
+                    looks.push((f, pick));
+                }
+                i = j;
+            }
+        }
+        let total: usize = looks.iter().map(|(_, l)| l.len()).sum();
+        let keep = if total > max_entries.max(2) {
+            // Evenly spread looks, each whole.
+            let mean = total as f64 / looks.len().max(1) as f64;
+            ((max_entries as f64 / mean).floor() as usize).clamp(1, looks.len())
+        } else {
+            looks.len()
+        };
+        let mut out = ReadSet::default();
+        let n = looks.len();
+        for q in 0..keep {
+            let (f, pick) = &looks[q * n / keep];
+            let start = out.len();
+            for &i in pick {
+                out.pos.push(self.pos[i]);
+                out.bore.push(self.bore[i]);
+                out.phase.push(self.phase[i]);
+                if let Some(t) = self.t.get(i) {
+                    out.t.push(*t);
+                }
+                out.w.push(self.w[i]);
+                out.total_w += self.w[i];
+            }
+            out.ranges.push(start..out.len());
+            out.k.push(self.k[*f]);
+            out.group.push(out.group.len());
+        }
+        out.n_groups = out.group.len();
+        out
+    }
+
     /// The channels of every group, `(group, channels)`, in order.
     pub(super) fn groups(&self) -> impl Iterator<Item = (usize, Range<usize>)> + '_ {
         let mut start = 0;
@@ -125,5 +184,54 @@ impl ReadSet {
             }
         }
         sum / self.len().max(1) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two channels: 10 entries 5 cm apart along x, then one lone entry
+    /// 1 m further.
+    fn line() -> ReadSet {
+        let mut set = ReadSet::default();
+        for f in 0..2u8 {
+            let start = set.len();
+            for i in 0..11 {
+                let x = if i < 10 { 0.05 * f64::from(i) } else { 1.5 };
+                set.pos.push(Vector3::new(x, f64::from(f), 0.0));
+                set.bore.push(Vector3::y());
+                set.phase.push(0.1 * f64::from(i));
+                set.t.push(f64::from(i));
+                set.w.push(1.0);
+                set.total_w += 1.0;
+            }
+            set.ranges.push(start..set.len());
+            set.k.push(40.0 + f64::from(f));
+            set.group.push(usize::from(f));
+        }
+        set.n_groups = 2;
+        set
+    }
+
+    #[test]
+    fn looks_split_channels_into_short_runs() {
+        let set = line();
+        // Within 0.16 m of a look's first entry: 0-15 cm, 20-35 cm, 40-45
+        // cm per channel; the lone entry is no look.
+        let looks = set.looks(0.16, 8, 1000);
+        assert_eq!(looks.n_groups, 6);
+        let sizes: Vec<usize> = looks.ranges.iter().map(|r| r.len()).collect();
+        assert_eq!(sizes, [4, 4, 2, 4, 4, 2]);
+        assert_eq!(looks.k, [40.0, 40.0, 40.0, 41.0, 41.0, 41.0]);
+        assert_eq!(looks.group, [0, 1, 2, 3, 4, 5]);
+        assert!((looks.total_w - 20.0).abs() < 1e-12);
+        // At most 2 per look: the first and the last of each.
+        let two = set.looks(0.16, 2, 1000);
+        assert_eq!(two.len(), 12);
+        assert_eq!(two.pos[1].x, set.pos[3].x);
+        // At most 8 entries: two whole looks of 4, evenly spread.
+        let few = set.looks(0.16, 8, 8);
+        assert!(few.len() <= 8 && few.n_groups == 2, "{}", few.len());
     }
 }
