@@ -336,7 +336,19 @@ impl PhaseSar {
 
 /// Wrap into `[−π, π)`.
 fn wrap(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
+    // The nearest whole turn by the 1.5·2^52 trick (plain adds, where
+    // `rem_euclid` is a slow software `fmod` and `round` a libm call on
+    // baseline x86-64); exact for |a| < 2^50 rad, then onto [−π, π).
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let turns = (a * (1.0 / TAU) + MAGIC) - MAGIC;
+    let w = a - TAU * turns;
+    if w >= PI {
+        w - TAU
+    } else if w < -PI {
+        w + TAU
+    } else {
+        w
+    }
 }
 
 impl Localizer for PhaseSar {

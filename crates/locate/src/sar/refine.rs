@@ -21,14 +21,25 @@ pub enum PhaseLoss {
 }
 
 impl PhaseLoss {
-    /// IRLS weight and loss at `r`.
-    pub(super) fn eval(self, r: f64) -> (f64, f64) {
+    /// The IRLS weight at `r`.
+    pub(super) fn weight(self, r: f64) -> f64 {
         match self {
             PhaseLoss::VonMises => {
-                let w = if r.abs() < 1e-6 { 1.0 } else { r.sin() / r };
-                (w.max(0.0), 2.0 * (1.0 - r.cos()))
+                if r.abs() < 1e-6 {
+                    1.0
+                } else {
+                    (r.sin() / r).max(0.0)
+                }
             }
-            PhaseLoss::Huber(delta) => huber(r, delta),
+            PhaseLoss::Huber(delta) => huber(r, delta).0,
+        }
+    }
+
+    /// The loss at `r`.
+    pub(super) fn value(self, r: f64) -> f64 {
+        match self {
+            PhaseLoss::VonMises => 2.0 * (1.0 - r.cos()),
+            PhaseLoss::Huber(delta) => huber(r, delta).1,
         }
     }
 }
@@ -89,8 +100,7 @@ impl Normal {
                 let v = x - set.pos[i];
                 let d = v.norm().max(1e-9);
                 let res = wrap(set.phase[i] - sk * d - c[g]);
-                let (w, _) = loss.eval(res);
-                let w = w * set.w[i];
+                let w = loss.weight(res) * set.w[i];
                 let jx = (v * (-sk / d)).component_mul(mask);
                 n.axx += (w * jx) * jx.transpose();
                 n.gx += (w * res) * jx;
@@ -163,7 +173,7 @@ pub(super) fn refine(
             let cg = c[set.group[f]];
             for i in r.clone() {
                 let d = (x - set.pos[i]).norm();
-                sum += set.w[i] * loss.eval(wrap(set.phase[i] - sk * d - cg)).1;
+                sum += set.w[i] * loss.value(wrap(set.phase[i] - sk * d - cg));
             }
         }
         sum

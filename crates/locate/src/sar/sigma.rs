@@ -63,7 +63,7 @@ pub(super) fn fit_sigma(
             let v = x - set.pos[i];
             let d = v.norm().max(1e-9);
             let res = wrap(set.phase[i] - sk * d - c[g]);
-            let w = cfg.loss.eval(res).0 * set.w[i];
+            let w = cfg.loss.weight(res) * set.w[i];
             let j = (v * (-sk / d)).component_mul(&mask) - mean_j;
             let key = set.pos[i].map(|e| (e / cluster_m).floor() as i64);
             *clusters
