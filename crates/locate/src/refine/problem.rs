@@ -16,16 +16,12 @@
 //! (`S = H_gg − Σ_t H_gt H_tt⁻¹ H_tg`) in parallel over the tags; the
 //! reduced system is dense and solved by Cholesky.
 
-use std::f64::consts::{PI, TAU};
 
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix4, Point3, Vector3, Vector4};
 use rayon::prelude::*;
 use tagtwin_core::Trajectory;
 
-/// Wrap into `[−π, π)`.
-pub(crate) fn wrap(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
-}
+pub(crate) use crate::sar::wrap;
 
 /// One read with phase, as the problem uses it.
 #[derive(Clone, Debug)]
