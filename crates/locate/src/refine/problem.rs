@@ -16,7 +16,6 @@
 //! (`S = H_gg − Σ_t H_gt H_tt⁻¹ H_tg`) in parallel over the tags; the
 //! reduced system is dense and solved by Cholesky.
 
-
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix4, Point3, Vector3, Vector4};
 use rayon::prelude::*;
 use tagtwin_core::Trajectory;

@@ -335,6 +335,7 @@ impl PhaseSar {
 }
 
 /// Wrap into `[−π, π)`.
+#[inline(always)]
 pub(crate) fn wrap(a: f64) -> f64 {
     // The nearest whole turn by the 1.5·2^52 trick (plain adds, where
     // `rem_euclid` is a slow software `fmod` and `round` a libm call on
