@@ -222,6 +222,20 @@ fn refine_recovers_a_wrong_rig_and_localize_refine_uses_it() {
         after <= 1.10 * reference,
         "{after} m after refine vs {reference} m"
     );
+    // refine's own rows: their sigmas cover their errors (the joint
+    // covariance alone, which takes every read as independent, covered
+    // 55-65 % of the tags of retail-rack seeds 1 and 2 at 95 %).
+    let (_, ev) = common::eval_json(&sim.join("truth.csv"), &out.join("tags.csv"));
+    let rows = ev["summary"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["method"] == "refine")
+        .expect("refine rows")
+        .clone();
+    let inside = rows["coverage"]["within_95_ellipsoid"].as_f64().unwrap();
+    println!("refine rows inside their 95 % ellipsoid: {:.0} %", 1e2 * inside);
+    assert!(inside >= 0.8, "{inside}");
 
     // localize --refine: refine, then localize with its rig and trajectory.
     let tags = d.path().join("tags_refine.csv");

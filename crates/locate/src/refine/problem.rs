@@ -373,6 +373,8 @@ struct TagLin {
     htg: DMatrix<f64>,
     /// `−∂cost/∂tag`.
     bt: Vector4<f64>,
+    /// `Σ w r²` over the tag's reads, the weights of `H_tt` (over `σ²`).
+    wr2: f64,
 }
 
 /// The Gauss-Newton (IRLS) normal equations at a state: the dense global
@@ -413,6 +415,7 @@ fn tag_normal(
     let mut hgg = DMatrix::zeros(m, m);
     let mut bg = DVector::zeros(m);
     let mut lj: Vec<(usize, f64)> = Vec::with_capacity(11);
+    let mut wr2 = 0.0;
     for (r, jt, jg) in &lin {
         // The von Mises cost 1 − cos r: gradient sin r, curvature cos r
         // (Gauss-Newton in r), clamped at zero for reads past a quarter
@@ -421,6 +424,7 @@ fn tag_normal(
         let w = r.cos().max(0.0) / p.sigma2;
         htt += w * jt * jt.transpose();
         bt -= gr * jt;
+        wr2 += w * r * r;
         lj.clear();
         lj.extend(
             jg.iter()
@@ -443,7 +447,17 @@ fn tag_normal(
         htt[(q, q)] += pri.tag_weight;
         bt[q] -= pri.tag_weight * dx[q];
     }
-    (TagLin { cols, htt, htg, bt }, hgg, bg)
+    (
+        TagLin {
+            cols,
+            htt,
+            htg,
+            bt,
+            wr2,
+        },
+        hgg,
+        bg,
+    )
 }
 
 /// Linearize at `s`: per tag in parallel (chunks of [`TAG_CHUNK`]), summed
@@ -622,9 +636,16 @@ impl Reduced<'_> {
         0.5 * bd + 0.5 * self.lambda * dd
     }
 
-    /// Covariance of the globals (`S⁻¹`) and of each tag's position
-    /// (`H_tt⁻¹ + H_tt⁻¹ H_tg S⁻¹ H_gt H_tt⁻¹`, position block), or `None`
-    /// when `S` is singular. Meant for `λ = 0`.
+    /// Covariance of the globals (`S⁻¹`) and each tag's position sigma, or
+    /// `None` when `S` is singular. Meant for `λ = 0`. Per axis the larger
+    /// of the joint covariance's (`H_tt⁻¹ + H_tt⁻¹ H_tg S⁻¹ H_gt H_tt⁻¹`,
+    /// position block) and the tag's residuals counted as a single look,
+    /// `(H_tt⁻¹)_aa Σ w r²` (as sar's sigma, `sar::sigma`): the joint
+    /// covariance takes every read as independent, but multipath and the
+    /// trajectory's error left after the correction make residuals that
+    /// persist over the aperture and bias the tag like one observation
+    /// (without this term, 65 % and 55 % of the tags of retail-rack seeds
+    /// 1 and 2 lay inside their 95 % ellipsoids).
     pub fn covariances(&self) -> Option<(DMatrix<f64>, Vec<Vector3<f64>>)> {
         let cov = self.s.clone().cholesky()?.inverse();
         let tags = self
@@ -636,7 +657,10 @@ impl Reduced<'_> {
                 let sub = DMatrix::from_fn(m, m, |a, c| cov[(tl.cols[a], tl.cols[c])]);
                 let k = blk.htt_inv * &tl.htg; // 4×m
                 let full = blk.htt_inv + &k * sub * k.transpose();
-                Vector3::new(full[(0, 0)], full[(1, 1)], full[(2, 2)]).map(|v| v.max(0.0).sqrt())
+                let look = tl.wr2.max(0.0);
+                Vector3::from_fn(|a, _| {
+                    full[(a, a)].max(blk.htt_inv[(a, a)] * look).max(0.0).sqrt()
+                })
             })
             .collect();
         Some((cov, tags))
