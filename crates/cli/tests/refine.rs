@@ -234,7 +234,10 @@ fn refine_recovers_a_wrong_rig_and_localize_refine_uses_it() {
         .expect("refine rows")
         .clone();
     let inside = rows["coverage"]["within_95_ellipsoid"].as_f64().unwrap();
-    println!("refine rows inside their 95 % ellipsoid: {:.0} %", 1e2 * inside);
+    println!(
+        "refine rows inside their 95 % ellipsoid: {:.0} %",
+        1e2 * inside
+    );
     assert!(inside >= 0.8, "{inside}");
 
     // localize --refine: refine, then localize with its rig and trajectory.
