@@ -8,7 +8,7 @@
 use nalgebra::{DVector, Isometry3, Translation3, UnitQuaternion, Vector3, Vector4};
 use tagtwin_core::Trajectory;
 
-use super::problem::{Obs, Priors, Problem, State, linearize, smooth_trajectory, wrap};
+use super::problem::{Obs, Priors, Problem, Smooth, State, linearize, smooth_trajectory, wrap};
 
 /// A rotating, curving 8 s walk sampled every 0.1 s, two ports, two
 /// carriers each, three tags, reads in the middle of the trajectory's
@@ -47,7 +47,7 @@ fn problem_and_state(trajectory: &Trajectory) -> (Problem<'_>, State) {
         obs,
         by_tag,
         trajectory,
-        smooth: smooth_trajectory(trajectory, 0.3),
+        smooth: Smooth::new(&smooth_trajectory(trajectory, 0.3)),
         time_offset_s: 0.0,
         sign: -1.0,
         k: vec![38.0, 38.4, 37.6, 38.9],

@@ -84,6 +84,7 @@
 //! assert!(parse_blocks("levr").is_err());
 //! ```
 
+mod dense;
 mod entry;
 mod input;
 #[cfg(test)]
@@ -109,7 +110,7 @@ use crate::steps::Region;
 use crate::{ScanEvidence, localize_all};
 pub use input::RefineError;
 use input::check_inputs;
-use problem::{Obs, Priors, Problem, State, linearize, smooth_trajectory, wrap};
+use problem::{Obs, Priors, Problem, Smooth, State, linearize, smooth_trajectory, wrap};
 pub use report::{
     ChannelOffset, Correction, Estimate, LeverArm, Note, RefineReport, Refined, Round, Stop,
     TagReport, Unobserved, UnobservedKind,
@@ -527,7 +528,7 @@ pub fn refine(
         obs: obs_all,
         by_tag: Vec::new(),
         trajectory,
-        smooth: smooth_trajectory(trajectory, cfg.clock_smoothing_s),
+        smooth: Smooth::new(&smooth_trajectory(trajectory, cfg.clock_smoothing_s)),
         time_offset_s: device.reader.time_offset_s,
         sign,
         k: k.clone(),

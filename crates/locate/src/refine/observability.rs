@@ -65,7 +65,7 @@ pub(crate) fn unobservable(
             for i in 0..soo.nrows() {
                 soo[(i, i)] += ridge;
             }
-            match soo.cholesky() {
+            match super::dense::cholesky(soo) {
                 Some(ch) => &srr - &sro * ch.solve(&sro.transpose()),
                 None => return Err(RefineError::Singular("observability")),
             }

@@ -14,9 +14,9 @@
 //! arrow: a 4×4 block per tag, a dense global block, and per tag a 4×m
 //! coupling over the m globals its reads touch. Each tag is eliminated
 //! (`S = H_gg − Σ_t H_gt H_tt⁻¹ H_tg`) in parallel over the tags; the
-//! reduced system is dense and solved by Cholesky.
+//! reduced system is dense and solved by Cholesky (blocked, `dense.rs`).
 
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix4, Point3, Vector3, Vector4};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix4, Vector3, Vector4};
 use rayon::prelude::*;
 use tagtwin_core::Trajectory;
 
@@ -40,10 +40,74 @@ pub(crate) struct Obs {
     pub device_from_antenna: Isometry3<f64>,
     /// The device pose at the read on the problem's clock
     /// (`time_s + time_offset_s`, no correction), set by
-    /// [`Problem::place_reads`].
-    pub pose: Isometry3<f64>,
-    /// The smoothed device pose there ([`Problem::smooth`]).
-    pub smooth: Isometry3<f64>,
+    /// [`Problem::place_reads`]: rotation and translation.
+    pub pose: (Matrix3<f64>, Vector3<f64>),
+    /// Where the read falls on the smoothed trajectory there
+    /// ([`Smooth::at`]).
+    pub smooth: (usize, f64),
+}
+
+/// The smoothed trajectory ([`smooth_trajectory`]) as the clock
+/// correction evaluates it, many times per read: per pose its rotation
+/// matrix and position, and an antenna point interpolated as the chord
+/// between the poses' images of it (no slerp: over the 33 ms between poses
+/// of a 30 Hz tracker the two differ by under a micrometre for a lever arm
+/// of 20 cm, and the chord's derivatives are exact for the model it is).
+pub(crate) struct Smooth {
+    times: Vec<f64>,
+    rot: Vec<Matrix3<f64>>,
+    pos: Vec<Vector3<f64>>,
+}
+
+impl Smooth {
+    pub fn new(traj: &Trajectory) -> Self {
+        Smooth {
+            times: traj.times_s().to_vec(),
+            rot: traj
+                .poses()
+                .iter()
+                .map(|p| p.rotation.to_rotation_matrix().into_inner())
+                .collect(),
+            pos: traj.poses().iter().map(|p| p.translation.vector).collect(),
+        }
+    }
+
+    /// Segment and weight of the later pose at `t`, clamped to the span.
+    pub fn at(&self, t: f64) -> (usize, f64) {
+        let n = self.times.len();
+        if n < 2 {
+            return (0, 0.0);
+        }
+        let i = self
+            .times
+            .partition_point(|&x| x <= t)
+            .saturating_sub(1)
+            .min(n - 2);
+        let (ta, tb) = (self.times[i], self.times[i + 1]);
+        (i, ((t - ta) / (tb - ta)).clamp(0.0, 1.0))
+    }
+
+    /// The rotation at `(i, w)`, interpolated as the chord (the derivative
+    /// of [`Smooth::point`] by `local`).
+    pub fn rotation(&self, (i, w): (usize, f64)) -> Matrix3<f64> {
+        match self.rot.get(i + 1) {
+            Some(r1) => self.rot[i] * (1.0 - w) + r1 * w,
+            None => self.rot.first().copied().unwrap_or_else(Matrix3::identity),
+        }
+    }
+
+    /// `local` (device frame) in the world at `(i, w)`.
+    pub fn point(&self, (i, w): (usize, f64), local: &Vector3<f64>) -> Vector3<f64> {
+        match self.rot.get(i + 1) {
+            Some(r1) => {
+                (self.rot[i] * local + self.pos[i]) * (1.0 - w) + (r1 * local + self.pos[i + 1]) * w
+            }
+            None => match self.rot.first() {
+                Some(r0) => r0 * local + self.pos[0],
+                None => *local,
+            },
+        }
+    }
 }
 
 impl Obs {
@@ -63,8 +127,8 @@ impl Obs {
             time_s,
             phase,
             device_from_antenna,
-            pose: Isometry3::identity(),
-            smooth: Isometry3::identity(),
+            pose: (Matrix3::identity(), Vector3::zeros()),
+            smooth: (0, 0.0),
         }
     }
 }
@@ -95,7 +159,7 @@ pub(crate) struct Problem<'a> {
     /// The trajectory smoothed over [`super::RefineConfig::clock_smoothing_s`]
     /// ([`smooth_trajectory`]): a clock correction moves a read along it
     /// (module doc of [`super`], "Clock").
-    pub smooth: Trajectory,
+    pub smooth: Smooth,
     /// The device's clock offset the correction is added to, s.
     pub time_offset_s: f64,
     /// Phase sign factor.
@@ -185,15 +249,19 @@ impl<'a> Problem<'a> {
         let (traj, smooth, dt) = (self.trajectory, &self.smooth, self.time_offset_s);
         for o in &mut self.obs {
             let t = o.time_s + dt;
-            o.pose = Self::pose_of(traj, t);
-            o.smooth = Self::pose_of(smooth, t);
+            let pose = Self::pose_of(traj, t);
+            o.pose = (
+                pose.rotation.to_rotation_matrix().into_inner(),
+                pose.translation.vector,
+            );
+            o.smooth = smooth.at(t);
         }
     }
 
     /// The antenna's motion with the clock: the smoothed trajectory at
     /// `t` applied to `local`, plus the correction.
-    fn moved(&self, s: &State, local: &Point3<f64>, t: f64) -> Vector3<f64> {
-        (Self::pose_of(&self.smooth, t) * local).coords + self.correction(s, t)
+    fn moved(&self, s: &State, local: &Vector3<f64>, t: f64) -> Vector3<f64> {
+        self.smooth.point(self.smooth.at(t), local) + self.correction(s, t)
     }
 
     /// Antenna phase centre of read `o` in the world,
@@ -209,24 +277,22 @@ impl<'a> Problem<'a> {
         o: &Obs,
     ) -> (Vector3<f64>, Vector3<f64>, nalgebra::Matrix3<f64>, f64) {
         let t = o.time_s + self.time_offset_s + s.clock_s;
-        let local = Point3::from(o.device_from_antenna.translation.vector + s.lever[o.port]);
-        let now = Self::pose_of(&self.smooth, t);
-        let p = (o.pose * local).coords - (o.smooth * local).coords
-            + (now * local).coords
+        let local = o.device_from_antenna.translation.vector + s.lever[o.port];
+        let now = self.smooth.at(t);
+        let p = o.pose.0 * local + o.pose.1 - self.smooth.point(o.smooth, &local)
+            + self.smooth.point(now, &local)
             + self.correction(s, t);
         let h = 0.005;
         let v = (self.moved(s, &local, t + h) - self.moved(s, &local, t - h)) / (2.0 * h);
-        let dl = o.pose.rotation.to_rotation_matrix().into_inner()
-            - o.smooth.rotation.to_rotation_matrix().into_inner()
-            + now.rotation.to_rotation_matrix().into_inner();
+        let dl = o.pose.0 - self.smooth.rotation(o.smooth) + self.smooth.rotation(now);
         (p, v, dl, t)
     }
 
     /// Antenna phase centre of read `o` in the world (no derivatives).
     pub fn antenna_position(&self, s: &State, o: &Obs) -> Vector3<f64> {
         let t = o.time_s + self.time_offset_s + s.clock_s;
-        let local = Point3::from(o.device_from_antenna.translation.vector + s.lever[o.port]);
-        (o.pose * local).coords - (o.smooth * local).coords + self.moved(s, &local, t)
+        let local = o.device_from_antenna.translation.vector + s.lever[o.port];
+        o.pose.0 * local + o.pose.1 - self.smooth.point(o.smooth, &local) + self.moved(s, &local, t)
     }
 
     /// Wrapped residual of read `o`: `φ' − s k |x − p| − c − a`.
@@ -604,7 +670,7 @@ impl Reduced<'_> {
     /// `S Δg = b`, `Δt = (H_tt + λ D_t)⁻¹ (b_t − H_tg Δg)`. `None` when `S`
     /// is not positive definite.
     pub fn step(&self) -> Option<(DVector<f64>, Vec<Vector4<f64>>)> {
-        let dg = self.s.clone().cholesky()?.solve(&self.b);
+        let dg = super::dense::cholesky(self.s.clone())?.solve(&self.b);
         let dt = self
             .blocks
             .iter()
@@ -647,7 +713,7 @@ impl Reduced<'_> {
     /// (without this term, 65 % and 55 % of the tags of retail-rack seeds
     /// 1 and 2 lay inside their 95 % ellipsoids).
     pub fn covariances(&self) -> Option<(DMatrix<f64>, Vec<Vector3<f64>>)> {
-        let cov = self.s.clone().cholesky()?.inverse();
+        let cov = super::dense::inverse(&super::dense::cholesky(self.s.clone())?);
         let tags = self
             .blocks
             .iter()
