@@ -202,6 +202,36 @@ fn estimated_trajectory_comes_close_to_the_true_one() {
         assert!(r.stop.converged(), "round did not converge: {r:?}");
     }
     assert_eq!(out.report.rounds.len(), cfg.rounds);
+    // The correction's sigma at each knot covers its error against the
+    // drift the tracker really had (the true minus the estimated position,
+    // averaged over ±0.5 s to leave out the white noise): measured 99.6 %
+    // of the knots inside their 95 % ellipsoid on this scan, 77-97 % on
+    // seeds 2, 4, 5 (`tagtwin refine`).
+    let c = &out.report.trajectory_correction;
+    assert_eq!(c.sigma_m.len(), c.time_s.len());
+    let (times, est, truth) = (
+        ds.trajectory_est.times_s(),
+        ds.trajectory_est.poses(),
+        ds.trajectory_true.poses(),
+    );
+    let (mut n, mut inside) = (0usize, 0usize);
+    for ((t, q), sg) in c.time_s.iter().zip(&c.offset_m).zip(&c.sigma_m) {
+        assert!(sg.iter().all(|v| v.is_finite() && *v > 0.0), "{sg:?}");
+        let lo = times.partition_point(|&x| x < t - 0.5);
+        let hi = times.partition_point(|&x| x < t + 0.5);
+        if hi <= lo {
+            continue;
+        }
+        let need = (lo..hi)
+            .map(|k| truth[k].translation.vector - est[k].translation.vector)
+            .sum::<nalgebra::Vector3<f64>>()
+            / (hi - lo) as f64;
+        let chi2: f64 = (0..3).map(|a| ((q[a] - need[a]) / sg[a]).powi(2)).sum();
+        n += 1;
+        inside += usize::from(chi2 <= 7.815);
+    }
+    eprintln!("trajectory correction: {inside} of {n} knots inside their 95 % ellipsoid");
+    assert!(n > 100 && inside * 100 >= 80 * n, "{inside} of {n}");
     // Refine must not make the tags worse than the start.
     assert!(
         after <= before * 1.02,

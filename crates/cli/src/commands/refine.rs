@@ -120,7 +120,7 @@ pub fn run(a: Args) -> Result<()> {
             .map_or("-".into(), |s| format!("{:.4}", s))
     );
     outln!(
-        "{} tags, {} phase reads, {} unknowns in the reduced system; median coherence {:.3} -> {:.3}; trajectory correction rms {:.1} mm, max {:.1} mm; {} iterations",
+        "{} tags, {} phase reads, {} unknowns in the reduced system; median coherence {:.3} -> {:.3}; trajectory correction rms {:.1} mm, max {:.1} mm (median sigma {:.1} mm); {} iterations",
         r.tags.len(),
         r.n_reads,
         r.n_globals,
@@ -128,6 +128,7 @@ pub fn run(a: Args) -> Result<()> {
         r.median_coherence[1],
         1e3 * r.trajectory_correction.rms_m,
         1e3 * r.trajectory_correction.max_m,
+        1e3 * r.trajectory_correction.median_sigma_m().unwrap_or(0.0),
         r.iterations
     );
     for (i, round) in r.rounds.iter().enumerate() {

@@ -881,6 +881,12 @@ pub fn refine(
     let trajectory_correction = Correction {
         time_s: knot_times,
         offset_m: s.knots.iter().map(|q| (*q).into()).collect(),
+        sigma_m: (0..n_knots)
+            .map(|k| {
+                let i = p.i_knot(k);
+                [sd(i), sd(i + 1), sd(i + 2)]
+            })
+            .collect(),
         rms_m: (mags.iter().map(|m| m * m).sum::<f64>() / mags.len().max(1) as f64).sqrt(),
         max_m: mags.iter().copied().fold(0.0, f64::max),
     };

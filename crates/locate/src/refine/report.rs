@@ -148,10 +148,29 @@ pub struct Correction {
     pub time_s: Vec<f64>,
     /// Correction added to the device position at each knot, world, m.
     pub offset_m: Vec<[f64; 3]>,
+    /// One-sigma of the last round's correction at each knot, per world
+    /// axis, m (the joint covariance, reads taken as independent, so a
+    /// lower bound; near the random walk's spread where the tags do not
+    /// determine the path).
+    pub sigma_m: Vec<[f64; 3]>,
     /// RMS of the correction's magnitude, m.
     pub rms_m: f64,
     /// Largest magnitude, m.
     pub max_m: f64,
+}
+
+impl Correction {
+    /// Median over the knots of the correction's 3D one-sigma
+    /// (`sqrt(σx² + σy² + σz²)`), m; `None` without knots.
+    pub fn median_sigma_m(&self) -> Option<f64> {
+        let mut v: Vec<f64> = self
+            .sigma_m
+            .iter()
+            .map(|s| (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt())
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    }
 }
 
 /// Everything `refine.json` holds.
