@@ -127,7 +127,8 @@ fn localize_refine_runs_refine_then_localizes_with_its_result() {
 /// the refined rig and tags meet the tolerances of tagtwin-locate's
 /// `wrong_rig_under_the_full_preset_physics` on the same scan (lever arm
 /// within 12 mm, clock within 2 ms, tags within 10 % of sar with the true
-/// rig; measured there 8.9 mm, 0.4 ms): the CLI adds no loss.
+/// rig; measured there 7.8 mm, 1.3 ms; here, the lever arm off along x only,
+/// 11.1 mm with a sigma of 9.4 mm, 4.2 mm with `--independent-reads`).
 #[test]
 fn refine_recovers_a_wrong_rig_and_localize_refine_uses_it() {
     let d = tempfile::tempdir().unwrap();

@@ -107,14 +107,16 @@ fn recovers_a_wrong_lever_arm_and_clock_on_the_rack() {
 
 #[test]
 fn wrong_rig_with_first_order_multipath() {
-    // Reflections the point-source model does not fit bias the lever arm
-    // by about a centimetre (measured 9.5 mm, seed 1): the 5 mm target is
-    // missed here; the clock and the tags still meet theirs.
+    // Reflections the point-source model does not fit bias the residuals
+    // the same way over each tag's aperture. Counted as independent reads
+    // they pulled the lever arm 9.4 mm off; weighed as the tags' numbers of
+    // independent looks (`RefineConfig::correlated_reads`, the default),
+    // 1.2 mm (seed 1): the 5 mm target holds here too.
     let ds = rack_modelled();
     rig_case(
         ds,
         sar_error(ds, &ds.trajectory_true, &ds.device),
-        0.012,
+        0.005,
         0.002,
         1.10,
     );
@@ -122,7 +124,9 @@ fn wrong_rig_with_first_order_multipath() {
 
 #[test]
 fn wrong_rig_under_the_full_preset_physics() {
-    // Measured 8.9 mm lever arm, 0.4 ms clock (seed 1).
+    // Measured 7.8 mm lever arm, 1.34 ms clock (seed 1; 11.7 mm and 0.77
+    // ms with every read independent): the 5 mm target is missed under
+    // the diffuse scatter and drawn link constants the model lacks.
     rig_case(rack(), rack_reference(), 0.012, 0.002, 1.10);
 }
 

@@ -50,6 +50,12 @@ pub struct Args {
     /// default is one pass with an offset per channel per tag).
     #[arg(long)]
     pub start_table: bool,
+    /// Count every read as an independent observation (the default weighs
+    /// each tag's reads by its number of independent looks, from the
+    /// autocorrelation of its start residuals along the walk: multipath
+    /// makes a tag's residuals persist over its aperture).
+    #[arg(long)]
+    pub independent_reads: bool,
     /// Output folder: device.toml, trajectory.tum, tags.csv, refine.json,
     /// correction.png/.svg.
     #[arg(long)]
@@ -93,6 +99,7 @@ pub fn run(a: Args) -> Result<()> {
         region: a.region.map(Region::from_array),
         enter_ambiguous: a.enter_flagged,
         start_table: a.start_table,
+        correlated_reads: !a.independent_reads,
         ..RefineConfig::default()
     };
     let t_load = t0.elapsed().as_secs_f64();

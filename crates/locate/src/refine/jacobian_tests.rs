@@ -56,6 +56,7 @@ fn problem_and_state(trajectory: &Trajectory) -> (Problem<'_>, State) {
         knot_dt: 0.5,
         n_knots,
         sigma2: 0.2,
+        tag_scale: Vec::new(),
     };
     p.place_reads();
     let s = State {

@@ -255,6 +255,10 @@ pub struct RefineConfig {
     pub start_table: bool,
     /// The joint offset estimate of the start ([`RefineConfig::start_table`]).
     pub offsets: OffsetConfig,
+    /// Weigh each tag's reads by its number of independent looks
+    /// ([`variance_inflation`] of its start residuals in time order)
+    /// instead of counting every read as independent.
+    pub correlated_reads: bool,
 }
 
 impl Default for RefineConfig {
@@ -286,6 +290,7 @@ impl Default for RefineConfig {
                 rounds: 0,
                 ..OffsetConfig::default()
             },
+            correlated_reads: true,
         }
     }
 }
@@ -334,6 +339,45 @@ pub fn run_from(
         out = merge(out, next, trajectory);
     }
     Ok(out)
+}
+
+/// The variance inflation of the mean of a series with autocorrelated
+/// terms, `1 + 2 Σ_k ρ_k` (its number of terms over its number of
+/// independent ones), with the sum over lags cut where a pair of
+/// consecutive autocorrelations first stops being positive, each pair
+/// held at most the one before (Geyer's initial monotone sequence, as MCMC
+/// effective sample sizes are estimated); within `[1, n]`.
+pub(crate) fn variance_inflation(r: &[f64]) -> f64 {
+    let n = r.len();
+    if n < 4 {
+        return 1.0;
+    }
+    let mean = r.iter().sum::<f64>() / n as f64;
+    let x: Vec<f64> = r.iter().map(|v| v - mean).collect();
+    let var = x.iter().map(|v| v * v).sum::<f64>();
+    // A constant series (up to the rounding of its mean) has no
+    // correlation to speak of.
+    let scale = r.iter().map(|v| v * v).sum::<f64>();
+    if !(var > 1e-12 * scale) || !(var > 0.0) {
+        return 1.0;
+    }
+    let rho = |k: usize| x.iter().zip(&x[k..]).map(|(a, b)| a * b).sum::<f64>() / var;
+    let mut sum = 0.0;
+    let mut last = f64::INFINITY;
+    let mut k = 1;
+    while k + 1 < n / 2 {
+        // Monotone as well as positive (Geyer's initial monotone
+        // sequence): the noisy tail of the empirical autocorrelation
+        // adds nothing then.
+        let pair = (rho(k) + rho(k + 1)).min(last);
+        if pair <= 0.0 {
+            break;
+        }
+        sum += pair;
+        last = pair;
+        k += 2;
+    }
+    (1.0 + 2.0 * sum).clamp(1.0, n as f64)
 }
 
 /// The report of a later round with the first round's "before" values and
@@ -537,6 +581,7 @@ pub fn refine(
         knot_dt: 1.0,
         n_knots: 0,
         sigma2: 1.0,
+        tag_scale: Vec::new(),
     };
     p.place_reads();
     let state0 = State {
@@ -662,6 +707,26 @@ pub fn refine(
         });
     }
     let new_index: BTreeMap<usize, usize> = kept.iter().enumerate().map(|(i, &t)| (t, i)).collect();
+    // Each kept tag's residuals at the start in time order: their
+    // autocorrelation says how many independent looks its reads are.
+    let mut seq: Vec<Vec<(f64, f64)>> = vec![Vec::new(); kept.len()];
+    for (o, (t, r)) in p.obs.iter().zip(&res0) {
+        if let Some(&i) = new_index.get(t) {
+            seq[i].push((o.time_s, *r));
+        }
+    }
+    let tag_scale: Vec<f64> = seq
+        .iter_mut()
+        .map(|v| {
+            if cfg.correlated_reads {
+                v.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let r: Vec<f64> = v.iter().map(|x| x.1).collect();
+                1.0 / variance_inflation(&r)
+            } else {
+                1.0
+            }
+        })
+        .collect();
     let mut res_kept = Vec::new();
     p.obs.retain_mut(|o| match new_index.get(&o.tag) {
         Some(&i) => {
@@ -704,6 +769,7 @@ pub fn refine(
     p.knot_dt = dt_knot;
     p.n_knots = n_knots;
     p.sigma2 = sigma2;
+    p.tag_scale = tag_scale;
     let p = p;
     let s = State {
         lever: vec![Vector3::zeros(); n_ports],
@@ -978,4 +1044,47 @@ pub fn refine(
         tags: rows,
         report,
     })
+}
+
+#[cfg(test)]
+mod inflation_tests {
+    use super::variance_inflation;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// An AR(1) series `x_i = φ x_{i−1} + e_i`: the variance of its mean
+    /// is `(1 + φ) / (1 − φ)` times that of independent terms.
+    fn ar1(phi: f64, n: usize, seed: u64) -> Vec<f64> {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut x = 0.0;
+        (0..n)
+            .map(|_| {
+                let e: f64 = StandardNormal.sample(&mut rng);
+                x = phi * x + e;
+                x
+            })
+            .collect()
+    }
+
+    #[test]
+    fn variance_inflation_of_white_and_correlated_series() {
+        for seed in 1..9 {
+            let white = variance_inflation(&ar1(0.0, 4000, seed));
+            assert!((1.0..1.3).contains(&white), "white noise: {white}");
+            // φ = 0.9: 19; φ = 0.5: 3 (within 30 %; seeds 1-8 gave 16.6-22.8
+            // and 2.62-3.62 from 4,000 terms).
+            for (phi, want) in [(0.9, 19.0), (0.5, 3.0)] {
+                let got = variance_inflation(&ar1(phi, 4000, seed));
+                assert!(
+                    (got / want - 1.0).abs() < 0.3,
+                    "phi {phi}: {got}, want {want}"
+                );
+            }
+        }
+        // Degenerate series: no inflation, and never above the length.
+        assert_eq!(variance_inflation(&[0.3; 50]), 1.0);
+        assert_eq!(variance_inflation(&[1.0, -1.0]), 1.0);
+        let ramp: Vec<f64> = (0..20).map(f64::from).collect();
+        assert!(variance_inflation(&ramp) <= 20.0);
+    }
 }

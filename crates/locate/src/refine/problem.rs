@@ -173,6 +173,9 @@ pub(crate) struct Problem<'a> {
     pub n_knots: usize,
     /// Phase noise variance used to weigh the data against the priors.
     pub sigma2: f64,
+    /// Per tag, the factor on its reads' weight (1 over its reads'
+    /// variance inflation, [`super::variance_inflation`]; empty: 1).
+    pub tag_scale: Vec<f64>,
 }
 
 /// A Gaussian prior on the globals: `½ (g − m)ᵀ W (g − m)` plus the random
@@ -295,6 +298,11 @@ impl<'a> Problem<'a> {
         o.pose.0 * local + o.pose.1 - self.smooth.point(o.smooth, &local) + self.moved(s, &local, t)
     }
 
+    /// The factor on tag `t`'s reads' weight ([`Problem::tag_scale`]).
+    pub fn scale_of(&self, t: usize) -> f64 {
+        self.tag_scale.get(t).copied().unwrap_or(1.0)
+    }
+
     /// Wrapped residual of read `o`: `φ' − s k |x − p| − c − a`.
     pub fn residual(&self, s: &State, o: &Obs) -> f64 {
         let p = self.antenna_position(s, o);
@@ -309,11 +317,13 @@ impl<'a> Problem<'a> {
         let per_tag: Vec<f64> = self
             .by_tag
             .par_iter()
-            .map(|reads| {
-                reads
-                    .iter()
-                    .map(|&i| 1.0 - self.residual(s, &self.obs[i]).cos())
-                    .sum::<f64>()
+            .enumerate()
+            .map(|(t, reads)| {
+                self.scale_of(t)
+                    * reads
+                        .iter()
+                        .map(|&i| 1.0 - self.residual(s, &self.obs[i]).cos())
+                        .sum::<f64>()
             })
             .collect();
         per_tag.iter().sum::<f64>() / self.sigma2 + prior_cost(self, s, pri)
@@ -486,8 +496,8 @@ fn tag_normal(
         // The von Mises cost 1 − cos r: gradient sin r, curvature cos r
         // (Gauss-Newton in r), clamped at zero for reads past a quarter
         // turn, which then pull by their gradient only; over σ².
-        let gr = r.sin() / p.sigma2;
-        let w = r.cos().max(0.0) / p.sigma2;
+        let gr = r.sin() * p.scale_of(t) / p.sigma2;
+        let w = r.cos().max(0.0) * p.scale_of(t) / p.sigma2;
         htt += w * jt * jt.transpose();
         bt -= gr * jt;
         wr2 += w * r * r;
