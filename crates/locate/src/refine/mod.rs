@@ -358,7 +358,7 @@ pub(crate) fn variance_inflation(r: &[f64]) -> f64 {
     // A constant series (up to the rounding of its mean) has no
     // correlation to speak of.
     let scale = r.iter().map(|v| v * v).sum::<f64>();
-    if !(var > 1e-12 * scale) || !(var > 0.0) {
+    if !var.is_finite() || var <= (1e-12 * scale).max(0.0) {
         return 1.0;
     }
     let rho = |k: usize| x.iter().zip(&x[k..]).map(|(a, b)| a * b).sum::<f64>() / var;
