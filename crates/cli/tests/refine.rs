@@ -124,11 +124,15 @@ fn localize_refine_runs_refine_then_localizes_with_its_result() {
 /// with `--solve lever,clock,offsets,tags`, then `localize --refine`.
 /// Checked: every output is written and reads back (the refined rig, the
 /// trajectory at the input's stamps, tags.csv, refine.json), and
-/// the refined rig and tags meet the tolerances of tagtwin-locate's
-/// `wrong_rig_under_the_full_preset_physics` on the same scan (lever arm
-/// within 12 mm, clock within 2 ms, tags within 10 % of sar with the true
-/// rig; measured there 7.8 mm, 1.3 ms; here, the lever arm off along x only,
-/// 11.1 mm with a sigma of 9.4 mm, 4.2 mm with `--independent-reads`).
+/// the refined rig and tags meet the clock and tag tolerances
+/// (clock within 2 ms, tags within 10 % of sar with the true rig) and a
+/// lever arm within 12 mm. tagtwin-locate's
+/// `wrong_rig_under_the_full_preset_physics` holds 5 mm on the same scan
+/// (measured 2.4 mm, 1.0 ms, the lever arm off 3 cm forward and 4 cm
+/// sideways); here, off 5 cm along x only, it lands 11.1 mm off with a
+/// sigma of 9.4 mm along x (4.2 mm, sigma 3.1 mm, with
+/// `--independent-reads`): a lever arm along the boresight is nearly a
+/// range offset, which the channel offsets absorb.
 #[test]
 fn refine_recovers_a_wrong_rig_and_localize_refine_uses_it() {
     let d = tempfile::tempdir().unwrap();

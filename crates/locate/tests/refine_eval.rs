@@ -124,10 +124,10 @@ fn wrong_rig_with_first_order_multipath() {
 
 #[test]
 fn wrong_rig_under_the_full_preset_physics() {
-    // Measured 7.8 mm lever arm, 1.34 ms clock (seed 1; 11.7 mm and 0.77
-    // ms with every read independent): the 5 mm target is missed under
-    // the diffuse scatter and drawn link constants the model lacks.
-    rig_case(rack(), rack_reference(), 0.012, 0.002, 1.10);
+    // Measured 2.4 mm lever arm, 0.98 ms clock (seed 1). With every read
+    // independent and the left-out tags localized by plain sar: 11.7 mm
+    // and 0.77 ms; with correlated reads but plain sar for them: 7.8 mm.
+    rig_case(rack(), rack_reference(), 0.005, 0.002, 1.10);
 }
 
 /// `reference`: sar's mean error with the true rig.
@@ -240,6 +240,13 @@ fn estimated_trajectory_comes_close_to_the_true_one() {
     assert!(
         after <= before * 1.02,
         "{after} m after vs {before} m before"
+    );
+    // The target: within 20 % of sar with the true trajectory
+    // (measured 4.29 cm against 4.87 cm; `localize --method auto` with the
+    // true trajectory gives 3.94 cm, README).
+    assert!(
+        after <= 1.2 * reference,
+        "{after} m after refine vs {reference} m with the true trajectory"
     );
 }
 

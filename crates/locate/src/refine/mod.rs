@@ -105,9 +105,11 @@ use tagtwin_core::{
     wavelength_m,
 };
 
-use crate::sar::{OffsetConfig, PhaseSar, SarConfig};
+use crate::analytic::AnalyticModel;
+use crate::pipeline::{self, Fallback, NoProgress, PhaseOffsetSource};
+use crate::sar::{OffsetConfig, SarConfig};
 use crate::steps::Region;
-use crate::{ScanEvidence, localize_all};
+use crate::{Method, PipelineConfig, ScanEvidence};
 pub use input::RefineError;
 use input::check_inputs;
 use problem::{Obs, Priors, Problem, Smooth, State, linearize, smooth_trajectory, wrap};
@@ -1001,15 +1003,25 @@ pub fn refine(
             .collect();
         let scan =
             ScanEvidence::new(log, Some(&traj), &dev, &alignment).with_tags(|e| out.contains(e));
-        let loc = PhaseSar::new(SarConfig {
+        // As `localize --method auto` with the refined rig, trajectory and
+        // table: sar searched inside each tag's RSSI-centroid box (these
+        // are the tags whose hologram was not coherent enough to enter, so
+        // mostly the ambiguous ones), the centroid where sar fails.
+        let pc = PipelineConfig {
+            method: Method::Auto,
             region: cfg.region,
-            phase_offsets: Some(dev.reader.phase_offsets.clone()),
-            ..cfg.sar.clone()
-        });
-        let redo = localize_all(&scan, &loc, &|| {});
-        let selected = scan.selected();
-        for (row, &id) in redo.into_iter().zip(selected.iter()) {
-            if let Some(r) = rows.get_mut(id) {
+            sar: cfg.sar.clone(),
+            phase_offsets: PhaseOffsetSource::Table(dev.reader.phase_offsets.clone()),
+            fallback: Fallback::Centroid,
+            ..PipelineConfig::default()
+        };
+        let model = AnalyticModel::from_device(&dev);
+        let redo = pipeline::run(&scan, &model, &pc, &NoProgress);
+        for row in redo.rows {
+            if let Some(r) = log
+                .id_of(&row.epc)
+                .and_then(|id| rows.get_mut(id.0 as usize))
+            {
                 *r = row;
             }
         }
