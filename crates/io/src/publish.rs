@@ -399,9 +399,17 @@ mod publish_tests {
                     for _ in 0..10 {
                         let v = [t; 64];
                         write_files(out, &[("a", &v), ("b", &v), ("c/d", &v)]).unwrap();
+                        // Three reads are three moments: a reader that
+                        // wants one version holds the writers' lock (shared)
+                        // across them, as a writer's swap holds it
+                        // (exclusive). Without it another writer's swap can
+                        // land between two reads (seen once in CI under load).
+                        let lock = fs::File::open(out.parent().unwrap()).unwrap();
+                        lock.lock_shared().unwrap();
                         let a = fs::read(out.join("a")).unwrap();
                         let b = fs::read(out.join("b")).unwrap();
                         let d = fs::read(out.join("c/d")).unwrap();
+                        drop(lock);
                         assert!(a == b && b == d, "mixed output");
                     }
                 });
