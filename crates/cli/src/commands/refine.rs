@@ -231,7 +231,7 @@ pub fn note_text(n: &Note) -> String {
             )
         }
         Note::TagsLeftOut { count } => format!(
-            "{count} tag(s) without a coherent sar start left out of the adjustment; localized by sar with the refined rig"
+            "{count} tag(s) without a coherent sar start left out of the adjustment; localized as --method auto with the refined rig"
         ),
         Note::NotConverged { iterations } => {
             format!("a round stopped after {iterations} iterations before converging")

@@ -61,7 +61,9 @@
 //! polished with the rig, trajectory and table held (`entry.rs`), and
 //! enters the adjustment with [`RefineConfig::min_reads`] phase reads and
 //! a coherence of at least [`RefineConfig::min_coherence`] there; the
-//! others are localized again by sar with the refined rig, trajectory and
+//! others are localized again as `localize --method auto` does (sar in
+//! each tag's RSSI-centroid box, the centroid where it fails) with the
+//! refined rig, trajectory and
 //! offsets.
 //!
 //! # What the scan cannot observe
@@ -235,7 +237,7 @@ pub struct RefineConfig {
     /// tag seen from a straight line solvable).
     pub tag_sigma_m: f64,
     /// Rounds of [`run`]: each later one adjusts again from the rows of
-    /// the round before (its left-out tags localized again by sar with
+    /// the round before (its left-out tags localized again, as `auto`, with
     /// that round's rig, offsets and trajectory).
     pub rounds: usize,
     /// Window of the trajectory smoothing the clock correction moves the

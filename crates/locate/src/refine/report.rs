@@ -91,7 +91,7 @@ pub enum Note {
     /// A rig direction the scan does not determine.
     Unobservable(Unobserved),
     /// Tags left out of the adjustment (their start was not coherent, or
-    /// flagged); localized by sar with the refined rig.
+    /// flagged); localized as `auto` with the refined rig.
     TagsLeftOut {
         /// How many.
         count: usize,
@@ -215,7 +215,7 @@ pub struct Refined {
     /// The corrected trajectory (same stamps).
     pub trajectory: Trajectory,
     /// One row per tag, tag-id order: adjusted tags (method `refine`) and
-    /// the others localized by sar with the refined inputs.
+    /// the others localized as `auto` with the refined inputs.
     pub tags: Vec<TagEstimate>,
     /// The report.
     pub report: RefineReport,
