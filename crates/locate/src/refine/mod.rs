@@ -96,6 +96,7 @@ mod problem;
 mod report;
 mod solve;
 mod start;
+mod weights;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::f64::consts::{PI, TAU};
@@ -115,11 +116,13 @@ use crate::{Method, PipelineConfig, ScanEvidence};
 pub use input::RefineError;
 use input::check_inputs;
 use problem::{Obs, Priors, Problem, Smooth, State, linearize, smooth_trajectory, wrap};
+use report::merge;
 pub use report::{
     ChannelOffset, Correction, Estimate, LeverArm, Note, RefineReport, Refined, Round, Stop,
     TagReport, Unobserved, UnobservedKind,
 };
 pub use start::{Start, sar_start};
+pub(crate) use weights::variance_inflation;
 
 /// A group of unknowns the adjustment can solve for (`--solve`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
@@ -343,108 +346,6 @@ pub fn run_from(
         out = merge(out, next, trajectory);
     }
     Ok(out)
-}
-
-/// The variance inflation of the mean of a series with autocorrelated
-/// terms, `1 + 2 Σ_k ρ_k` (its number of terms over its number of
-/// independent ones), with the sum over lags cut where a pair of
-/// consecutive autocorrelations first stops being positive, each pair
-/// held at most the one before (Geyer's initial monotone sequence, as MCMC
-/// effective sample sizes are estimated); within `[1, n]`.
-pub(crate) fn variance_inflation(r: &[f64]) -> f64 {
-    let n = r.len();
-    if n < 4 {
-        return 1.0;
-    }
-    let mean = r.iter().sum::<f64>() / n as f64;
-    let x: Vec<f64> = r.iter().map(|v| v - mean).collect();
-    let var = x.iter().map(|v| v * v).sum::<f64>();
-    // A constant series (up to the rounding of its mean) has no
-    // correlation to speak of.
-    let scale = r.iter().map(|v| v * v).sum::<f64>();
-    if !var.is_finite() || var <= (1e-12 * scale).max(0.0) {
-        return 1.0;
-    }
-    let rho = |k: usize| x.iter().zip(&x[k..]).map(|(a, b)| a * b).sum::<f64>() / var;
-    let mut sum = 0.0;
-    let mut last = f64::INFINITY;
-    let mut k = 1;
-    while k + 1 < n / 2 {
-        // Monotone as well as positive (Geyer's initial monotone
-        // sequence): the noisy tail of the empirical autocorrelation
-        // adds nothing then.
-        let pair = (rho(k) + rho(k + 1)).min(last);
-        if pair <= 0.0 {
-            break;
-        }
-        sum += pair;
-        last = pair;
-        k += 2;
-    }
-    (1.0 + 2.0 * sum).clamp(1.0, n as f64)
-}
-
-/// The report of a later round with the first round's "before" values and
-/// the correction measured from the input trajectory.
-fn merge(first: Refined, mut next: Refined, input: &Trajectory) -> Refined {
-    let (a, b) = (&first.report, &mut next.report);
-    for (l, l0) in b.lever_arms.iter_mut().zip(&a.lever_arms) {
-        l.translation_m.before = l0.translation_m.before;
-        l.translation_m.sigma_before = l0.translation_m.sigma_before;
-    }
-    b.time_offset_s.before = a.time_offset_s.before;
-    b.time_offset_s.sigma_before = a.time_offset_s.sigma_before;
-    for c in &mut b.phase_offsets {
-        if let Some(c0) = a
-            .phase_offsets
-            .iter()
-            .find(|c0| c0.port == c.port && c0.frequency_hz == c.frequency_hz)
-        {
-            c.offset_rad.before = c0.offset_rad.before;
-            c.offset_rad.sigma_before = c0.offset_rad.sigma_before;
-        }
-    }
-    for t in &mut b.tags {
-        if let Some(t0) = a.tags.iter().find(|t0| t0.epc == t.epc) {
-            t.position_m.before = t0.position_m.before;
-            t.position_m.sigma_before = t0.position_m.sigma_before;
-            t.coherence[0] = t0.coherence[0];
-            t.residual_rms_rad[0] = t0.residual_rms_rad[0];
-        }
-    }
-    b.median_coherence[0] = a.median_coherence[0];
-    b.iterations += a.iterations;
-    let mut rounds = a.rounds.clone();
-    rounds.append(&mut b.rounds);
-    b.rounds = rounds;
-    // The correction from the input trajectory, at the last round's knots.
-    let c = &mut b.trajectory_correction;
-    c.offset_m = c
-        .time_s
-        .iter()
-        .map(
-            |&t| match (input.interpolate(t), next.trajectory.interpolate(t)) {
-                (Some(p0), Some(p1)) => (p1.translation.vector - p0.translation.vector).into(),
-                _ => [0.0; 3],
-            },
-        )
-        .collect();
-    let mags: Vec<f64> = c
-        .offset_m
-        .iter()
-        .map(|q| Vector3::from(*q).norm())
-        .collect();
-    c.rms_m = (mags.iter().map(|m| m * m).sum::<f64>() / mags.len().max(1) as f64).sqrt();
-    c.max_m = mags.iter().copied().fold(0.0, f64::max);
-    // Notes: the first round's unobservable directions still hold.
-    for n in &a.notes {
-        if matches!(n, Note::Unobservable(_))
-            && !b.notes.iter().any(|m| matches!(m, Note::Unobservable(_)))
-        {
-            b.notes.push(n.clone());
-        }
-    }
-    next
 }
 
 /// Run one adjustment from a start ([`sar_start`]); module doc.
@@ -1058,47 +959,4 @@ pub fn refine(
         tags: rows,
         report,
     })
-}
-
-#[cfg(test)]
-mod inflation_tests {
-    use super::variance_inflation;
-    use rand::SeedableRng;
-    use rand_distr::{Distribution, StandardNormal};
-
-    /// An AR(1) series `x_i = φ x_{i−1} + e_i`: the variance of its mean
-    /// is `(1 + φ) / (1 − φ)` times that of independent terms.
-    fn ar1(phi: f64, n: usize, seed: u64) -> Vec<f64> {
-        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
-        let mut x = 0.0;
-        (0..n)
-            .map(|_| {
-                let e: f64 = StandardNormal.sample(&mut rng);
-                x = phi * x + e;
-                x
-            })
-            .collect()
-    }
-
-    #[test]
-    fn variance_inflation_of_white_and_correlated_series() {
-        for seed in 1..9 {
-            let white = variance_inflation(&ar1(0.0, 4000, seed));
-            assert!((1.0..1.3).contains(&white), "white noise: {white}");
-            // φ = 0.9: 19; φ = 0.5: 3 (within 30 %; seeds 1-8 gave 16.6-22.8
-            // and 2.62-3.62 from 4,000 terms).
-            for (phi, want) in [(0.9, 19.0), (0.5, 3.0)] {
-                let got = variance_inflation(&ar1(phi, 4000, seed));
-                assert!(
-                    (got / want - 1.0).abs() < 0.3,
-                    "phi {phi}: {got}, want {want}"
-                );
-            }
-        }
-        // Degenerate series: no inflation, and never above the length.
-        assert_eq!(variance_inflation(&[0.3; 50]), 1.0);
-        assert_eq!(variance_inflation(&[1.0, -1.0]), 1.0);
-        let ramp: Vec<f64> = (0..20).map(f64::from).collect();
-        assert!(variance_inflation(&ramp) <= 20.0);
-    }
 }

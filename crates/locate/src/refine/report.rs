@@ -2,6 +2,7 @@
 //! (every estimate before and after with its sigma, the notes, how the
 //! iterations stopped) and the refined rig, trajectory and tags.
 
+use nalgebra::Vector3;
 use serde::Serialize;
 use tagtwin_core::{Device, TagEstimate, Trajectory};
 
@@ -219,4 +220,67 @@ pub struct Refined {
     pub tags: Vec<TagEstimate>,
     /// The report.
     pub report: RefineReport,
+}
+
+/// The report of a later round with the first round's "before" values and
+/// the correction measured from the input trajectory.
+pub(super) fn merge(first: Refined, mut next: Refined, input: &Trajectory) -> Refined {
+    let (a, b) = (&first.report, &mut next.report);
+    for (l, l0) in b.lever_arms.iter_mut().zip(&a.lever_arms) {
+        l.translation_m.before = l0.translation_m.before;
+        l.translation_m.sigma_before = l0.translation_m.sigma_before;
+    }
+    b.time_offset_s.before = a.time_offset_s.before;
+    b.time_offset_s.sigma_before = a.time_offset_s.sigma_before;
+    for c in &mut b.phase_offsets {
+        if let Some(c0) = a
+            .phase_offsets
+            .iter()
+            .find(|c0| c0.port == c.port && c0.frequency_hz == c.frequency_hz)
+        {
+            c.offset_rad.before = c0.offset_rad.before;
+            c.offset_rad.sigma_before = c0.offset_rad.sigma_before;
+        }
+    }
+    for t in &mut b.tags {
+        if let Some(t0) = a.tags.iter().find(|t0| t0.epc == t.epc) {
+            t.position_m.before = t0.position_m.before;
+            t.position_m.sigma_before = t0.position_m.sigma_before;
+            t.coherence[0] = t0.coherence[0];
+            t.residual_rms_rad[0] = t0.residual_rms_rad[0];
+        }
+    }
+    b.median_coherence[0] = a.median_coherence[0];
+    b.iterations += a.iterations;
+    let mut rounds = a.rounds.clone();
+    rounds.append(&mut b.rounds);
+    b.rounds = rounds;
+    // The correction from the input trajectory, at the last round's knots.
+    let c = &mut b.trajectory_correction;
+    c.offset_m = c
+        .time_s
+        .iter()
+        .map(
+            |&t| match (input.interpolate(t), next.trajectory.interpolate(t)) {
+                (Some(p0), Some(p1)) => (p1.translation.vector - p0.translation.vector).into(),
+                _ => [0.0; 3],
+            },
+        )
+        .collect();
+    let mags: Vec<f64> = c
+        .offset_m
+        .iter()
+        .map(|q| Vector3::from(*q).norm())
+        .collect();
+    c.rms_m = (mags.iter().map(|m| m * m).sum::<f64>() / mags.len().max(1) as f64).sqrt();
+    c.max_m = mags.iter().copied().fold(0.0, f64::max);
+    // Notes: the first round's unobservable directions still hold.
+    for n in &a.notes {
+        if matches!(n, Note::Unobservable(_))
+            && !b.notes.iter().any(|m| matches!(m, Note::Unobservable(_)))
+        {
+            b.notes.push(n.clone());
+        }
+    }
+    next
 }

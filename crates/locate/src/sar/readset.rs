@@ -39,6 +39,19 @@ pub(super) struct ReadSet {
 }
 
 impl ReadSet {
+    /// Append entry `i` of `src` (its time when `src` has times), adding
+    /// its weight to the total; the caller closes the channel's range.
+    fn push_from(&mut self, src: &ReadSet, i: usize) {
+        self.pos.push(src.pos[i]);
+        self.bore.push(src.bore[i]);
+        self.phase.push(src.phase[i]);
+        if let Some(t) = src.t.get(i) {
+            self.t.push(*t);
+        }
+        self.w.push(src.w[i]);
+        self.total_w += src.w[i];
+    }
+
     pub(super) fn len(&self) -> usize {
         self.phase.len()
     }
@@ -57,14 +70,7 @@ impl ReadSet {
             let start = out.len();
             for j in 0..m {
                 let i = r.start + j * n / m;
-                out.pos.push(self.pos[i]);
-                out.bore.push(self.bore[i]);
-                out.phase.push(self.phase[i]);
-                if let Some(t) = self.t.get(i) {
-                    out.t.push(*t);
-                }
-                out.w.push(self.w[i]);
-                out.total_w += self.w[i];
+                out.push_from(self, i);
             }
             out.ranges.push(start..out.len());
         }
@@ -113,14 +119,7 @@ impl ReadSet {
             let (f, pick) = &looks[q * n / keep];
             let start = out.len();
             for &i in pick {
-                out.pos.push(self.pos[i]);
-                out.bore.push(self.bore[i]);
-                out.phase.push(self.phase[i]);
-                if let Some(t) = self.t.get(i) {
-                    out.t.push(*t);
-                }
-                out.w.push(self.w[i]);
-                out.total_w += self.w[i];
+                out.push_from(self, i);
             }
             out.ranges.push(start..out.len());
             out.k.push(self.k[*f]);
